@@ -1,0 +1,84 @@
+//! The measurement results shared by the pipeline, the CLI (`--json`), overlays and `compare`.
+//! The JSON form of `HeapMeasurement` is the contract of `repose measure --json` (issue 2).
+use serde::{Deserialize, Serialize};
+
+/// Angle of the two flanks of one view, by linear regression over the height band.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FlankAngles {
+    pub left: f64,
+    pub right: f64,
+    pub mean: f64,
+}
+
+/// A fitted straight line h = slope * x + intercept in image pixel coordinates
+/// (x: column, h: height above the base line in pixels, positive up).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Line {
+    pub slope: f64,
+    pub intercept: f64,
+    /// x range (pixel columns) of the points used in the fit
+    pub x_min: f64,
+    pub x_max: f64,
+    pub n_points: usize,
+    /// RMS residual of the fit, pixels
+    pub rms_px: f64,
+}
+
+/// Everything measured on one view; enough to draw the overlay.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ViewMeasurement {
+    pub image: String,
+    pub azimuth_deg: f64,
+    pub regression_deg: FlankAngles,
+    pub triangle_deg: f64,
+    pub height_mm: f64,
+    pub base_mm: f64,
+    pub mm_per_px: f64,
+    /// sub-pixel image row of the plate top (base line), y down
+    pub base_row: f64,
+    /// sub-pixel columns of the plate's left and right edges
+    pub plate_left: f64,
+    pub plate_right: f64,
+    /// projected heap area above the base line within the plate width, mm²
+    pub area_mm2: f64,
+    pub left_fit: Line,
+    pub right_fit: Line,
+    /// boundary points (column, row) in image coordinates, sub-pixel, y down
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub boundary: Vec<[f64; 2]>,
+    /// anything the user should know (e.g. "plate edge found on one side only")
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MeanStd {
+    pub mean: f64,
+    /// sample standard deviation (n − 1); 0 for one view
+    pub std: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Summary {
+    pub views: usize,
+    pub regression_deg: MeanStd,
+    pub triangle_deg: MeanStd,
+    pub height_mm: MeanStd,
+}
+
+/// A view that could not be measured.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ViewFailure {
+    pub image: String,
+    pub error: String,
+}
+
+/// The whole heap: what `repose measure --json` prints and `measurement.json` holds.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct HeapMeasurement {
+    pub views: Vec<ViewMeasurement>,
+    #[serde(default)]
+    pub failures: Vec<ViewFailure>,
+    /// None when no view could be measured
+    pub summary: Option<Summary>,
+}

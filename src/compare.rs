@@ -1,0 +1,9 @@
+//! `repose compare` (placeholder until its issue lands).
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("`repose compare` is not implemented yet")
+}

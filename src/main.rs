@@ -1,0 +1,47 @@
+//! `repose`: the command-line tool. One module per subcommand, thin glue over the crates.
+use clap::{Parser, Subcommand};
+
+mod compare;
+mod demo;
+mod measure;
+mod render;
+mod simulate;
+
+#[derive(Parser)]
+#[command(name = "repose", version, about = "Angle of repose of bulk solids: measure heap photographs, simulate the cylinder-lift test with DEM, compare and calibrate")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Measure the angle of repose from the views (photos) of one heap
+    Measure(measure::Args),
+    /// Simulate the cylinder-lift heap test with DEM
+    Simulate(simulate::Args),
+    /// Render a heap (dump file or run folder) into views
+    Render(render::Args),
+    /// Compare two heaps (photos, run folders, dumps or measurement JSON)
+    Compare(compare::Args),
+    /// The built-in default case end to end
+    Demo(demo::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Measure(a) => measure::run(a),
+        Command::Simulate(a) => simulate::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Compare(a) => compare::run(a),
+        Command::Demo(a) => demo::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
