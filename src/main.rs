@@ -3,6 +3,7 @@ use clap::{Parser, Subcommand};
 
 mod compare;
 mod demo;
+mod export_liggghts;
 mod measure;
 mod render;
 mod simulate;
@@ -26,6 +27,8 @@ enum Command {
     Compare(compare::Args),
     /// The built-in default case end to end
     Demo(demo::Args),
+    /// Write the case as a LIGGGHTS 3.8 input deck (run it with `mpirun -np N liggghts -in in.heap`)
+    ExportLiggghts(export_liggghts::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -36,6 +39,7 @@ fn main() -> std::process::ExitCode {
         Command::Render(a) => render::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::ExportLiggghts(a) => export_liggghts::run(a),
     };
     match result {
         Ok(code) => code,

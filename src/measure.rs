@@ -1,9 +1,898 @@
-//! `repose measure` (placeholder until its issue lands).
+//! `repose measure <DIR | FILE...>`: the angle of repose of one heap from its views (issue 2).
+//!
+//! Thin glue over `repose_vision::pipeline`: collect and classify the inputs, load and
+//! measure every view in parallel (view k of n at azimuth k·180°/n), draw overlays, then
+//! print a table or one JSON object. Exit code 0: all views measured; 1: some failed;
+//! 2: none could be measured, or no input.
+use anyhow::{bail, Context, Result};
+use image::DynamicImage;
+use rayon::prelude::*;
+use repose_vision::overlay::draw_overlay;
+use repose_vision::pipeline::{self, MeasureOptions, Polarity};
+use repose_vision::plot::summary_plot;
+use repose_vision::result::{HeapMeasurement, ViewFailure, ViewMeasurement};
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-#[derive(clap::Args)]
-pub struct Args {}
+/// Options of `repose measure`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A folder of views (all its .png/.jpg/.jpeg/.tif/.tiff/.bmp images, in name order) or
+    /// the view images in azimuth order; view k of n is at azimuth k·180°/n
+    #[arg(required = true, value_name = "DIR | FILE")]
+    pub inputs: Vec<PathBuf>,
+    /// Diameter of the plate under the heap, mm: sets the scale and the triangle's base
+    #[arg(long, value_name = "MM", default_value_t = 120.0, value_parser = parse_positive)]
+    pub plate_diameter_mm: f64,
+    /// Scale in mm per pixel; overrides the scale taken from the plate width in the image
+    #[arg(long, value_name = "MM", value_parser = parse_positive)]
+    pub mm_per_px: Option<f64>,
+    /// Height band of the flank fits: fractions (0.2,0.8) or percent (20,80) of the heap height
+    #[arg(long, value_name = "LOW,HIGH", default_value = "0.2,0.8", value_parser = parse_band, allow_hyphen_values = true)]
+    pub band: (f64, f64),
+    /// Which is darker: auto (detect), dark (dark heap on light background) or light
+    #[arg(long, value_name = "auto|dark|light", default_value = "auto", value_parser = parse_polarity)]
+    pub polarity: Polarity,
+    /// Fixed grey threshold 0-255 (of the 8-bit grey image) instead of Otsu's
+    #[arg(long, value_name = "N")]
+    pub threshold: Option<u8>,
+    /// Image row of the plate top (pixels from the top, sub-pixel allowed), for images
+    /// where it cannot be found
+    #[arg(long, value_name = "ROW", value_parser = parse_non_negative)]
+    pub base_row: Option<f64>,
+    /// Write <stem>_overlay.png for every view and summary.png into this folder
+    #[arg(long, value_name = "DIR")]
+    pub overlay: Option<PathBuf>,
+    /// Print exactly one JSON object (views, failures, summary) on stdout instead of the table
+    #[arg(long)]
+    pub json: bool,
+    /// With --json: include each view's boundary points (column, row) in the output
+    #[arg(long, requires = "json")]
+    pub boundary: bool,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`repose measure` is not implemented yet")
+/// File name extensions (lower case) of the images a folder is searched for.
+pub const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "tif", "tiff", "bmp"];
+
+/// One command-line input after classification by [`collect_inputs`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Input {
+    /// A photo (or rendered view) of the heap: one view.
+    Image(PathBuf),
+    /// A LAMMPS/LIGGGHTS `dump` file (starts with `ITEM: TIMESTEP`): a simulated heap, to be
+    /// rendered into views. Hook for the dump reader: [`expand_input`] handles it.
+    Dump(PathBuf),
+}
+
+/// The result of collecting the inputs: the inputs in order, and notes for the user.
+#[derive(Debug, Default)]
+pub struct Collected {
+    pub inputs: Vec<Input>,
+    pub notes: Vec<String>,
+}
+
+/// Classifies every command-line argument, in order: a folder becomes its images in name
+/// order (our own `*_overlay.png` and `summary.png` are skipped, with a note); a file with
+/// an image extension is an image; another file that starts like a LAMMPS dump is a dump;
+/// anything else is tried as an image (the loader then says what is wrong with it).
+/// Errors: a path that does not exist, or a folder without images.
+pub fn collect_inputs(args: &[PathBuf]) -> Result<Collected> {
+    let mut out = Collected::default();
+    for arg in args {
+        let meta = std::fs::metadata(arg)
+            .with_context(|| format!("{}: no such file or folder", arg.display()))?;
+        if meta.is_dir() {
+            let (images, skipped) = list_images(arg)?;
+            for s in skipped {
+                out.notes.push(format!(
+                    "skipping {}: it looks like an output of `repose measure --overlay`",
+                    s.display()
+                ));
+            }
+            if images.is_empty() {
+                bail!(
+                    "no images in {} (looked for {})",
+                    arg.display(),
+                    IMAGE_EXTENSIONS.join(", ")
+                );
+            }
+            out.inputs.extend(images.into_iter().map(Input::Image));
+        } else {
+            out.inputs.push(classify_file(arg));
+        }
+    }
+    Ok(out)
+}
+
+/// Whether the file name ends in one of [`IMAGE_EXTENSIONS`] (any case).
+pub fn has_image_extension(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+        .unwrap_or(false)
+}
+
+/// Whether a file name is one `repose measure --overlay` writes.
+pub fn is_own_output(path: &Path) -> bool {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    name == SUMMARY_NAME || name.to_ascii_lowercase().ends_with("_overlay.png")
+}
+
+/// The images of a folder in name order, and the skipped own outputs.
+pub fn list_images(dir: &Path) -> Result<(Vec<PathBuf>, Vec<PathBuf>)> {
+    let entries = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read the folder {}", dir.display()))?;
+    let mut images = Vec::new();
+    let mut skipped = Vec::new();
+    for e in entries {
+        let e = e.with_context(|| format!("cannot read the folder {}", dir.display()))?;
+        let path = e.path();
+        if !path.is_file() || !has_image_extension(&path) {
+            continue;
+        }
+        if is_own_output(&path) {
+            skipped.push(path);
+        } else {
+            images.push(path);
+        }
+    }
+    images.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+    skipped.sort();
+    Ok((images, skipped))
+}
+
+/// Classifies one file argument (see [`collect_inputs`]).
+pub fn classify_file(path: &Path) -> Input {
+    if !has_image_extension(path) && looks_like_dump(path) {
+        Input::Dump(path.to_path_buf())
+    } else {
+        Input::Image(path.to_path_buf())
+    }
+}
+
+/// Whether the file starts (after white space) with `ITEM: TIMESTEP`, as LAMMPS and
+/// LIGGGHTS dump files do.
+pub fn looks_like_dump(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; 256];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .unwrap_or(0);
+    String::from_utf8_lossy(&head[..n])
+        .trim_start()
+        .starts_with("ITEM: TIMESTEP")
+}
+
+/// One view to measure: its name (as shown to the user) and where its image comes from.
+pub struct ViewSource {
+    pub name: String,
+    pub image: ViewImage,
+}
+
+/// Where a view's image comes from. Files are loaded only when the view is measured, so at
+/// most one image per thread is in memory.
+pub enum ViewImage {
+    /// an image file, loaded by the pipeline's loader
+    File(PathBuf),
+    /// an image already in memory (e.g. a view rendered from a dump)
+    #[allow(dead_code)] // for the dump hook of `expand_input`
+    Ready(DynamicImage),
+    /// no image: why
+    Failed(String),
+}
+
+impl ViewImage {
+    /// The image, or what is wrong with it.
+    pub fn load(self) -> Result<DynamicImage, String> {
+        match self {
+            ViewImage::File(p) => pipeline::load_image(&p).map_err(|e| e.to_string()),
+            ViewImage::Ready(img) => Ok(img),
+            ViewImage::Failed(e) => Err(e),
+        }
+    }
+}
+
+/// Turns one input into its view(s). An image is one view; a dump would be rendered into
+/// views (`ViewImage::Ready`) — not supported yet, so it becomes one failed view with advice.
+pub fn expand_input(input: &Input) -> Vec<ViewSource> {
+    match input {
+        Input::Image(p) => vec![ViewSource {
+            name: p.display().to_string(),
+            image: ViewImage::File(p.clone()),
+        }],
+        Input::Dump(p) => vec![ViewSource {
+            name: p.display().to_string(),
+            image: ViewImage::Failed(format!(
+                "this is a LAMMPS/LIGGGHTS dump; `repose measure` reads images only so far: \
+                 render it first (`repose render {} --out DIR`) and measure DIR",
+                p.display()
+            )),
+        }],
+    }
+}
+
+/// Name of the summary picture written into the overlay folder.
+pub const SUMMARY_NAME: &str = "summary.png";
+
+/// Overlay file names, one per view: `<stem>_overlay.png`; when two views share a stem
+/// (a.png and a.jpg, or the same name in two folders) the view number is prefixed.
+pub fn overlay_names(view_names: &[String]) -> Vec<String> {
+    let stem = |n: &String| {
+        Path::new(n)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "view".into())
+    };
+    let mut count: HashMap<String, usize> = HashMap::new();
+    for n in view_names {
+        *count.entry(stem(n)).or_default() += 1;
+    }
+    view_names
+        .iter()
+        .enumerate()
+        .map(|(k, n)| {
+            let s = stem(n);
+            if count[&s] > 1 {
+                format!("{:02}_{s}_overlay.png", k + 1)
+            } else {
+                format!("{s}_overlay.png")
+            }
+        })
+        .collect()
+}
+
+/// Parses `--band LOW,HIGH`: fractions of the heap height, or percent when a number exceeds 1.
+pub fn parse_band(s: &str) -> Result<(f64, f64), String> {
+    let bad = || {
+        format!(
+            "'{s}' is not a height band: give LOW,HIGH with 0 <= LOW < HIGH <= 1 \
+             as fractions (0.2,0.8) or percent (20,80)"
+        )
+    };
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let a: f64 = a.trim().parse().map_err(|_| bad())?;
+    let b: f64 = b.trim().parse().map_err(|_| bad())?;
+    if !(a.is_finite() && b.is_finite()) {
+        return Err(bad());
+    }
+    let (a, b) = if a > 1.0 || b > 1.0 {
+        (a / 100.0, b / 100.0)
+    } else {
+        (a, b)
+    };
+    if 0.0 <= a && a < b && b <= 1.0 {
+        Ok((a, b))
+    } else {
+        Err(bad())
+    }
+}
+
+/// Parses `--polarity`.
+pub fn parse_polarity(s: &str) -> Result<Polarity, String> {
+    s.parse::<Polarity>().map_err(|e| e.to_string())
+}
+
+/// Parses a finite number > 0.
+pub fn parse_positive(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a number greater than 0")),
+    }
+}
+
+/// Parses a finite number >= 0.
+pub fn parse_non_negative(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a number >= 0")),
+    }
+}
+
+/// The pipeline options of these arguments.
+#[allow(clippy::needless_update)] // robust to options added to the pipeline later
+pub fn options(args: &Args) -> MeasureOptions {
+    MeasureOptions {
+        plate_diameter_mm: args.plate_diameter_mm,
+        mm_per_px: args.mm_per_px,
+        band: args.band,
+        polarity: args.polarity,
+        threshold: args.threshold,
+        base_row: args.base_row,
+        keep_boundary: args.overlay.is_some() || args.boundary,
+        ..MeasureOptions::default()
+    }
+}
+
+/// What happened to one view.
+struct Outcome {
+    name: String,
+    size: Option<(u32, u32)>,
+    result: Result<ViewMeasurement, String>,
+    /// problems writing the overlay (the measurement itself stands)
+    write_error: Option<String>,
+}
+
+/// Measures one view and, if asked, writes its overlay; the image is dropped afterwards.
+fn process(
+    src: ViewSource,
+    azimuth_deg: f64,
+    opts: &MeasureOptions,
+    overlay: Option<&Path>,
+    forbidden: &HashSet<PathBuf>,
+) -> Outcome {
+    let name = src.name;
+    let img = match src.image.load() {
+        Ok(img) => img,
+        Err(e) => {
+            return Outcome {
+                name,
+                size: None,
+                result: Err(e),
+                write_error: None,
+            }
+        }
+    };
+    let size = Some((img.width(), img.height()));
+    let result = pipeline::measure_view(&img, &name, azimuth_deg, opts).map_err(|e| e.to_string());
+    let write_error = match (&result, overlay) {
+        (Ok(m), Some(path)) => write_png(&draw_overlay(&img, m), path, forbidden).err(),
+        _ => None,
+    };
+    Outcome {
+        name,
+        size,
+        result,
+        write_error,
+    }
+}
+
+/// Writes a PNG unless `path` is one of the inputs.
+fn write_png(
+    img: &image::RgbImage,
+    path: &Path,
+    forbidden: &HashSet<PathBuf>,
+) -> Result<(), String> {
+    if forbidden.contains(&absolute(path)) {
+        return Err(format!(
+            "not writing {}: it is one of the input images",
+            path.display()
+        ));
+    }
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// An absolute, symlink-resolved form of `p` where possible (for comparing paths).
+fn absolute(p: &Path) -> PathBuf {
+    std::fs::canonicalize(p).unwrap_or_else(|_| std::path::absolute(p).unwrap_or(p.to_path_buf()))
+}
+
+/// The most common image size (the first one seen wins ties).
+fn usual_size(sizes: &[Option<(u32, u32)>]) -> Option<(u32, u32)> {
+    let mut count: Vec<((u32, u32), usize)> = Vec::new();
+    for s in sizes.iter().flatten() {
+        match count.iter_mut().find(|(k, _)| k == s) {
+            Some((_, c)) => *c += 1,
+            None => count.push((*s, 1)),
+        }
+    }
+    let best = count.iter().map(|(_, c)| *c).max()?;
+    count.iter().find(|(_, c)| *c == best).map(|(k, _)| *k)
+}
+
+/// Everything measured, plus the messages for stderr, in view order.
+struct Report {
+    heap: HeapMeasurement,
+    messages: Vec<String>,
+    write_errors: usize,
+    total: usize,
+    /// every view's name, in view order (measured and failed)
+    names: Vec<String>,
+}
+
+/// Measures all views of `inputs` in parallel; deterministic whatever the thread count.
+fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
+    let opts = options(args);
+    let sources: Vec<ViewSource> = inputs.iter().flat_map(expand_input).collect();
+    let n = sources.len();
+    let names: Vec<String> = sources.iter().map(|s| s.name.clone()).collect();
+    let overlay_paths: Option<Vec<PathBuf>> = args.overlay.as_ref().map(|dir| {
+        overlay_names(&names)
+            .into_iter()
+            .map(|f| dir.join(f))
+            .collect()
+    });
+    let forbidden: HashSet<PathBuf> = inputs
+        .iter()
+        .map(|i| match i {
+            Input::Image(p) | Input::Dump(p) => absolute(p),
+        })
+        .collect();
+    let outcomes: Vec<Outcome> = sources
+        .into_par_iter()
+        .enumerate()
+        .map(|(k, src)| {
+            let az = k as f64 * 180.0 / n as f64;
+            let ov = overlay_paths.as_ref().map(|v| v[k].as_path());
+            process(src, az, &opts, ov, &forbidden)
+        })
+        .collect();
+
+    let usual = usual_size(&outcomes.iter().map(|o| o.size).collect::<Vec<_>>());
+    let mut messages = Vec::new();
+    let mut views = Vec::new();
+    let mut failures = Vec::new();
+    let mut write_errors = 0;
+    for o in outcomes {
+        match o.result {
+            Ok(mut m) => {
+                if let (Some(s), Some(u)) = (o.size, usual) {
+                    if s != u {
+                        m.warnings.push(format!(
+                            "image size {}×{} differs from the other views' {}×{}",
+                            s.0, s.1, u.0, u.1
+                        ));
+                    }
+                }
+                for w in &m.warnings {
+                    messages.push(format!("warning: {}: {w}", o.name));
+                }
+                if !args.boundary {
+                    m.boundary.clear();
+                }
+                views.push(m);
+            }
+            Err(error) => {
+                messages.push(format!("error: {}: {error}", o.name));
+                failures.push(ViewFailure {
+                    image: o.name,
+                    error,
+                });
+            }
+        }
+        if let Some(e) = o.write_error {
+            messages.push(format!("error: {e}"));
+            write_errors += 1;
+        }
+    }
+    let summary = pipeline::summarize(&views);
+    let heap = HeapMeasurement {
+        views,
+        failures,
+        summary,
+    };
+    if let Some(dir) = &args.overlay {
+        if !heap.views.is_empty() {
+            let path = dir.join(SUMMARY_NAME);
+            let res = if forbidden.contains(&absolute(&path)) {
+                Err(format!(
+                    "not writing {}: it is one of the input images",
+                    path.display()
+                ))
+            } else {
+                summary_plot(&heap, &path).map_err(|e| e.to_string())
+            };
+            if let Err(e) = res {
+                messages.push(format!("error: {e}"));
+                write_errors += 1;
+            }
+        }
+    }
+    Ok(Report {
+        heap,
+        messages,
+        write_errors,
+        total: n,
+        names,
+    })
+}
+
+/// The aligned table of the views and the summary, as printed without `--json`.
+pub fn format_table(heap: &HeapMeasurement, view_names: &[String]) -> String {
+    use std::fmt::Write;
+    let short = |n: &str| {
+        Path::new(n)
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| n.to_string())
+    };
+    let iw = view_names
+        .iter()
+        .map(|n| short(n).chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(5);
+    let n = view_names.len();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:>4}  {:<iw$}  {:>8}  {:>7}  {:>7}  {:>10}  {:>8}  {:>9}",
+        "view", "image", "azimuth", "left", "right", "regression", "triangle", "height mm"
+    );
+    // views keep the input order, so walk them alongside the names
+    let mut measured = heap.views.iter().peekable();
+    for (k, name) in view_names.iter().enumerate() {
+        let az = format!("{:.1}°", k as f64 * 180.0 / n as f64);
+        let img = short(name);
+        let view = measured.next_if(|v| &v.image == name);
+        match view {
+            Some(v) => {
+                let _ = writeln!(
+                    s,
+                    "{:>4}  {:<iw$}  {:>8}  {:>7}  {:>7}  {:>10}  {:>8}  {:>9.2}",
+                    k + 1,
+                    img,
+                    format!("{:.1}°", v.azimuth_deg),
+                    format!("{:.2}°", v.regression_deg.left),
+                    format!("{:.2}°", v.regression_deg.right),
+                    format!("{:.2}°", v.regression_deg.mean),
+                    format!("{:.2}°", v.triangle_deg),
+                    v.height_mm
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "{:>4}  {:<iw$}  {:>8}  not measured (see the error above)",
+                    k + 1,
+                    img,
+                    az
+                );
+            }
+        }
+    }
+    match &heap.summary {
+        Some(sm) => {
+            let _ = writeln!(
+                s,
+                "\nsummary over {} of {} views (mean ± sample std):",
+                sm.views, n
+            );
+            let _ = writeln!(
+                s,
+                "  regression  {:.2}° ± {:.2}°\n  triangle    {:.2}° ± {:.2}°\n  height      {:.1} ± {:.1} mm",
+                sm.regression_deg.mean,
+                sm.regression_deg.std,
+                sm.triangle_deg.mean,
+                sm.triangle_deg.std,
+                sm.height_mm.mean,
+                sm.height_mm.std
+            );
+        }
+        None => {
+            let _ = writeln!(s, "\nno view could be measured");
+        }
+    }
+    s
+}
+
+/// The exit code for `measured` of `total` views and `write_errors` failed picture writes.
+pub fn exit_code(measured: usize, total: usize, write_errors: usize) -> u8 {
+    if measured == 0 {
+        2
+    } else if measured < total || write_errors > 0 {
+        1
+    } else {
+        0
+    }
+}
+
+/// Prints an input error: on stderr, and with `--json` also as the one JSON object.
+fn input_error(e: &anyhow::Error, args: &Args) -> Result<ExitCode> {
+    eprintln!("error: {e:#}");
+    if args.json {
+        let heap = HeapMeasurement {
+            views: vec![],
+            failures: vec![ViewFailure {
+                image: args
+                    .inputs
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                error: format!("{e:#}"),
+            }],
+            summary: None,
+        };
+        println!("{}", serde_json::to_string_pretty(&heap)?);
+    }
+    Ok(ExitCode::from(2))
+}
+
+/// `repose measure`.
+pub fn run(args: Args) -> Result<ExitCode> {
+    let collected = match collect_inputs(&args.inputs) {
+        Ok(c) => c,
+        Err(e) => return input_error(&e, &args),
+    };
+    for note in &collected.notes {
+        eprintln!("note: {note}");
+    }
+    if let Some(dir) = &args.overlay {
+        if let Err(e) = std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the overlay folder {}", dir.display()))
+        {
+            return input_error(&e, &args);
+        }
+    }
+    let report = measure_all(&collected.inputs, &args)?;
+    for m in &report.messages {
+        eprintln!("{m}");
+    }
+    let heap = &report.heap;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(heap)?);
+    } else {
+        print!("{}", format_table(heap, &report.names));
+    }
+    let measured = heap.views.len();
+    if measured == 0 {
+        eprintln!(
+            "error: none of the {} views could be measured",
+            report.total
+        );
+    } else if measured < report.total {
+        eprintln!(
+            "warning: {} of {} views could not be measured; the summary is over the {measured} that were",
+            report.total - measured,
+            report.total
+        );
+    }
+    if let Some(dir) = &args.overlay {
+        if measured > 0 {
+            eprintln!("overlays written to {}", dir.display());
+        }
+    }
+    Ok(ExitCode::from(exit_code(
+        measured,
+        report.total,
+        report.write_errors,
+    )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use repose_vision::result::{FlankAngles, Line, MeanStd, Summary};
+
+    #[test]
+    fn band_accepts_fractions_and_percent_and_refuses_the_rest() {
+        assert_eq!(parse_band("0.2,0.8"), Ok((0.2, 0.8)));
+        assert_eq!(parse_band("20,80"), Ok((0.2, 0.8)));
+        assert_eq!(parse_band(" 0 , 100 "), Ok((0.0, 1.0)));
+        assert_eq!(parse_band("0,1"), Ok((0.0, 1.0)));
+        assert_eq!(parse_band("0.5,60"), Ok((0.005, 0.6)));
+        for bad in [
+            "0.8,0.2",
+            "0.5,0.5",
+            "-0.1,0.5",
+            "20,180",
+            "0.2",
+            "a,b",
+            "nan,1",
+            "0.2,0.8,0.9",
+        ] {
+            let e = parse_band(bad).unwrap_err();
+            assert!(e.contains(bad) && e.contains("LOW,HIGH"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn numbers_must_be_positive_and_finite() {
+        assert_eq!(parse_positive("120"), Ok(120.0));
+        for bad in ["0", "-3", "inf", "NaN", "x"] {
+            assert!(parse_positive(bad).is_err(), "{bad}");
+        }
+        assert_eq!(parse_non_negative("0"), Ok(0.0));
+        assert!(parse_non_negative("-0.5").is_err());
+        assert!(parse_polarity("dark").is_ok());
+        assert!(parse_polarity("grey").unwrap_err().contains("grey"));
+    }
+
+    #[test]
+    fn folders_give_their_images_in_name_order_and_skip_own_outputs() {
+        let dir = tempfile::tempdir().unwrap();
+        for n in [
+            "b.PNG",
+            "a.jpg",
+            "c.tiff",
+            "notes.txt",
+            "a_overlay.png",
+            "summary.png",
+            "d.Bmp",
+        ] {
+            std::fs::write(dir.path().join(n), b"x").unwrap();
+        }
+        std::fs::create_dir(dir.path().join("sub.png")).unwrap();
+        let c = collect_inputs(&[dir.path().to_path_buf()]).unwrap();
+        let names: Vec<String> = c
+            .inputs
+            .iter()
+            .map(|i| match i {
+                Input::Image(p) => p.file_name().unwrap().to_string_lossy().into_owned(),
+                Input::Dump(_) => panic!("no dumps here"),
+            })
+            .collect();
+        assert_eq!(names, ["a.jpg", "b.PNG", "c.tiff", "d.Bmp"]);
+        assert_eq!(c.notes.len(), 2);
+        assert!(c.notes[0].contains("a_overlay.png"));
+    }
+
+    #[test]
+    fn empty_folders_and_missing_paths_are_errors_naming_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = collect_inputs(&[dir.path().to_path_buf()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("no images in ") && e.contains(&dir.path().display().to_string()));
+        let missing = dir.path().join("gone.png");
+        let e = format!(
+            "{:#}",
+            collect_inputs(std::slice::from_ref(&missing)).unwrap_err()
+        );
+        assert!(e.contains("gone.png") && e.contains("no such file"), "{e}");
+    }
+
+    #[test]
+    fn files_are_classified_by_extension_then_content() {
+        let dir = tempfile::tempdir().unwrap();
+        let dump = dir.path().join("heap.dump");
+        std::fs::write(&dump, "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ATOMS\n0\n").unwrap();
+        let other = dir.path().join("photo.raw");
+        std::fs::write(&other, [0u8, 1, 2]).unwrap();
+        // an image extension wins even if the content looks like a dump
+        let named_png = dir.path().join("x.png");
+        std::fs::write(&named_png, "ITEM: TIMESTEP\n").unwrap();
+        let c = collect_inputs(&[dump.clone(), other.clone(), named_png.clone()]).unwrap();
+        assert_eq!(
+            c.inputs,
+            [
+                Input::Dump(dump.clone()),
+                Input::Image(other),
+                Input::Image(named_png)
+            ]
+        );
+        let v = expand_input(&Input::Dump(dump)).pop().unwrap();
+        assert!(v.image.load().unwrap_err().contains("dump"));
+    }
+
+    #[test]
+    fn a_view_in_memory_is_measured_and_its_overlay_written() {
+        let (img, truth) = repose_vision::synth::generate(&repose_vision::synth::SynthParams {
+            width: 700,
+            height: 500,
+            px_per_mm: 5.0,
+            plate_center_x: 350.2,
+            base_row: 360.3,
+            ..Default::default()
+        });
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("v_overlay.png");
+        let input = dir.path().join("input.png");
+        img.save(&input).unwrap();
+        let src = ViewSource {
+            name: "rendered_0".into(),
+            image: ViewImage::Ready(img),
+        };
+        let opts = MeasureOptions::default();
+        let o = process(src, 0.0, &opts, Some(&path), &HashSet::new());
+        let m = o.result.unwrap();
+        assert!((m.regression_deg.mean - truth.regression_mean_deg).abs() < 1.0);
+        assert_eq!(o.size, Some((700, 500)));
+        assert!(o.write_error.is_none());
+        assert_eq!(image::open(&path).unwrap().width(), 700);
+        // an input path is never written over, even when asked to
+        let forbidden: HashSet<PathBuf> = [absolute(&input)].into();
+        let src = ViewSource {
+            name: "input.png".into(),
+            image: ViewImage::File(input.clone()),
+        };
+        let before = std::fs::read(&input).unwrap();
+        let o = process(src, 0.0, &opts, Some(&input), &forbidden);
+        assert!(o.result.is_ok());
+        assert!(o.write_error.unwrap().contains("one of the input images"));
+        let path = input;
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+    }
+
+    #[test]
+    fn overlay_names_are_unique() {
+        let names: Vec<String> = ["d/v0.png", "d/v1.jpg", "e/v1.png", "x"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        assert_eq!(
+            overlay_names(&names),
+            [
+                "v0_overlay.png",
+                "02_v1_overlay.png",
+                "03_v1_overlay.png",
+                "x_overlay.png"
+            ]
+        );
+    }
+
+    #[test]
+    fn exit_codes() {
+        assert_eq!(exit_code(8, 8, 0), 0);
+        assert_eq!(exit_code(7, 8, 0), 1);
+        assert_eq!(exit_code(8, 8, 1), 1);
+        assert_eq!(exit_code(0, 8, 0), 2);
+        assert_eq!(exit_code(0, 0, 0), 2);
+    }
+
+    #[test]
+    fn usual_size_is_the_most_common_one() {
+        let s = [Some((10, 5)), None, Some((12, 5)), Some((12, 5))];
+        assert_eq!(usual_size(&s), Some((12, 5)));
+        assert_eq!(usual_size(&[Some((1, 1)), Some((2, 2))]), Some((1, 1)));
+        assert_eq!(usual_size(&[None]), None);
+    }
+
+    fn view(name: &str, az: f64) -> ViewMeasurement {
+        let line = Line {
+            slope: 0.7,
+            intercept: 0.0,
+            x_min: 0.0,
+            x_max: 1.0,
+            n_points: 2,
+            rms_px: 0.0,
+        };
+        ViewMeasurement {
+            image: name.into(),
+            azimuth_deg: az,
+            regression_deg: FlankAngles {
+                left: 36.123,
+                right: 34.0,
+                mean: 35.0615,
+            },
+            triangle_deg: 33.5,
+            height_mm: 40.25,
+            base_mm: 120.0,
+            mm_per_px: 0.1,
+            base_row: 1.0,
+            plate_left: 0.0,
+            plate_right: 1.0,
+            area_mm2: 1.0,
+            left_fit: line.clone(),
+            right_fit: line,
+            boundary: vec![],
+            warnings: vec![],
+        }
+    }
+
+    #[test]
+    fn table_rows_follow_the_views_including_failed_ones() {
+        let ms = |m| MeanStd { mean: m, std: 0.5 };
+        let heap = HeapMeasurement {
+            views: vec![view("d/a.png", 0.0), view("d/c.png", 120.0)],
+            failures: vec![ViewFailure {
+                image: "d/b.png".into(),
+                error: "broken".into(),
+            }],
+            summary: Some(Summary {
+                views: 2,
+                regression_deg: ms(35.0615),
+                triangle_deg: ms(33.5),
+                height_mm: ms(40.25),
+            }),
+        };
+        let names: Vec<String> = ["d/a.png", "d/b.png", "d/c.png"].map(String::from).to_vec();
+        let t = format_table(&heap, &names);
+        let lines: Vec<&str> = t.lines().collect();
+        assert!(lines[0].starts_with("view  image"));
+        assert!(
+            lines[1].contains("a.png") && lines[1].contains("36.12°") && lines[1].contains("40.25")
+        );
+        assert!(
+            lines[2].contains("b.png")
+                && lines[2].contains("60.0°")
+                && lines[2].contains("not measured")
+        );
+        assert!(lines[3].contains("c.png") && lines[3].contains("120.0°"));
+        assert_eq!(lines[1].chars().count(), lines[0].chars().count());
+        assert!(t.contains("summary over 2 of 3 views"));
+        assert!(t.contains("regression  35.06° ± 0.50°"));
+    }
 }

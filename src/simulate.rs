@@ -1,9 +1,444 @@
-//! `repose simulate` (placeholder until its issue lands).
+//! `repose simulate`: run the simulated cylinder-lift test of a case file (issue 3).
+//!
+//! `repose simulate --config FILE [--set key=value ...] --out DIR [--force] [--overwrite] [--threads N]`
+//! `repose simulate --resume DIR [--threads N]`
+//!
+//! Everything is written into `DIR/.partial/` while the run goes on (case.toml at once, then
+//! ParaView snapshots and checkpoints at their intervals); when the test is done heap.dump,
+//! run.json and the last snapshot are written there and the results are moved into DIR, each
+//! file replacing its predecessor atomically and run.json last. An interrupted run (even by
+//! SIGKILL) continues from its last checkpoint with `--resume DIR`, to the same heap bit for bit.
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use repose_dem::case::Case;
+use repose_dem::checkpoint;
+use repose_dem::scenario::{Control, Outcome, Phase, Scenario};
+use repose_dem::vtk::{Snapshot, VtkSeries};
+use serde::{Deserialize, Serialize};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
 
-#[derive(clap::Args)]
-pub struct Args {}
+/// Options of `repose simulate`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The case file (TOML; see examples/*.toml for every key, its unit and default)
+    #[arg(long, value_name = "FILE", required_unless_present = "resume", conflicts_with = "resume")]
+    pub config: Option<PathBuf>,
+    /// Override a case value, e.g. --set friction.mu_s=0.5 (repeatable; dotted keys)
+    #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
+    pub set: Vec<String>,
+    /// Output folder (created; refused if it holds an earlier run, unless --overwrite)
+    #[arg(long, value_name = "DIR", required_unless_present = "resume", conflicts_with = "resume")]
+    pub out: Option<PathBuf>,
+    /// Continue the interrupted run in this output folder from its last checkpoint
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Accept a time step above 0.5 T_R
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
+    /// Replace the results of an earlier run in --out (only once the new run has finished)
+    #[arg(long, conflicts_with = "resume")]
+    pub overwrite: bool,
+    /// Worker threads (default: all cores); the result does not depend on it
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub threads: Option<u32>,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`repose simulate` is not implemented yet")
+/// Name of the work folder inside the output folder.
+const PARTIAL: &str = ".partial";
+/// Files and folders a run writes; their presence marks an earlier run.
+const RESULTS: &[&str] = &["case.toml", "run.json", "heap.dump", "vtk", checkpoint::FILE_NAME];
+
+/// Output bookkeeping that must survive a resume (part of the checkpoint).
+#[derive(Serialize, Deserialize, Clone, Debug)]
+struct OutputState {
+    vtk: VtkSeries,
+    next_vtk_s: f64,
+    next_checkpoint_s: f64,
+    /// Σ particles × steps, for the particle-steps rate.
+    particle_steps: f64,
+    /// Wall time of the fill (placement and setup), s.
+    fill_wall_s: f64,
+}
+
+/// The checkpoint payload (borrowed for writing).
+#[derive(Serialize)]
+struct StateRef<'a> {
+    scenario: &'a Scenario,
+    output: &'a OutputState,
+}
+
+/// The checkpoint payload (owned for reading; same field order as [`StateRef`]).
+#[derive(Deserialize)]
+struct State {
+    scenario: Scenario,
+    output: OutputState,
+}
+
+/// Runs `repose simulate`.
+pub fn run(args: Args) -> Result<ExitCode> {
+    let threads = args.threads.map(|n| n as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("cannot start the worker threads")?;
+    pool.install(|| match &args.resume {
+        Some(dir) => resume(dir, threads),
+        None => start(&args, threads),
+    })
+}
+
+/// A fresh run.
+fn start(args: &Args, threads: usize) -> Result<ExitCode> {
+    let (config, out) = (args.config.as_ref().expect("clap requires --config"), args.out.as_ref().expect("clap requires --out"));
+    let case = Case::load(config, &args.set, args.force)?;
+    prepare_out_dir(out, args.overwrite)?;
+    let work = out.join(PARTIAL);
+    std::fs::create_dir_all(&work).with_context(|| format!("{}: cannot create the work folder", work.display()))?;
+    write_atomic(&work.join("case.toml"), case.to_toml().as_bytes())?;
+    let t0 = Instant::now();
+    let scenario = Scenario::new(case)?;
+    let output = OutputState {
+        vtk: VtkSeries::new("heap"),
+        next_vtk_s: 0.0,
+        next_checkpoint_s: scenario.case.output.checkpoint_interval_s,
+        particle_steps: 0.0,
+        fill_wall_s: t0.elapsed().as_secs_f64(),
+    };
+    eprintln!(
+        "repose simulate: {} grains filled in a {:.1} mm column, dt = {:.3e} s, {threads} thread(s), writing to {}",
+        scenario.particles_initial,
+        scenario.column_top_m * 1e3,
+        scenario.sim.params.dt,
+        out.display()
+    );
+    let mut state = State { scenario, output };
+    write_vtk_if_due(&work, &mut state.scenario, &mut state.output, true)?;
+    checkpoint::save(&work, &StateRef { scenario: &state.scenario, output: &state.output })?;
+    drive(out, state, threads)
+}
+
+/// Continues an interrupted run.
+fn resume(dir: &Path, threads: usize) -> Result<ExitCode> {
+    let work = dir.join(PARTIAL);
+    if !checkpoint::path_in(&work).exists() {
+        if dir.join("run.json").exists() {
+            bail!("{}: this run is complete (run.json exists); nothing to resume", dir.display());
+        }
+        bail!("{}: no interrupted run to resume (no {}/{})", dir.display(), PARTIAL, checkpoint::FILE_NAME);
+    }
+    let state: State = checkpoint::resume(&work)?;
+    eprintln!(
+        "repose simulate: resuming {} at t = {:.4} s (phase {}), {threads} thread(s)",
+        dir.display(),
+        state.scenario.sim.time,
+        state.scenario.phase.name()
+    );
+    drive(dir, state, threads)
+}
+
+/// Runs the scenario to the end with progress, snapshots and checkpoints, then publishes.
+fn drive(out: &Path, mut state: State, threads: usize) -> Result<ExitCode> {
+    let work = out.join(PARTIAL);
+    let mut progress = Progress::new(&state.scenario);
+    let mut failure: Option<anyhow::Error> = None;
+    let mut warned_fill = state.scenario.fill.is_some();
+    let State { scenario, output } = &mut state;
+    let outcome = {
+        let output = &mut *output;
+        scenario.advance(|s| {
+            output.particle_steps += (s.sim.particles.len() as u64 * s.chunk_steps()) as f64;
+            if !warned_fill {
+                if let Some(fill) = &s.fill {
+                    warned_fill = true;
+                    progress.println(&format!(
+                        "settled: fill height {:.1} mm (top grain {:.1} mm), {}",
+                        fill.fill_height_m * 1e3,
+                        fill.fill_top_m * 1e3,
+                        if s.phases[0].reached_rest { "at rest" } else { "settle.max_s reached before rest" }
+                    ));
+                    if let Some(w) = fill.warning() {
+                        progress.println(&format!("warning: {w}"));
+                    }
+                }
+            }
+            progress.update(s);
+            if let Err(e) = observe(&work, s, output, &mut progress) {
+                failure = Some(e);
+                return Control::Stop;
+            }
+            Control::Continue
+        })
+    };
+    progress.finish();
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    match outcome? {
+        Outcome::Stopped => bail!("the run stopped before the end"),
+        Outcome::Done => {}
+    }
+    finish(out, scenario, output, threads)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The observer's output duties after a chunk: ParaView snapshot and checkpoint when due.
+fn observe(work: &Path, s: &Scenario, output: &mut OutputState, progress: &mut Progress) -> Result<()> {
+    let o = &s.case.output;
+    let eps = 0.5 * s.sim.params.dt;
+    if o.vtk_interval_s > 0.0 && s.sim.time + eps >= output.next_vtk_s && s.phase != Phase::Done {
+        write_snapshot(work, s, output)?;
+        while output.next_vtk_s <= s.sim.time + eps {
+            output.next_vtk_s += o.vtk_interval_s;
+        }
+    }
+    if o.checkpoint_interval_s > 0.0 && s.sim.time + eps >= output.next_checkpoint_s && s.phase != Phase::Done {
+        while output.next_checkpoint_s <= s.sim.time + eps {
+            output.next_checkpoint_s += o.checkpoint_interval_s;
+        }
+        let path = checkpoint::save(work, &StateRef { scenario: s, output })?;
+        progress.note_checkpoint(s, &path);
+    }
+    Ok(())
+}
+
+/// Writes the first snapshot when due (at t = 0 for a fresh run).
+fn write_vtk_if_due(work: &Path, s: &mut Scenario, output: &mut OutputState, first: bool) -> Result<()> {
+    let interval = s.case.output.vtk_interval_s;
+    if interval > 0.0 && first {
+        write_snapshot(work, s, output)?;
+        output.next_vtk_s = interval;
+    }
+    Ok(())
+}
+
+/// One ParaView snapshot of all grains into work/vtk.
+fn write_snapshot(work: &Path, s: &Scenario, output: &mut OutputState) -> Result<()> {
+    let p = &s.sim.particles;
+    let snap = Snapshot { x: &p.x, v: &p.v, radius: &p.radius, id: &p.id };
+    output.vtk.add(&work.join("vtk"), s.sim.time, &snap)?;
+    Ok(())
+}
+
+/// Final files into the work folder, then publish them into the output folder.
+fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) -> Result<()> {
+    let work = out.join(PARTIAL);
+    if s.case.output.vtk_interval_s > 0.0 {
+        write_snapshot(&work, s, output)?;
+    }
+    let atoms = s.heap_atoms();
+    repose_dem::dump::write_atoms(&work.join("heap.dump"), s.sim.step_count, &atoms)?;
+    checkpoint::save(&work, &StateRef { scenario: s, output })?;
+    let json = run_json(s, output, threads);
+    write_atomic(&work.join("run.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    publish(&work, out)?;
+    let r = s.report();
+    eprintln!(
+        "done: {} of {} grains on the plate ({} fell off), heap height {:.1} mm, {:.3} s simulated in {} steps, {:.1} s wall, {:.2e} particle-steps/s",
+        r.particles_on_plate,
+        r.particles_initial,
+        r.fell_off,
+        r.heap_height_mm,
+        s.sim.time,
+        s.sim.step_count,
+        json["wall_s"].as_f64().unwrap_or(0.0),
+        json["particle_steps_per_s"].as_f64().unwrap_or(0.0)
+    );
+    println!("{}", out.join("run.json").display());
+    Ok(())
+}
+
+/// The run summary written to run.json.
+fn run_json(s: &Scenario, output: &OutputState, threads: usize) -> serde_json::Value {
+    let r = s.report();
+    let phase_wall: f64 = s.phases.iter().map(|p| p.wall_s).sum();
+    let wall_s = phase_wall + output.fill_wall_s;
+    let fill = s.fill.clone().unwrap_or_else(|| s.fill_report());
+    let phases: Vec<serde_json::Value> = s
+        .phases
+        .iter()
+        .map(|p| {
+            serde_json::json!({
+                "phase": p.phase.name(), "start_s": p.start_s, "end_s": p.end_s, "steps": p.steps,
+                "wall_s": p.wall_s, "reached_rest": p.reached_rest,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "repose_version": env!("CARGO_PKG_VERSION"),
+        "case": s.case.name,
+        "seed": s.case.numerics.seed,
+        "particles_initial": r.particles_initial,
+        "particles_on_plate": r.particles_on_plate,
+        "fell_off": r.fell_off,
+        "removed_below_plate": r.removed,
+        "steps": s.sim.step_count,
+        "dt_s": s.sim.params.dt,
+        "rayleigh_time_s": s.case.rayleigh_time(),
+        "simulated_s": s.sim.time,
+        "wall_s": wall_s,
+        "fill_wall_s": output.fill_wall_s,
+        "particle_steps_per_s": if phase_wall > 0.0 { output.particle_steps / phase_wall } else { 0.0 },
+        "heap_height_mm": r.heap_height_mm,
+        "mean_speed_m_s": r.mean_speed_m_s,
+        "ke_per_particle_j": r.ke_per_particle_j,
+        "threads": threads,
+        "settled_fill_height_mm": fill.fill_height_m * 1e3,
+        "settled_fill_top_mm": fill.fill_top_m * 1e3,
+        "poured_column_top_mm": fill.column_top_m * 1e3,
+        "grains_above_rim": fill.above_rim,
+        "fill_warning": fill.warning(),
+        "settled": s.phases.first().is_some_and(|p| p.reached_rest),
+        "at_rest": s.phases.last().is_some_and(|p| p.reached_rest),
+        "phases": phases,
+    })
+}
+
+/// Refuses an output folder that holds an earlier run unless `overwrite`; clears a stale work folder.
+fn prepare_out_dir(out: &Path, overwrite: bool) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        bail!("{}: the output path exists and is not a folder", out.display());
+    }
+    let earlier: Vec<&str> = RESULTS.iter().copied().chain([PARTIAL]).filter(|n| out.join(n).exists()).collect();
+    if !earlier.is_empty() && !overwrite {
+        bail!(
+            "{}: holds an earlier run ({}); use --overwrite to replace it (it is replaced only when the new run finishes), or --resume {} to continue an interrupted one",
+            out.display(),
+            earlier.join(", "),
+            out.display()
+        );
+    }
+    let work = out.join(PARTIAL);
+    if work.exists() {
+        std::fs::remove_dir_all(&work).with_context(|| format!("{}: cannot remove the old work folder", work.display()))?;
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+    Ok(())
+}
+
+/// Moves the finished results from `work` into `out`: each file replaces its predecessor by an
+/// atomic rename, the vtk folder is swapped, run.json goes last; then `work` is removed.
+fn publish(work: &Path, out: &Path) -> Result<()> {
+    let ctx = |p: &Path| format!("{}: cannot move the result into place", p.display());
+    for name in RESULTS.iter().filter(|n| **n != "run.json") {
+        let (src, dst) = (work.join(name), out.join(name));
+        if src.is_dir() {
+            let old = out.join(format!(".old-{name}"));
+            if old.exists() {
+                std::fs::remove_dir_all(&old).with_context(|| ctx(&old))?;
+            }
+            if dst.exists() {
+                std::fs::rename(&dst, &old).with_context(|| ctx(&dst))?;
+            }
+            std::fs::rename(&src, &dst).with_context(|| ctx(&dst))?;
+            if old.exists() {
+                std::fs::remove_dir_all(&old).with_context(|| ctx(&old))?;
+            }
+        } else if src.exists() {
+            std::fs::rename(&src, &dst).with_context(|| ctx(&dst))?;
+        } else if dst.is_dir() {
+            std::fs::remove_dir_all(&dst).with_context(|| ctx(&dst))?;
+        } else if dst.exists() {
+            std::fs::remove_file(&dst).with_context(|| ctx(&dst))?;
+        }
+    }
+    let dst = out.join("run.json");
+    std::fs::rename(work.join("run.json"), &dst).with_context(|| ctx(&dst))?;
+    std::fs::remove_dir_all(work).with_context(|| format!("{}: cannot remove the work folder", work.display()))?;
+    Ok(())
+}
+
+/// Writes a file via a temporary sibling and a rename.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// Progress display: an indicatif bar on a terminal, plain lines (every few seconds and at phase
+/// changes and checkpoints) otherwise. All on stderr.
+struct Progress {
+    bar: Option<ProgressBar>,
+    started: Instant,
+    last_line: Instant,
+    last_phase: Phase,
+    last_step: u64,
+    last_wall: Instant,
+    steps_per_s: f64,
+}
+
+impl Progress {
+    fn new(s: &Scenario) -> Progress {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = ProgressBar::with_draw_target(Some(budget_ms(s)), ProgressDrawTarget::stderr());
+            bar.set_style(
+                ProgressStyle::with_template("{spinner} [{bar:30}] {msg} (elapsed {elapsed}, ETA ≤ {eta})")
+                    .expect("valid template")
+                    .progress_chars("=> "),
+            );
+            bar
+        });
+        let now = Instant::now();
+        Progress { bar, started: now, last_line: now, last_phase: s.phase, last_step: s.sim.step_count, last_wall: now, steps_per_s: 0.0 }
+    }
+
+    fn message(&self, s: &Scenario) -> String {
+        format!(
+            "{:<11} t = {:.3} s  KE {:.2e} J/grain  {} grains  {:.0} steps/s",
+            s.phase.name(),
+            s.sim.time,
+            s.ke_per_particle(),
+            s.sim.particles.len(),
+            self.steps_per_s
+        )
+    }
+
+    fn update(&mut self, s: &Scenario) {
+        let now = Instant::now();
+        let dt = now.duration_since(self.last_wall).as_secs_f64();
+        if dt > 0.5 {
+            self.steps_per_s = (s.sim.step_count - self.last_step) as f64 / dt;
+            self.last_step = s.sim.step_count;
+            self.last_wall = now;
+        }
+        let phase_changed = s.phase != self.last_phase;
+        self.last_phase = s.phase;
+        match &self.bar {
+            Some(bar) => {
+                bar.set_length(budget_ms(s));
+                bar.set_position((s.sim.time * 1e3) as u64);
+                bar.set_message(self.message(s));
+            }
+            None => {
+                if phase_changed || now.duration_since(self.last_line).as_secs_f64() > 5.0 {
+                    self.last_line = now;
+                    eprintln!("{} (wall {:.1} s)", self.message(s), self.started.elapsed().as_secs_f64());
+                }
+            }
+        }
+    }
+
+    fn println(&self, line: &str) {
+        match &self.bar {
+            Some(bar) => bar.println(line),
+            None => eprintln!("{line}"),
+        }
+    }
+
+    fn note_checkpoint(&self, s: &Scenario, path: &Path) {
+        if self.bar.is_none() {
+            eprintln!("checkpoint: t = {:.4} s, step {} -> {}", s.sim.time, s.sim.step_count, path.display());
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// Upper bound of the simulated duration in ms (progress bar length).
+fn budget_ms(s: &Scenario) -> u64 {
+    (s.time_budget() * 1e3).ceil().max(1.0) as u64
 }

@@ -2,4 +2,19 @@
 //!
 //! Plain functions over image types, one concern per module. This crate does not know
 //! about DEM: simulated heaps come in as spheres (`render`) or as images.
+pub mod binarize;
+pub mod boundary;
+pub mod error;
+pub mod fit;
+pub mod image_io;
+pub mod overlay;
+pub mod pipeline;
+pub mod plot;
+pub mod plate;
+pub mod render;
 pub mod result;
+pub mod stats;
+pub mod synth;
+
+pub use error::MeasureError;
+pub use pipeline::{load_image, measure_view, measure_views, summarize, MeasureOptions, Polarity};

@@ -1,0 +1,622 @@
+//! The case file of a simulated cylinder-lift test (TOML), with every parameter documented and
+//! defaulted from SPEC.md §1–4. All quantities are SI (m, s, kg, Pa, J).
+//!
+//! Loading: [`Case::load`] reads the file, applies `--set key=value` overrides (dotted keys on the
+//! TOML table), deserialises (unknown keys are errors), resolves defaults that depend on other
+//! values (the time step, wall friction) and validates every value against its allowed range.
+//! [`Case::to_toml`] writes the fully resolved case, which reloads to an identical `Case`.
+use crate::psd::SizeDistribution;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A problem with a case file; every variant names the file (or the `--set` argument).
+#[derive(thiserror::Error, Debug)]
+pub enum CaseError {
+    /// The file could not be read.
+    #[error("{path}: cannot read the case file: {source}")]
+    Io {
+        /// The case file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// Malformed TOML or an unknown / mistyped key (line and column when known).
+    #[error("{origin}: {message}")]
+    Parse {
+        /// File name, with `:line:column` when the parser located the problem.
+        origin: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A `--set key=value` argument that cannot be applied.
+    #[error("--set {arg}: {message}")]
+    Set {
+        /// The argument as given.
+        arg: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A value outside its allowed range.
+    #[error("{origin}: `{key}` {message}")]
+    Invalid {
+        /// The case file (or "case").
+        origin: String,
+        /// Dotted key, e.g. `friction.mu_s`.
+        key: String,
+        /// The value and the allowed range.
+        message: String,
+    },
+}
+
+/// Rolling-resistance model (SPEC §2).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Rolling {
+    /// No rolling resistance.
+    None,
+    /// Constant directional torque (the source article's model; chatters in static heaps).
+    Cdt,
+    /// Elastic–plastic spring–dashpot (Ai et al. 2011 model C; holds static heaps still).
+    Epsd,
+}
+
+/// How the cylinder is removed (SPEC §4 step 2).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum LiftMode {
+    /// The cylinder wall disappears at once (default).
+    Instant,
+    /// The cylinder moves up at `lift.speed` until its lower edge clears the bed.
+    Speed,
+}
+
+/// Grain material (also the walls' material). `[material]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MaterialCase {
+    /// True density, kg/m³. Default 2120 (petroleum coke). Range > 0.
+    pub density: f64,
+    /// Young's modulus (effective, reduced for DEM), Pa. Default 5·10⁶. Range > 0.
+    pub youngs_modulus: f64,
+    /// Poisson's ratio. Default 0.3. Range [0, 0.5).
+    pub poisson_ratio: f64,
+}
+
+impl Default for MaterialCase {
+    fn default() -> Self {
+        MaterialCase { density: 2120.0, youngs_modulus: 5.0e6, poisson_ratio: 0.3 }
+    }
+}
+
+/// Contact model options. `[contact]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactCase {
+    /// Coefficient of restitution e (grain–grain). Default 0.1. Range (0, 1].
+    pub restitution: f64,
+    /// Rolling-resistance model: "cdt" (default, as the source article), "epsd" or "none".
+    pub rolling: Rolling,
+    /// Viscous rolling damping ratio ηr of the epsd model. Default 0.3. Range ≥ 0.
+    pub eta_r: f64,
+    /// Clamp the normal force to be non-attractive (LIGGGHTS `limitForce on`). Default false.
+    pub limit_force: bool,
+}
+
+impl Default for ContactCase {
+    fn default() -> Self {
+        ContactCase { restitution: 0.1, rolling: Rolling::Cdt, eta_r: 0.3, limit_force: false }
+    }
+}
+
+/// Grain–grain friction. `[friction]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FrictionCase {
+    /// Sliding friction coefficient μs. Default 0.6. Range ≥ 0.
+    pub mu_s: f64,
+    /// Rolling friction coefficient μr (scaled by R*, as LIGGGHTS). Default 0.3. Range ≥ 0.
+    pub mu_r: f64,
+}
+
+impl Default for FrictionCase {
+    fn default() -> Self {
+        FrictionCase { mu_s: 0.6, mu_r: 0.3 }
+    }
+}
+
+/// Grain–wall (plate and cylinder) contact; each value defaults to the grain–grain one. `[walls]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct WallsCase {
+    /// Grain–wall sliding friction. Default: `friction.mu_s`. Range ≥ 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mu_s: Option<f64>,
+    /// Grain–wall rolling friction. Default: `friction.mu_r`. Range ≥ 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mu_r: Option<f64>,
+    /// Grain–wall restitution. Default: `contact.restitution`. Range (0, 1].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub restitution: Option<f64>,
+}
+
+/// The apparatus. `[geometry]` The plate top is z = 0, the axis is x = y = 0.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Geometry {
+    /// Plate diameter D, m. Default 0.120. Range ≥ cylinder_diameter.
+    pub plate_diameter: f64,
+    /// Cylinder inner diameter, m. Default 0.100. Range > 0.
+    pub cylinder_diameter: f64,
+    /// Cylinder height, m. Default 0.100. Range > 0.
+    pub cylinder_height: f64,
+}
+
+impl Default for Geometry {
+    fn default() -> Self {
+        Geometry { plate_diameter: 0.120, cylinder_diameter: 0.100, cylinder_height: 0.100 }
+    }
+}
+
+/// The grains. `[particles]` Give `count` or `fill_height`, not both (default count 12315).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParticlesCase {
+    /// Number of grains to fill in. Default 12315 when `fill_height` is not given. Range ≥ 1.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub count: Option<usize>,
+    /// Alternatively: target fill height, m; grains are drawn until their volume reaches
+    /// `solid_fraction` × the cylinder volume up to this height. Range > 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fill_height: Option<f64>,
+    /// Bulk solid fraction assumed to turn `fill_height` into a grain volume. Default 0.6.
+    /// Range (0, 0.74].
+    pub solid_fraction: f64,
+    /// Size distribution (`[particles.size]`, `kind` = "constant" | "uniform" | "sieve").
+    /// Default constant d = 0.004 m.
+    pub size: SizeDistribution,
+}
+
+impl Default for ParticlesCase {
+    fn default() -> Self {
+        ParticlesCase { count: None, fill_height: None, solid_fraction: 0.6, size: SizeDistribution::default() }
+    }
+}
+
+/// Numerical parameters. `[numerics]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Numerics {
+    /// Time step, s. Default `dt_fraction` × the Rayleigh time of the smallest grain.
+    /// Range (0, 0.5 T_R] unless `force = true`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// Default time step as a fraction of the Rayleigh time. Default 0.15. Range (0, 0.5].
+    pub dt_fraction: f64,
+    /// Accept a time step above 0.5 T_R (also `repose simulate --force`). Default false.
+    pub force: bool,
+    /// Verlet skin of the neighbour list, as a fraction of the largest grain diameter.
+    /// Default 0.1. Range (0, 1].
+    pub skin: f64,
+    /// Blow-up bound: a grain faster than this stops the run with an error, m/s. Default 10.
+    /// Range > 0.
+    pub max_speed: f64,
+    /// Grains below this height are removed and counted as fallen off, m. Default -0.05.
+    /// Range < 0.
+    pub remove_below_z: f64,
+    /// Interval at which the rest criteria are checked and the observer is called, s of
+    /// simulated time. Default 0.01. Range ≥ dt.
+    pub check_interval_s: f64,
+    /// Seed of the random fill (ChaCha8). Default 1.
+    pub seed: u64,
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Numerics {
+            dt: None,
+            dt_fraction: 0.15,
+            force: false,
+            skin: 0.1,
+            max_speed: 10.0,
+            remove_below_z: -0.05,
+            check_interval_s: 0.01,
+            seed: 1,
+        }
+    }
+}
+
+/// A kinetic-energy rest criterion: the mean kinetic energy per grain (translation + rotation)
+/// must stay below `ke` for `hold_s`, after at least `min_s`, within at most `max_s`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RestCriterion {
+    /// Kinetic-energy threshold per grain, J.
+    pub ke: f64,
+    /// Minimum duration of the phase, s.
+    pub min_s: f64,
+    /// Maximum duration of the phase (it ends even if not at rest), s.
+    pub max_s: f64,
+    /// How long the kinetic energy must stay below `ke`, s.
+    pub hold_s: f64,
+}
+
+macro_rules! criterion_section {
+    ($(#[$doc:meta])* $name:ident, $ke:expr, $min:expr, $max:expr, $hold:expr) => {
+        $(#[$doc])*
+        #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct $name {
+            /// Kinetic-energy threshold per grain (translation + rotation), J. Range > 0.
+            pub ke: f64,
+            /// Minimum duration of the phase, s. Range ≥ 0.
+            pub min_s: f64,
+            /// Maximum duration of the phase (it ends even if not at rest), s. Range ≥ min_s.
+            pub max_s: f64,
+            /// How long the kinetic energy must stay below `ke`, s. Range ≥ 0.
+            pub hold_s: f64,
+        }
+        impl Default for $name {
+            fn default() -> Self {
+                $name { ke: $ke, min_s: $min, max_s: $max, hold_s: $hold }
+            }
+        }
+        impl $name {
+            /// As a [`RestCriterion`].
+            pub fn criterion(&self) -> RestCriterion {
+                RestCriterion { ke: self.ke, min_s: self.min_s, max_s: self.max_s, hold_s: self.hold_s }
+            }
+        }
+    };
+}
+
+criterion_section!(
+    /// Settling of the filled cylinder. `[settle]` Defaults: ke 1e-9 J, min 0.2 s, max 3 s, hold 0.05 s.
+    SettleCase, 1e-9, 0.2, 3.0, 0.05
+);
+criterion_section!(
+    /// Run to rest after the lift. `[rest]` Defaults: ke 1e-9 J, min 0.5 s, max 5 s, hold 0.1 s.
+    RestCase, 1e-9, 0.5, 5.0, 0.1
+);
+
+/// Removal of the cylinder. `[lift]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiftCase {
+    /// "instant" (default) or "speed".
+    pub mode: LiftMode,
+    /// Lift speed for mode "speed", m/s. Default 0.005. Range > 0.
+    pub speed: f64,
+    /// With mode "speed": the cylinder is removed once its lower edge is this far above the
+    /// highest grain, m. Default 0.002. Range ≥ 0.
+    pub clearance: f64,
+}
+
+impl Default for LiftCase {
+    fn default() -> Self {
+        LiftCase { mode: LiftMode::Instant, speed: 0.005, clearance: 0.002 }
+    }
+}
+
+/// Output intervals, in simulated seconds; 0 switches the output off. `[output]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputCase {
+    /// ParaView `.vtu` snapshot interval, s. Default 0.05. Range ≥ 0.
+    pub vtk_interval_s: f64,
+    /// Checkpoint interval, s. Default 0.1. Range ≥ 0.
+    pub checkpoint_interval_s: f64,
+}
+
+impl Default for OutputCase {
+    fn default() -> Self {
+        OutputCase { vtk_interval_s: 0.05, checkpoint_interval_s: 0.1 }
+    }
+}
+
+/// A whole case. Every section and key is optional in the file.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Case {
+    /// Free-text name of the case. Default "".
+    pub name: String,
+    /// `[material]`
+    pub material: MaterialCase,
+    /// `[contact]`
+    pub contact: ContactCase,
+    /// `[friction]`
+    pub friction: FrictionCase,
+    /// `[walls]`
+    pub walls: WallsCase,
+    /// `[geometry]`
+    pub geometry: Geometry,
+    /// `[particles]`
+    pub particles: ParticlesCase,
+    /// `[numerics]`
+    pub numerics: Numerics,
+    /// `[settle]`
+    pub settle: SettleCase,
+    /// `[rest]`
+    pub rest: RestCase,
+    /// `[lift]`
+    pub lift: LiftCase,
+    /// `[output]`
+    pub output: OutputCase,
+}
+
+/// Default particle count when neither `count` nor `fill_height` is given (SPEC §1).
+pub const DEFAULT_COUNT: usize = 12_315;
+
+impl Case {
+    /// Reads, overrides (`key=value` strings), resolves and validates a case file.
+    pub fn load(path: &Path, overrides: &[String], force: bool) -> Result<Case, CaseError> {
+        let text = std::fs::read_to_string(path).map_err(|source| CaseError::Io { path: path.to_path_buf(), source })?;
+        Case::from_toml_str(&text, &path.display().to_string(), overrides, force)
+    }
+
+    /// As [`Case::load`] from a string; `origin` names the source in errors.
+    pub fn from_toml_str(text: &str, origin: &str, overrides: &[String], force: bool) -> Result<Case, CaseError> {
+        let mut case: Case = if overrides.is_empty() {
+            toml::from_str(text).map_err(|e| parse_error(origin, text, &e))?
+        } else {
+            let mut table: toml::Table = toml::from_str(text).map_err(|e| parse_error(origin, text, &e))?;
+            for arg in overrides {
+                apply_set(&mut table, arg)?;
+            }
+            toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| CaseError::Parse {
+                origin: format!("{origin} (after --set)"),
+                message: e.message().trim().to_string(),
+            })?
+        };
+        if force {
+            case.numerics.force = true;
+        }
+        case.resolve(origin)?;
+        Ok(case)
+    }
+
+    /// The fully resolved case as TOML (reloads to an identical `Case`).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a Case always serialises to TOML")
+    }
+
+    /// Rayleigh time of the smallest grain (SPEC §3), s.
+    pub fn rayleigh_time(&self) -> f64 {
+        crate::timestep::rayleigh_time(
+            0.5 * self.particles.size.d_min(),
+            self.material.density,
+            self.material.youngs_modulus,
+            self.material.poisson_ratio,
+        )
+    }
+
+    /// The time step (resolved), s.
+    pub fn dt(&self) -> f64 {
+        self.numerics.dt.unwrap_or_else(|| self.numerics.dt_fraction * self.rayleigh_time())
+    }
+
+    /// Grain–wall sliding friction (resolved).
+    pub fn wall_mu_s(&self) -> f64 {
+        self.walls.mu_s.unwrap_or(self.friction.mu_s)
+    }
+
+    /// Grain–wall rolling friction (resolved).
+    pub fn wall_mu_r(&self) -> f64 {
+        self.walls.mu_r.unwrap_or(self.friction.mu_r)
+    }
+
+    /// Grain–wall restitution (resolved).
+    pub fn wall_restitution(&self) -> f64 {
+        self.walls.restitution.unwrap_or(self.contact.restitution)
+    }
+
+    /// The `[settle]` criterion.
+    pub fn settle(&self) -> RestCriterion {
+        self.settle.criterion()
+    }
+
+    /// The `[rest]` criterion.
+    pub fn rest(&self) -> RestCriterion {
+        self.rest.criterion()
+    }
+
+    /// Validates, then fills the defaults that depend on other values (dt, wall friction, count).
+    fn resolve(&mut self, origin: &str) -> Result<(), CaseError> {
+        if self.particles.count.is_none() && self.particles.fill_height.is_none() {
+            self.particles.count = Some(DEFAULT_COUNT);
+        }
+        self.validate(origin)?;
+        self.numerics.dt = Some(self.dt());
+        self.walls.mu_s = Some(self.wall_mu_s());
+        self.walls.mu_r = Some(self.wall_mu_r());
+        self.walls.restitution = Some(self.wall_restitution());
+        Ok(())
+    }
+
+    /// Checks every value against its allowed range; the error names the key.
+    pub fn validate(&self, origin: &str) -> Result<(), CaseError> {
+        let v = Validator { origin };
+        let m = &self.material;
+        v.check("material.density", m.density, m.density > 0.0, "must be > 0 kg/m³")?;
+        v.check("material.youngs_modulus", m.youngs_modulus, m.youngs_modulus > 0.0, "must be > 0 Pa")?;
+        v.check("material.poisson_ratio", m.poisson_ratio, (0.0..0.5).contains(&m.poisson_ratio), "must be in [0, 0.5)")?;
+        let c = &self.contact;
+        v.check("contact.restitution", c.restitution, c.restitution > 0.0 && c.restitution <= 1.0, "must be in (0, 1]")?;
+        v.check("contact.eta_r", c.eta_r, c.eta_r >= 0.0, "must be ≥ 0")?;
+        v.check("friction.mu_s", self.friction.mu_s, self.friction.mu_s >= 0.0, "must be ≥ 0")?;
+        v.check("friction.mu_r", self.friction.mu_r, self.friction.mu_r >= 0.0, "must be ≥ 0")?;
+        if let Some(x) = self.walls.mu_s {
+            v.check("walls.mu_s", x, x >= 0.0, "must be ≥ 0")?;
+        }
+        if let Some(x) = self.walls.mu_r {
+            v.check("walls.mu_r", x, x >= 0.0, "must be ≥ 0")?;
+        }
+        if let Some(x) = self.walls.restitution {
+            v.check("walls.restitution", x, x > 0.0 && x <= 1.0, "must be in (0, 1]")?;
+        }
+        let g = &self.geometry;
+        v.check("geometry.cylinder_diameter", g.cylinder_diameter, g.cylinder_diameter > 0.0, "must be > 0 m")?;
+        v.check("geometry.cylinder_height", g.cylinder_height, g.cylinder_height > 0.0, "must be > 0 m")?;
+        v.check(
+            "geometry.plate_diameter",
+            g.plate_diameter,
+            g.plate_diameter >= g.cylinder_diameter,
+            &format!("must be ≥ geometry.cylinder_diameter = {} m", g.cylinder_diameter),
+        )?;
+        let p = &self.particles;
+        if let Err(e) = p.size.validate() {
+            return Err(CaseError::Invalid { origin: origin.into(), key: format!("particles.size.{}", e.key), message: e.message });
+        }
+        match (p.count, p.fill_height) {
+            (Some(_), Some(_)) => {
+                return Err(CaseError::Invalid {
+                    origin: origin.into(),
+                    key: "particles.count".into(),
+                    message: "and `particles.fill_height` are both given; give one of them".into(),
+                })
+            }
+            (Some(n), None) => v.check("particles.count", n as f64, n >= 1, "must be ≥ 1")?,
+            (None, Some(h)) => v.check("particles.fill_height", h, h > 0.0, "must be > 0 m")?,
+            (None, None) => {}
+        }
+        v.check("particles.solid_fraction", p.solid_fraction, p.solid_fraction > 0.0 && p.solid_fraction <= 0.74, "must be in (0, 0.74]")?;
+        let d_max = p.size.d_max();
+        if d_max >= g.cylinder_diameter {
+            return Err(CaseError::Invalid {
+                origin: origin.into(),
+                key: "particles.size".into(),
+                message: format!("has grains of {d_max} m that do not fit into the cylinder of diameter {} m", g.cylinder_diameter),
+            });
+        }
+        let n = &self.numerics;
+        v.check("numerics.dt_fraction", n.dt_fraction, n.dt_fraction > 0.0 && (n.dt_fraction <= 0.5 || n.force), "must be in (0, 0.5] (or set numerics.force = true)")?;
+        let t_r = self.rayleigh_time();
+        if let Some(dt) = n.dt {
+            v.check("numerics.dt", dt, dt > 0.0, "must be > 0 s")?;
+            if dt > 0.5 * t_r && !n.force {
+                return Err(CaseError::Invalid {
+                    origin: origin.into(),
+                    key: "numerics.dt".into(),
+                    message: format!(
+                        "= {dt} s is above 0.5 T_R = {:.4e} s (Rayleigh time {t_r:.4e} s of the smallest grain); allowed (0, {:.4e}] s — use --force or numerics.force = true to run anyway",
+                        0.5 * t_r,
+                        0.5 * t_r
+                    ),
+                });
+            }
+        }
+        v.check("numerics.skin", n.skin, n.skin > 0.0 && n.skin <= 1.0, "must be in (0, 1] (fraction of the largest diameter)")?;
+        v.check("numerics.max_speed", n.max_speed, n.max_speed > 0.0, "must be > 0 m/s")?;
+        v.check("numerics.remove_below_z", n.remove_below_z, n.remove_below_z < 0.0, "must be < 0 m (below the plate top)")?;
+        let dt = self.dt();
+        v.check("numerics.check_interval_s", n.check_interval_s, n.check_interval_s >= dt, &format!("must be ≥ dt = {dt:.4e} s"))?;
+        if n.seed > i64::MAX as u64 {
+            return Err(CaseError::Invalid { origin: origin.into(), key: "numerics.seed".into(), message: format!("= {} must be ≤ {}", n.seed, i64::MAX) });
+        }
+        for (sec, c) in [("settle", self.settle()), ("rest", self.rest())] {
+            v.check(&format!("{sec}.ke"), c.ke, c.ke > 0.0, "must be > 0 J")?;
+            v.check(&format!("{sec}.min_s"), c.min_s, c.min_s >= 0.0, "must be ≥ 0 s")?;
+            v.check(&format!("{sec}.max_s"), c.max_s, c.max_s >= c.min_s, &format!("must be ≥ {sec}.min_s = {} s", c.min_s))?;
+            v.check(&format!("{sec}.hold_s"), c.hold_s, c.hold_s >= 0.0, "must be ≥ 0 s")?;
+        }
+        let l = &self.lift;
+        v.check("lift.speed", l.speed, l.speed > 0.0, "must be > 0 m/s")?;
+        v.check("lift.clearance", l.clearance, l.clearance >= 0.0, "must be ≥ 0 m")?;
+        let o = &self.output;
+        v.check("output.vtk_interval_s", o.vtk_interval_s, o.vtk_interval_s >= 0.0, "must be ≥ 0 s (0 = off)")?;
+        v.check("output.checkpoint_interval_s", o.checkpoint_interval_s, o.checkpoint_interval_s >= 0.0, "must be ≥ 0 s (0 = off)")?;
+        Ok(())
+    }
+}
+
+/// Range checks that name the key.
+struct Validator<'a> {
+    origin: &'a str,
+}
+
+impl Validator<'_> {
+    fn check(&self, key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), CaseError> {
+        if ok && value.is_finite() {
+            Ok(())
+        } else {
+            Err(CaseError::Invalid { origin: self.origin.into(), key: key.into(), message: format!("= {value} is out of range: {allowed}") })
+        }
+    }
+}
+
+/// A TOML error as `origin:line:column: message`.
+fn parse_error(origin: &str, text: &str, e: &toml::de::Error) -> CaseError {
+    let message = e.message().trim().to_string();
+    match e.span() {
+        Some(span) => {
+            let (line, col) = line_column(text, span.start);
+            CaseError::Parse { origin: format!("{origin}:{line}:{col}"), message: format!("line {line}, column {col}: {message}") }
+        }
+        None => CaseError::Parse { origin: origin.into(), message },
+    }
+}
+
+/// 1-based line and column (in characters) of a byte offset.
+pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+/// Applies one `dotted.key=value` override; the value is parsed as TOML, else taken as a string.
+pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), CaseError> {
+    let err = |message: String| CaseError::Set { arg: arg.to_string(), message };
+    let (key, raw) = arg.split_once('=').ok_or_else(|| err("expected key=value".into()))?;
+    let key = key.trim();
+    let parts: Vec<&str> = key.split('.').map(str::trim).collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(err(format!("`{key}` is not a dotted key")));
+    }
+    let value = parse_value(raw.trim());
+    let mut cur = table;
+    for (i, part) in parts[..parts.len() - 1].iter().enumerate() {
+        let entry = cur.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry.as_table_mut().ok_or_else(|| err(format!("`{}` is a value, not a table", parts[..=i].join("."))))?;
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+/// A `--set` value: TOML (number, bool, array, quoted string) or else a bare string.
+fn parse_value(raw: &str) -> toml::Value {
+    match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.into()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_case_takes_spec_defaults() {
+        let c = Case::from_toml_str("", "t", &[], false).unwrap();
+        assert_eq!(c.particles.count, Some(DEFAULT_COUNT));
+        assert_eq!(c.material.density, 2120.0);
+        let dt = c.numerics.dt.unwrap();
+        assert!((dt / c.rayleigh_time() - 0.15).abs() < 1e-12);
+        assert_eq!(c.walls.mu_s, Some(0.6));
+    }
+
+    #[test]
+    fn line_column_counts_from_one() {
+        assert_eq!(line_column("ab\ncd", 4), (2, 2));
+        assert_eq!(line_column("ab", 0), (1, 1));
+    }
+
+    #[test]
+    fn set_creates_nested_tables_and_parses_values() {
+        let mut t = toml::Table::new();
+        apply_set(&mut t, "friction.mu_s=0.5").unwrap();
+        apply_set(&mut t, "contact.rolling=epsd").unwrap();
+        assert_eq!(t["friction"]["mu_s"].as_float(), Some(0.5));
+        assert_eq!(t["contact"]["rolling"].as_str(), Some("epsd"));
+        assert!(apply_set(&mut t, "friction.mu_s.x=1").is_err());
+        assert!(apply_set(&mut t, "novalue").is_err());
+    }
+}

@@ -1,0 +1,616 @@
+//! The simulation: state, one velocity-Verlet step, neighbour rebuilds, forces, diagnostics.
+//!
+//! Forces are computed without races and bit-identically for any thread count: each pair of the
+//! half list writes its own slot of a per-pair force buffer (and owns its history); then each
+//! particle sums its pair slots in ascending pair order (CSR incidence) plus its wall contacts in
+//! wall order. No floating-point atomics, no reduction whose order depends on scheduling.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::contact::{friction_torque, hertz_energy, hertz_mindlin, ContactHistory, ContactInput};
+use crate::error::SimError;
+use crate::integrator::{drift, kick, MIN_LEN};
+use crate::material::{ContactModel, MaterialTable, PairCoeff, RollingModel};
+use crate::neighbor::{cell_starts, half_list, spatial_order, Grid, Incidence};
+use crate::particles::Particles;
+use crate::rolling::{cdt_torque, epsd_torque, rolling_inertia, EpsdInput};
+use crate::wall::Wall;
+
+/// Numerical parameters of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimParams {
+    /// Time step, s.
+    pub dt: f64,
+    /// Gravity, m/s².
+    pub gravity: DVec3,
+    /// Verlet skin, m: lists are rebuilt when a particle moved more than skin/2.
+    pub skin: f64,
+    /// Contact-model options.
+    pub contact: ContactModel,
+    /// Blow-up bound on particle speed, m/s.
+    pub max_speed: f64,
+    /// Particles below this z are removed (SPEC: −0.05 m).
+    pub remove_below_z: Option<f64>,
+}
+
+impl SimParams {
+    /// Defaults around a time step: gravity −9.81 z, cdt rolling, 50 m/s bound, removal below −0.05 m.
+    pub fn new(dt: f64, skin: f64) -> Self {
+        SimParams {
+            dt,
+            gravity: DVec3::new(0.0, 0.0, -9.81),
+            skin,
+            contact: ContactModel::default(),
+            max_speed: 50.0,
+            remove_below_z: Some(-0.05),
+        }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(format!("dt must be > 0, got {}", self.dt));
+        }
+        if !self.gravity.is_finite() {
+            return Err("gravity must be finite".into());
+        }
+        if !(self.skin.is_finite() && self.skin > 0.0) {
+            return Err(format!("skin must be > 0, got {}", self.skin));
+        }
+        if !(self.max_speed.is_finite() && self.max_speed > 0.0) {
+            return Err(format!("max_speed must be > 0, got {}", self.max_speed));
+        }
+        if let Some(z) = self.remove_below_z {
+            if !z.is_finite() {
+                return Err("remove_below_z must be finite".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Forces of one pair: force on i (j gets −f), torques on i and on j.
+#[derive(Clone, Copy, Debug, Default)]
+struct PairForce {
+    f: DVec3,
+    ti: DVec3,
+    tj: DVec3,
+}
+
+/// Buffers derived from the state; rebuilt after deserialisation.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    out: Vec<PairForce>,
+    inc: Incidence,
+}
+
+/// A running simulation. All state (including contact histories and the neighbour list) is
+/// serialised, so a bincode checkpoint resumes bit-identically.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Sim {
+    /// Particles (re-sorted spatially at each neighbour rebuild: use `id`).
+    pub particles: Particles,
+    /// Walls, in the order given.
+    pub walls: Vec<Wall>,
+    /// Materials.
+    pub materials: MaterialTable,
+    /// Parameters.
+    pub params: SimParams,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Steps done.
+    pub step_count: u64,
+    /// Particles removed so far (fell below `remove_below_z`).
+    pub removed: u64,
+    coeffs: Vec<PairCoeff>,
+    pairs: Vec<[u32; 2]>,
+    pair_hist: Vec<ContactHistory>,
+    wall_hist: Vec<ContactHistory>,
+    x_ref: Vec<DVec3>,
+    rebuilds: u64,
+    #[serde(skip)]
+    scratch: Scratch,
+}
+
+/// Chunk of pairs per rayon task.
+const PAIR_CHUNK: usize = 2048;
+
+/// Read-only view of what the force kernels need.
+struct Ctx<'a> {
+    x: &'a [DVec3],
+    v: &'a [DVec3],
+    omega: &'a [DVec3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    inertia: &'a [f64],
+    material: &'a [u16],
+    coeffs: &'a [PairCoeff],
+    n_mat: usize,
+    model: ContactModel,
+    dt: f64,
+}
+
+impl Ctx<'_> {
+    /// Forces of pair (i, j); resets the history when apart.
+    #[inline]
+    fn pair(&self, i: usize, j: usize, h: &mut ContactHistory) -> PairForce {
+        let d = self.x[i] - self.x[j];
+        let (ri, rj) = (self.radius[i], self.radius[j]);
+        let rs = ri + rj;
+        let dist2 = d.length_squared();
+        if dist2 >= rs * rs || dist2 == 0.0 {
+            if h.touching {
+                h.reset();
+            }
+            return PairForce::default();
+        }
+        let dist = dist2.sqrt();
+        let n = d / dist;
+        let delta = rs - dist;
+        let (wi, wj) = (self.omega[i], self.omega[j]);
+        let v_rel = self.v[i] - self.v[j] - (ri * wi + rj * wj).cross(n);
+        let c = &self.coeffs[self.material[i] as usize * self.n_mat + self.material[j] as usize];
+        let (mi, mj) = (self.mass[i], self.mass[j]);
+        let r_eff = ri * rj / rs;
+        let inp = ContactInput {
+            n,
+            delta,
+            v_rel,
+            r_eff,
+            m_eff: mi * mj / (mi + mj),
+            e_star: c.e_star,
+            g_star: c.g_star,
+            damping: c.damping,
+            mu_s: c.mu_s,
+            limit_force: self.model.limit_force,
+        };
+        let o = hertz_mindlin(&inp, h, self.dt);
+        let m = match self.model.rolling {
+            _ if c.mu_r == 0.0 => DVec3::ZERO,
+            RollingModel::None => DVec3::ZERO,
+            RollingModel::Cdt => cdt_torque(n, wi - wj, o.kn, delta, r_eff, c.mu_r),
+            RollingModel::Epsd => {
+                let e = EpsdInput {
+                    n,
+                    omega_rel: wi - wj,
+                    kn: o.kn,
+                    fn_mag: o.fn_mag,
+                    r_eff,
+                    mu_r: c.mu_r,
+                    eta_r: c.eta_r,
+                    i_r: rolling_inertia(self.inertia[i], mi, ri, Some((self.inertia[j], mj, rj))),
+                };
+                epsd_torque(&e, self.dt, &mut h.mk)
+            }
+        };
+        PairForce {
+            f: o.f_n + o.f_t,
+            ti: friction_torque(ri, n, o.f_t) + m,
+            tj: friction_torque(rj, n, o.f_t) - m,
+        }
+    }
+
+    /// Force and torque of wall `w` on particle `p`; resets the history when apart.
+    #[inline]
+    fn wall(&self, p: usize, w: &Wall, h: &mut ContactHistory) -> (DVec3, DVec3) {
+        let r = self.radius[p];
+        let Some((n, delta)) = w.shape.contact(self.x[p], r) else {
+            if h.touching {
+                h.reset();
+            }
+            return (DVec3::ZERO, DVec3::ZERO);
+        };
+        let om = self.omega[p];
+        let v_rel = self.v[p] - w.velocity - (r * om).cross(n);
+        let c = &self.coeffs[w.material as usize * self.n_mat + self.material[p] as usize];
+        let m_p = self.mass[p];
+        let inp = ContactInput {
+            n,
+            delta,
+            v_rel,
+            r_eff: r,
+            m_eff: m_p,
+            e_star: c.e_star,
+            g_star: c.g_star,
+            damping: c.damping,
+            mu_s: c.mu_s,
+            limit_force: self.model.limit_force,
+        };
+        let o = hertz_mindlin(&inp, h, self.dt);
+        let m = match self.model.rolling {
+            _ if c.mu_r == 0.0 => DVec3::ZERO,
+            RollingModel::None => DVec3::ZERO,
+            RollingModel::Cdt => cdt_torque(n, om, o.kn, delta, r, c.mu_r),
+            RollingModel::Epsd => {
+                let e = EpsdInput {
+                    n,
+                    omega_rel: om,
+                    kn: o.kn,
+                    fn_mag: o.fn_mag,
+                    r_eff: r,
+                    mu_r: c.mu_r,
+                    eta_r: c.eta_r,
+                    i_r: rolling_inertia(self.inertia[p], m_p, r, None),
+                };
+                epsd_torque(&e, self.dt, &mut h.mk)
+            }
+        };
+        (o.f_n + o.f_t, friction_torque(r, n, o.f_t) + m)
+    }
+}
+
+fn pair_key(a: u64, b: u64) -> (u64, u64) {
+    if a < b {
+        (a, b)
+    } else {
+        (b, a)
+    }
+}
+
+impl Sim {
+    /// Validate the input, sort particles spatially, build the neighbour list and evaluate the
+    /// initial forces.
+    pub fn new(particles: Particles, walls: Vec<Wall>, materials: MaterialTable, params: SimParams) -> Result<Sim, SimError> {
+        let bad = SimError::InvalidInput;
+        materials.validate().map_err(bad)?;
+        params.validate().map_err(bad)?;
+        if !particles.is_consistent() {
+            return Err(bad("particle arrays have different lengths".into()));
+        }
+        if particles.len() >= u32::MAX as usize / 2 {
+            return Err(bad(format!("too many particles ({})", particles.len())));
+        }
+        let n_mat = materials.materials.len();
+        let p = &particles;
+        for k in 0..p.len() {
+            let id = p.id[k];
+            let r = p.radius[k];
+            if !(r.is_finite() && r > 0.0) {
+                return Err(bad(format!("particle {id}: radius must be > 0, got {r}")));
+            }
+            if !(p.mass[k].is_finite() && p.mass[k] > 0.0 && p.inertia[k].is_finite() && p.inertia[k] > 0.0) {
+                return Err(bad(format!("particle {id}: mass and inertia must be > 0")));
+            }
+            if !(p.x[k].is_finite() && p.v[k].is_finite() && p.omega[k].is_finite()) {
+                return Err(bad(format!("particle {id}: position, velocity and spin must be finite")));
+            }
+            if p.material[k] as usize >= n_mat {
+                return Err(bad(format!("particle {id}: material {} does not exist ({n_mat} materials)", p.material[k])));
+            }
+        }
+        let mut ids = p.id.clone();
+        ids.sort_unstable();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(bad(format!("particle id {} is used twice", w[0])));
+        }
+        let mut walls = walls;
+        for (k, w) in walls.iter_mut().enumerate() {
+            w.shape.validate().map_err(|e| bad(format!("wall {k}: {e}")))?;
+            if w.material as usize >= n_mat {
+                return Err(bad(format!("wall {k}: material {} does not exist ({n_mat} materials)", w.material)));
+            }
+            if !w.velocity.is_finite() {
+                return Err(bad(format!("wall {k}: velocity must be finite")));
+            }
+        }
+        let stride = walls.len().max(1);
+        let n = particles.len();
+        let mut sim = Sim {
+            coeffs: materials.coefficients(),
+            particles,
+            walls,
+            materials,
+            params,
+            time: 0.0,
+            step_count: 0,
+            removed: 0,
+            pairs: Vec::new(),
+            pair_hist: Vec::new(),
+            wall_hist: vec![ContactHistory::default(); n * stride],
+            x_ref: Vec::new(),
+            rebuilds: 0,
+            scratch: Scratch::default(),
+        };
+        sim.rebuild(false);
+        sim.compute_forces(0.0);
+        Ok(sim)
+    }
+
+    fn stride(&self) -> usize {
+        self.walls.len().max(1)
+    }
+
+    /// Rebuild the neighbour list: optionally remove fallen grains, sort spatially, carry the pair
+    /// histories over by particle ids.
+    fn rebuild(&mut self, remove: bool) {
+        let stride = self.stride();
+        let id = &self.particles.id;
+        let mut old: Vec<((u64, u64), ContactHistory)> = self
+            .pairs
+            .iter()
+            .zip(&self.pair_hist)
+            .filter(|(_, h)| h.touching)
+            .map(|(p, h)| (pair_key(id[p[0] as usize], id[p[1] as usize]), *h))
+            .collect();
+        old.sort_unstable_by_key(|e| e.0);
+
+        let mut perm: Vec<u32>;
+        if let (true, Some(z)) = (remove, self.params.remove_below_z) {
+            perm = (0..self.particles.len() as u32).filter(|&k| !(self.particles.x[k as usize].z < z)).collect();
+            let gone = self.particles.len() - perm.len();
+            if gone > 0 {
+                self.removed += gone as u64;
+                self.particles.permute(&perm);
+                self.wall_hist = permute_strided(&self.wall_hist, &perm, stride);
+            }
+        }
+        let r_max = self.particles.radius.iter().fold(0.0f64, |a, &b| a.max(b));
+        let cell = 2.0 * r_max + self.params.skin;
+        let grid = Grid::fit(&self.particles.x, cell);
+        perm = spatial_order(&self.particles.x, &self.particles.id, &grid);
+        self.particles.permute(&perm);
+        self.wall_hist = permute_strided(&self.wall_hist, &perm, stride);
+
+        let starts = cell_starts(&self.particles.x, &grid);
+        self.pairs = half_list(&self.particles.x, &self.particles.radius, self.params.skin, &grid, &starts);
+        let id = &self.particles.id;
+        self.pair_hist = self
+            .pairs
+            .iter()
+            .map(|p| {
+                let key = pair_key(id[p[0] as usize], id[p[1] as usize]);
+                old.binary_search_by_key(&key, |e| e.0).map(|k| old[k].1).unwrap_or_default()
+            })
+            .collect();
+        self.x_ref.clone_from(&self.particles.x);
+        self.rebuilds += 1;
+        self.rebuild_scratch();
+    }
+
+    fn rebuild_scratch(&mut self) {
+        self.scratch.inc = Incidence::build(self.particles.len(), &self.pairs);
+        self.scratch.out.clear();
+        self.scratch.out.resize(self.pairs.len(), PairForce::default());
+    }
+
+    /// Evaluate all forces and torques at the current state into `particles.force/torque`,
+    /// advancing contact histories by `dt` (0 for the initial evaluation).
+    fn compute_forces(&mut self, dt: f64) {
+        let stride = self.stride();
+        let Particles { x, v, omega, radius, mass, inertia, material, force, torque, .. } = &mut self.particles;
+        let ctx = Ctx {
+            x,
+            v,
+            omega,
+            radius,
+            mass,
+            inertia,
+            material,
+            coeffs: &self.coeffs,
+            n_mat: self.materials.materials.len(),
+            model: self.params.contact,
+            dt,
+        };
+        let pairs = &self.pairs;
+        self.scratch
+            .out
+            .par_chunks_mut(PAIR_CHUNK)
+            .zip(self.pair_hist.par_chunks_mut(PAIR_CHUNK))
+            .enumerate()
+            .for_each(|(c, (out, hist))| {
+                let base = c * PAIR_CHUNK;
+                for (k, (o, h)) in out.iter_mut().zip(hist.iter_mut()).enumerate() {
+                    let [i, j] = pairs[base + k];
+                    *o = ctx.pair(i as usize, j as usize, h);
+                }
+            });
+        let out = &self.scratch.out;
+        let inc = &self.scratch.inc;
+        let walls = &self.walls;
+        let g = self.params.gravity;
+        force
+            .par_iter_mut()
+            .zip(torque.par_iter_mut())
+            .zip(self.wall_hist.par_chunks_mut(stride))
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(p, ((f_out, t_out), wh))| {
+                let mut f = g * ctx.mass[p];
+                let mut t = DVec3::ZERO;
+                for &e in &inc.entries[inc.start[p] as usize..inc.start[p + 1] as usize] {
+                    let o = &out[(e >> 1) as usize];
+                    if e & 1 == 0 {
+                        f += o.f;
+                        t += o.ti;
+                    } else {
+                        f -= o.f;
+                        t += o.tj;
+                    }
+                }
+                for (w, h) in walls.iter().zip(wh.iter_mut()) {
+                    if w.active {
+                        let (fw, tw) = ctx.wall(p, w, h);
+                        f += fw;
+                        t += tw;
+                    }
+                }
+                *f_out = f;
+                *t_out = t;
+            });
+    }
+
+    /// One velocity-Verlet step (SPEC §3): half kick, drift (walls move too), neighbour rebuild if
+    /// a particle moved more than skin/2 or one fell below `remove_below_z` (it is removed), forces,
+    /// half kick, blow-up check.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        if self.scratch.inc.start.len() != self.particles.len() + 1 || self.scratch.out.len() != self.pairs.len() {
+            self.rebuild_scratch();
+        }
+        let dt = self.params.dt;
+        let h = 0.5 * dt;
+        {
+            let p = &mut self.particles;
+            kick(&mut p.v, &mut p.omega, &p.force, &p.torque, &p.mass, &p.inertia, h);
+        }
+        let max_d2 = drift(&mut self.particles.x, &self.particles.v, &self.x_ref, dt);
+        for w in &mut self.walls {
+            if w.velocity != DVec3::ZERO {
+                w.shape.translate(w.velocity * dt);
+            }
+        }
+        self.step_count += 1;
+        self.time = self.step_count as f64 * dt;
+        let fell = match self.params.remove_below_z {
+            Some(z) => self.particles.x.par_iter().with_min_len(MIN_LEN).any(|x| x.z < z),
+            None => false,
+        };
+        let half_skin = 0.5 * self.params.skin;
+        if fell || max_d2 > half_skin * half_skin {
+            self.rebuild(fell);
+        }
+        self.compute_forces(dt);
+        {
+            let p = &mut self.particles;
+            kick(&mut p.v, &mut p.omega, &p.force, &p.torque, &p.mass, &p.inertia, h);
+        }
+        self.check_blowup()
+    }
+
+    /// Run `n` steps, stopping at the first error.
+    pub fn run(&mut self, n: u64) -> Result<(), SimError> {
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    fn check_blowup(&self) -> Result<(), SimError> {
+        let p = &self.particles;
+        let vmax2 = self.params.max_speed * self.params.max_speed;
+        let bad = (0..p.len()).into_par_iter().with_min_len(MIN_LEN).find_first(|&k| {
+            !(p.x[k].is_finite() && p.v[k].is_finite() && p.omega[k].is_finite()) || p.v[k].length_squared() > vmax2
+        });
+        match bad {
+            None => Ok(()),
+            Some(k) => {
+                let what = if !p.x[k].is_finite() {
+                    "has a non-finite position".to_string()
+                } else if !(p.v[k].is_finite() && p.omega[k].is_finite()) {
+                    "has a non-finite velocity or spin".to_string()
+                } else {
+                    format!(
+                        "has speed {:.3} m/s, above the bound max_speed = {} m/s (time step too large or overlaps too deep?)",
+                        p.v[k].length(),
+                        self.params.max_speed
+                    )
+                };
+                Err(SimError::BlewUp { step: self.step_count, id: p.id[k], what })
+            }
+        }
+    }
+
+    /// (translational, rotational) kinetic energy, J.
+    pub fn kinetic_energy(&self) -> (f64, f64) {
+        let p = &self.particles;
+        let mut t = 0.0;
+        let mut r = 0.0;
+        for k in 0..p.len() {
+            t += 0.5 * p.mass[k] * p.v[k].length_squared();
+            r += 0.5 * p.inertia[k] * p.omega[k].length_squared();
+        }
+        (t, r)
+    }
+
+    /// Largest particle speed, m/s (0 without particles).
+    pub fn max_speed(&self) -> f64 {
+        self.particles.v.iter().map(|v| v.length()).fold(0.0, f64::max)
+    }
+
+    /// Mean particle speed, m/s (0 without particles).
+    pub fn mean_speed(&self) -> f64 {
+        let n = self.particles.len();
+        if n == 0 {
+            return 0.0;
+        }
+        self.particles.v.iter().map(|v| v.length()).sum::<f64>() / n as f64
+    }
+
+    /// Switch wall `k` on or off; switching off drops its contact histories. Panics if `k` is out of range.
+    pub fn set_wall_active(&mut self, k: usize, active: bool) {
+        self.walls[k].active = active;
+        if !active {
+            let stride = self.stride();
+            for p in 0..self.particles.len() {
+                self.wall_hist[p * stride + k].reset();
+            }
+        }
+    }
+
+    /// Set the velocity of wall `k`. Panics if `k` is out of range.
+    pub fn set_wall_velocity(&mut self, k: usize, v: DVec3) {
+        self.walls[k].velocity = v;
+    }
+
+    /// Number of touching contacts (pairs and particle–wall) at the last force evaluation.
+    pub fn contact_count(&self) -> usize {
+        let stride = self.stride();
+        let pairs = self.pair_hist.iter().filter(|h| h.touching).count();
+        let walls = if self.walls.is_empty() {
+            0
+        } else {
+            self.wall_hist.chunks(stride).map(|c| c.iter().filter(|h| h.touching).count()).sum()
+        };
+        pairs + walls
+    }
+
+    /// Number of pairs in the neighbour list (touching or within the skin).
+    pub fn pair_count(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// Neighbour-list builds so far (including the initial one).
+    pub fn rebuild_count(&self) -> u64 {
+        self.rebuilds
+    }
+
+    /// Hertz elastic energy stored in all current overlaps (8/15 E* √R* δ^{5/2}), J.
+    pub fn elastic_energy(&self) -> f64 {
+        let p = &self.particles;
+        let n_mat = self.materials.materials.len();
+        let mut e = 0.0;
+        for &[i, j] in &self.pairs {
+            let (i, j) = (i as usize, j as usize);
+            let rs = p.radius[i] + p.radius[j];
+            let delta = rs - (p.x[i] - p.x[j]).length();
+            if delta > 0.0 {
+                let c = &self.coeffs[p.material[i] as usize * n_mat + p.material[j] as usize];
+                e += hertz_energy(c.e_star, p.radius[i] * p.radius[j] / rs, delta);
+            }
+        }
+        for w in self.walls.iter().filter(|w| w.active) {
+            for k in 0..p.len() {
+                if let Some((_, delta)) = w.shape.contact(p.x[k], p.radius[k]) {
+                    let c = &self.coeffs[w.material as usize * n_mat + p.material[k] as usize];
+                    e += hertz_energy(c.e_star, p.radius[k], delta);
+                }
+            }
+        }
+        e
+    }
+
+    /// Index of the particle with this id (the order changes at rebuilds).
+    pub fn index_of(&self, id: u64) -> Option<usize> {
+        self.particles.id.iter().position(|&i| i == id)
+    }
+}
+
+/// Reorder per-particle blocks of `stride` entries by `perm`.
+fn permute_strided(v: &[ContactHistory], perm: &[u32], stride: usize) -> Vec<ContactHistory> {
+    let mut out = Vec::with_capacity(perm.len() * stride);
+    for &p in perm {
+        let s = p as usize * stride;
+        out.extend_from_slice(&v[s..s + stride]);
+    }
+    out
+}

@@ -1,0 +1,246 @@
+//! The measurement pipeline of SPEC.md §5, view by view and per heap.
+use crate::binarize::{detect_levels, histogram, otsu, Levels};
+pub use crate::binarize::Polarity;
+use crate::boundary::extract;
+pub use crate::error::MeasureError;
+use crate::fit::{apex, area_px, flank_fits, slope_angle_deg, triangle_angle_deg};
+pub use crate::image_io::load_image;
+use crate::image_io::{to_luma8, Luma};
+use crate::plate::find_plate;
+use crate::result::{FlankAngles, HeapMeasurement, MeanStd, Summary, ViewFailure, ViewMeasurement};
+use image::{DynamicImage, GenericImageView};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// How to measure.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default)]
+pub struct MeasureOptions {
+    /// plate (support) diameter, mm
+    pub plate_diameter_mm: f64,
+    /// overrides the scale from the plate
+    pub mm_per_px: Option<f64>,
+    /// height band of the flank fit, fractions of the heap height
+    pub band: (f64, f64),
+    pub polarity: Polarity,
+    /// fixed threshold on the 8-bit grey level instead of Otsu's (also used for the sub-pixel edge)
+    pub threshold: Option<u8>,
+    /// user-given base line (image row, y down)
+    pub base_row: Option<f64>,
+    /// fill `ViewMeasurement::boundary`
+    pub keep_boundary: bool,
+}
+
+impl Default for MeasureOptions {
+    fn default() -> Self {
+        MeasureOptions {
+            plate_diameter_mm: 120.0,
+            mm_per_px: None,
+            band: (0.2, 0.8),
+            polarity: Polarity::Auto,
+            threshold: None,
+            base_row: None,
+            keep_boundary: true,
+        }
+    }
+}
+
+/// Smallest image the pipeline accepts (per side, px).
+pub const MIN_SIZE: u32 = 32;
+
+fn check_options(o: &MeasureOptions, height: u32) -> Result<(), MeasureError> {
+    if !(o.plate_diameter_mm.is_finite() && o.plate_diameter_mm > 0.0) {
+        return Err(MeasureError::BadOption(format!(
+            "plate diameter must be > 0 mm (got {})",
+            o.plate_diameter_mm
+        )));
+    }
+    if let Some(s) = o.mm_per_px {
+        if !(s.is_finite() && s > 0.0) {
+            return Err(MeasureError::BadOption(format!("mm per pixel must be > 0 (got {s})")));
+        }
+    }
+    let (lo, hi) = o.band;
+    if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
+        return Err(MeasureError::BadOption(format!(
+            "the height band must satisfy 0 <= low < high <= 1 (got {lo},{hi})"
+        )));
+    }
+    if let Some(b) = o.base_row {
+        if !(b.is_finite() && b > 0.0 && b < height as f64) {
+            return Err(MeasureError::BadOption(format!(
+                "base row {b} is outside the image (0..{height})"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The heap/air threshold: the user's, else Otsu's over the rows between the apex and the base
+/// within the plate, if it lies between the background and heap levels; else their mid-level.
+fn heap_threshold(v: &Luma, lv: &Levels, o: &MeasureOptions, apex_row: usize, base: f64, l: f64, r: f64) -> f64 {
+    if let Some(t) = o.threshold {
+        return t as f64;
+    }
+    let mid = 0.5 * (lv.background + lv.heap);
+    let (x0, x1) = (l.max(0.0) as usize, (r as usize).min(v.width));
+    let (y0, y1) = (apex_row.saturating_sub(20), (base as usize).saturating_sub(1));
+    if x1 <= x0 || y1 <= y0 {
+        return mid;
+    }
+    let hist = histogram(v, x0, x1, y0, y1);
+    match otsu(&hist) {
+        Some(t) => {
+            let t = t as f64 + 0.5;
+            let (a, b) = (lv.background.min(lv.heap), lv.background.max(lv.heap));
+            if t > a + 0.1 * (b - a) && t < b - 0.1 * (b - a) {
+                t
+            } else {
+                mid
+            }
+        }
+        None => mid,
+    }
+}
+
+/// Measure one view. `name` goes into the result; `azimuth_deg` is the view's azimuth.
+pub fn measure_view(
+    img: &DynamicImage,
+    name: &str,
+    azimuth_deg: f64,
+    opts: &MeasureOptions,
+) -> Result<ViewMeasurement, MeasureError> {
+    let (iw, ih) = img.dimensions();
+    if iw < MIN_SIZE || ih < MIN_SIZE {
+        return Err(MeasureError::TooSmall { width: iw, height: ih, min: MIN_SIZE });
+    }
+    check_options(opts, ih)?;
+    let luma = to_luma8(img);
+    let v = Luma::new(&luma);
+    let lv = detect_levels(&v, opts.polarity)?;
+    let t_init = opts.threshold.map(|t| t as f64).unwrap_or(0.5 * (lv.background + lv.heap));
+    let plate = find_plate(&v, &lv, t_init, opts.base_row)?;
+    let t = heap_threshold(&v, &lv, opts, plate.apex_row, plate.base_row, plate.left, plate.right);
+    let b = extract(&v, &lv, t, opts.threshold.map(|t| t as f64), &plate)?;
+    let (height_px, apex_i) = apex(&b, (b.h.len() / 200).max(2));
+    if !(height_px >= 5.0) {
+        return Err(MeasureError::NoHeap(format!(
+            "the heap is only {height_px:.1} px high above the base line"
+        )));
+    }
+    let (lf, rf) = flank_fits(&b, opts.band, height_px, apex_i)?;
+    let plate_px = plate.right - plate.left;
+    let mm_per_px = opts.mm_per_px.unwrap_or(opts.plate_diameter_mm / plate_px);
+    let mut warnings = Vec::new();
+    if let Some(s) = opts.mm_per_px {
+        let from_plate = opts.plate_diameter_mm / plate_px;
+        if (s / from_plate - 1.0).abs() > 0.03 {
+            warnings.push(format!(
+                "the given scale {s:.4} mm/px differs from the plate's {from_plate:.4} mm/px by more than 3 %"
+            ));
+        }
+    }
+    let invalid = b.valid.iter().filter(|v| !**v).count();
+    if invalid * 20 > b.valid.len() {
+        warnings.push(format!("{invalid} of {} boundary columns were unreadable and interpolated", b.valid.len()));
+    }
+    let area_mm2 = area_px(&b, plate.left, plate.right) * mm_per_px * mm_per_px;
+    let triangle_deg = triangle_angle_deg(area_mm2, opts.plate_diameter_mm);
+    let (left, right) = (slope_angle_deg(lf.slope), slope_angle_deg(rf.slope));
+    let boundary = if opts.keep_boundary {
+        b.x.iter()
+            .zip(&b.h)
+            .zip(&b.valid)
+            .filter(|(_, ok)| **ok)
+            .map(|((x, h), _)| [*x, plate.base_row - h])
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let m = ViewMeasurement {
+        image: name.to_string(),
+        azimuth_deg,
+        regression_deg: FlankAngles { left, right, mean: 0.5 * (left + right) },
+        triangle_deg,
+        height_mm: height_px * mm_per_px,
+        base_mm: plate_px * mm_per_px,
+        mm_per_px,
+        base_row: plate.base_row,
+        plate_left: plate.left,
+        plate_right: plate.right,
+        area_mm2,
+        left_fit: lf,
+        right_fit: rf,
+        boundary,
+        warnings,
+    };
+    let nums = [m.regression_deg.mean, m.triangle_deg, m.height_mm, m.mm_per_px, m.base_row];
+    if nums.iter().any(|x| !x.is_finite()) {
+        return Err(MeasureError::Fit("a result is not a finite number".into()));
+    }
+    Ok(m)
+}
+
+/// Measure the views of one heap in parallel; view k is at azimuth k·180°/n. Failures are
+/// listed, the summary is over the successes; views whose size differs from the first view's
+/// get a warning.
+pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) -> HeapMeasurement {
+    let n = views.len().max(1);
+    let first_dims = views.first().map(|v| v.1.dimensions());
+    let results: Vec<Result<ViewMeasurement, ViewFailure>> = views
+        .par_iter()
+        .enumerate()
+        .map(|(k, (name, img))| {
+            let az = k as f64 * 180.0 / n as f64;
+            measure_view(img, name, az, opts)
+                .map(|mut m| {
+                    if let Some((w0, h0)) = first_dims {
+                        let (w, h) = img.dimensions();
+                        if (w, h) != (w0, h0) {
+                            m.warnings.push(format!(
+                                "this view is {w}×{h} px but the first view is {w0}×{h0} px"
+                            ));
+                        }
+                    }
+                    m
+                })
+                .map_err(|e| ViewFailure { image: name.clone(), error: e.to_string() })
+        })
+        .collect();
+    let mut out = HeapMeasurement { views: Vec::new(), failures: Vec::new(), summary: None };
+    for r in results {
+        match r {
+            Ok(m) => out.views.push(m),
+            Err(f) => out.failures.push(f),
+        }
+    }
+    out.summary = summarize(&out.views);
+    out
+}
+
+fn mean_std(v: &[f64]) -> MeanStd {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let std = if v.len() > 1 {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    MeanStd { mean, std }
+}
+
+/// Mean and sample standard deviation (n − 1) over the views; None for no views.
+pub fn summarize(views: &[ViewMeasurement]) -> Option<Summary> {
+    if views.is_empty() {
+        return None;
+    }
+    let reg: Vec<f64> = views.iter().map(|v| v.regression_deg.mean).collect();
+    let tri: Vec<f64> = views.iter().map(|v| v.triangle_deg).collect();
+    let hgt: Vec<f64> = views.iter().map(|v| v.height_mm).collect();
+    Some(Summary {
+        views: views.len(),
+        regression_deg: mean_std(&reg),
+        triangle_deg: mean_std(&tri),
+        height_mm: mean_std(&hgt),
+    })
+}

@@ -1,0 +1,346 @@
+//! The plate: its top (the base line) and its left and right edges, at sub-pixel precision.
+//!
+//! The plate slab is neither heap nor background. Under the middle of the heap, the mean grey
+//! level of each row (over many columns, so the grain texture averages out) is the heap level
+//! down to the plate top and then jumps to the slab level: the base line is the first lasting
+//! step of that row profile below the heap's upper half, located where the profile crosses the
+//! mid-level of the step. The slab's bottom is the next step. In the rows of the slab, the
+//! plate edges are where each row leaves the slab level towards the background on either side.
+use crate::binarize::{crossing, median, Levels};
+use crate::error::MeasureError;
+use crate::image_io::Luma;
+
+/// What was found of the plate and the heap's position.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plate {
+    /// sub-pixel row of the plate top (y down)
+    pub base_row: f64,
+    /// sub-pixel columns of the plate edges
+    pub left: f64,
+    pub right: f64,
+    /// sub-pixel row of the slab's bottom (the image height if it runs off)
+    pub slab_bottom: f64,
+    /// the column of the heap's apex (coarse)
+    pub apex_col: usize,
+    /// the row of the heap's apex (coarse)
+    pub apex_row: usize,
+}
+
+/// For every column, the first row (below the top rows) that starts a run of heap-side pixels
+/// (w.r.t. `t`) at least 1/25 of the image height long, so that specks and stray grains in
+/// the air are passed over; `height` when there is none. Row-major pass.
+pub fn first_heap_rows(v: &Luma, lv: &Levels, t: f64) -> Vec<usize> {
+    let (w, h) = (v.width, v.height);
+    let mut first = vec![h; w];
+    let mut run = vec![0usize; w];
+    let mut open = w;
+    let top = (h / 50).max(2);
+    let need = (h / 25).max(3);
+    for y in top..h {
+        let row = v.row(y);
+        for x in 0..w {
+            if first[x] < h {
+                continue;
+            }
+            if lv.heap_side(row[x] as f64, t) {
+                run[x] += 1;
+                if run[x] == need {
+                    first[x] = y + 1 - need;
+                    open -= 1;
+                }
+            } else {
+                run[x] = 0;
+            }
+        }
+        if open == 0 {
+            break;
+        }
+    }
+    first
+}
+
+/// Running median of `v` over a window of `2k+1` (shrunk at the ends).
+pub fn running_median(v: &[f64], k: usize) -> Vec<f64> {
+    let n = v.len();
+    let mut buf = Vec::with_capacity(2 * k + 1);
+    (0..n)
+        .map(|i| {
+            buf.clear();
+            buf.extend_from_slice(&v[i.saturating_sub(k)..(i + k + 1).min(n)]);
+            median(&mut buf)
+        })
+        .collect()
+}
+
+/// A step in a 1-D profile: sub-pixel position (profile coordinates) and the levels either side.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    pub pos: f64,
+    pub before: f64,
+    pub after: f64,
+}
+
+/// The first lasting step of `p` at or after index `from`: a departure of more than `delta`
+/// from the local level (mean of the 6 samples ending 4 before) that lasts 3 samples.
+pub fn first_step(p: &[f64], from: usize, delta: f64) -> Option<Step> {
+    let n = p.len();
+    let start = from.max(10);
+    let mean = |a: usize, b: usize| p[a..b].iter().sum::<f64>() / (b - a) as f64;
+    for i in start..n.saturating_sub(3) {
+        let r = mean(i - 10, i - 4);
+        let s = (p[i] - r).signum();
+        if !(0..3).all(|k| s * (p[i + k] - r) > delta) {
+            continue;
+        }
+        // the edge: where the derivative (in the step's direction) is large
+        let d = |j: usize| s * (p[j + 1] - p[j]);
+        let (lo_s, hi_s) = (i.saturating_sub(6), (i + 10).min(n - 2));
+        let peak_j = (lo_s..=hi_s).max_by(|&a, &b| d(a).total_cmp(&d(b)))?;
+        let peak = d(peak_j);
+        if peak <= 0.0 {
+            continue;
+        }
+        let mut lo = peak_j;
+        while lo > 0 && peak_j - lo < 14 && d(lo - 1) > 0.1 * peak {
+            lo -= 1;
+        }
+        let mut hi = peak_j;
+        while hi + 2 < n && hi - peak_j < 14 && d(hi + 1) > 0.1 * peak {
+            hi += 1;
+        }
+        // levels: just outside the edge window
+        let b0 = lo.saturating_sub(5);
+        let before = if lo > b0 { mean(b0, lo + 1) } else { p[lo] };
+        let a1 = (hi + 7).min(n);
+        let after = if a1 > hi + 2 { mean(hi + 2, a1) } else { p[(hi + 1).min(n - 1)] };
+        if s * (after - r) <= delta {
+            continue;
+        }
+        let mid = 0.5 * (before + after);
+        let pos = crossing(p, mid, peak_j, (hi - lo) + 2)?;
+        return Some(Step { pos, before, after });
+    }
+    None
+}
+
+/// Mean grey level per row over the columns `x0..x1`, for rows `y0..y1`.
+fn row_profile(v: &Luma, x0: usize, x1: usize, y0: usize, y1: usize) -> Vec<f64> {
+    (y0..y1)
+        .map(|y| {
+            let r = &v.row(y)[x0..x1];
+            r.iter().map(|&g| g as u32).sum::<u32>() as f64 / r.len() as f64
+        })
+        .collect()
+}
+
+/// Find the plate: base line (unless `base_row` is given), slab bottom and edges.
+pub fn find_plate(
+    v: &Luma,
+    lv: &Levels,
+    t: f64,
+    base_row: Option<f64>,
+) -> Result<Plate, MeasureError> {
+    let (w, h) = (v.width, v.height);
+    let first = first_heap_rows(v, lv, t);
+    let firstf: Vec<f64> = first.iter().map(|&y| y as f64).collect();
+    let smooth = running_median(&firstf, (w / 200).max(4));
+    let (apex_col, apex_rowf) = smooth
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(i, &y)| (i, y))
+        .ok_or_else(|| MeasureError::NoHeap("empty image".into()))?;
+    if apex_rowf >= h as f64 - 1.0 {
+        return Err(MeasureError::NoHeap("no region on the heap side of the threshold".into()));
+    }
+    let apex_row = apex_rowf as usize;
+    let delta = (0.12 * lv.contrast()).max(4.0 * lv.noise).max(2.0);
+    let base = match base_row {
+        Some(b) => b,
+        None => {
+            // first pass: a narrow band around the apex
+            let half = (w / 20).max(3);
+            let (x0, x1) = (apex_col.saturating_sub(half), (apex_col + half + 1).min(w));
+            let b1 = base_in_band(v, &smooth, x0, x1, delta)?;
+            // second pass: the columns of the heap's upper half, contiguous around the apex
+            let limit = apex_rowf + 0.5 * (b1 - apex_rowf);
+            let mut x0 = apex_col;
+            while x0 > 0 && smooth[x0 - 1] <= limit {
+                x0 -= 1;
+            }
+            let mut x1 = apex_col + 1;
+            while x1 < w && smooth[x1] <= limit {
+                x1 += 1;
+            }
+            if x1 - x0 > 2 * half {
+                base_in_band(v, &smooth, x0, x1, delta)?
+            } else {
+                b1
+            }
+        }
+    };
+    if !(base > apex_row as f64 && base < h as f64 - 2.0) {
+        return Err(MeasureError::NoPlate(format!(
+            "the base line (row {base:.1}) is not below the heap's top (row {apex_row})"
+        )));
+    }
+    // slab bottom: the next step below the plate top, under the apex
+    let half = (w / 20).max(3);
+    let (x0, x1) = (apex_col.saturating_sub(half), (apex_col + half + 1).min(w));
+    let y_from = (base.ceil() as usize + 1).saturating_sub(10);
+    let prof = row_profile(v, x0, x1, y_from, h);
+    let after_base = (base.ceil() as usize + 4 - y_from).min(prof.len());
+    let slab_bottom = first_step(&prof, after_base + 6, delta)
+        .map(|s| s.pos + y_from as f64)
+        .unwrap_or(h as f64);
+    let (left, right) = plate_edges(v, lv, base, slab_bottom, apex_col)?;
+    Ok(Plate {
+        base_row: base,
+        left,
+        right,
+        slab_bottom,
+        apex_col,
+        apex_row,
+    })
+}
+
+/// The base line from the row profile of columns `x0..x1` (rows from below their heap tops).
+fn base_in_band(v: &Luma, tops: &[f64], x0: usize, x1: usize, delta: f64) -> Result<f64, MeasureError> {
+    let h = v.height;
+    let low_top = tops[x0..x1].iter().cloned().fold(0.0, f64::max);
+    let y0 = (low_top as usize + 4).min(h);
+    if y0 + 16 >= h {
+        return Err(MeasureError::NoPlate(
+            "the heap reaches the bottom of the image; no plate below it".into(),
+        ));
+    }
+    let prof = row_profile(v, x0, x1, y0, h);
+    first_step(&prof, 10, delta)
+        .map(|s| s.pos + y0 as f64)
+        .ok_or_else(|| {
+            MeasureError::NoPlate(
+                "no horizontal edge (plate top) below the heap; give the base row".into(),
+            )
+        })
+}
+
+/// Sub-pixel plate edges from the rows of the slab.
+fn plate_edges(
+    v: &Luma,
+    lv: &Levels,
+    base: f64,
+    slab_bottom: f64,
+    apex_col: usize,
+) -> Result<(f64, f64), MeasureError> {
+    let (w, h) = (v.width, v.height);
+    let band = slab_bottom - base;
+    let m = (band / 4.0).clamp(1.0, 6.0);
+    let (ya, yb) = ((base + m).ceil() as usize, ((slab_bottom - m).floor() as usize).min(h - 1));
+    if yb < ya {
+        return Err(MeasureError::NoPlate(format!(
+            "the plate slab is too thin ({band:.1} px) to find its edges"
+        )));
+    }
+    let sep = (0.15 * lv.contrast()).max(6.0 * lv.noise);
+    let (mut ls, mut rs) = (Vec::new(), Vec::new());
+    let half = (w / 20).max(3);
+    for y in ya..=yb {
+        let row: Vec<f64> = v.row(y).iter().map(|&g| g as f64).collect();
+        let mut mid: Vec<f64> =
+            row[apex_col.saturating_sub(half)..(apex_col + half + 1).min(w)].to_vec();
+        let slab = median(&mut mid);
+        let bl = row[..6.min(w)].iter().sum::<f64>() / 6.0f64.min(w as f64);
+        let br = row[w.saturating_sub(6)..].iter().sum::<f64>() / 6.0f64.min(w as f64);
+        if (slab - bl).abs() < sep || (slab - br).abs() < sep {
+            continue;
+        }
+        if let Some(l) = edge_in_row(&row, slab, bl, apex_col, -1) {
+            ls.push(l);
+        }
+        if let Some(r) = edge_in_row(&row, slab, br, apex_col, 1) {
+            rs.push(r);
+        }
+    }
+    let robust = |v: &mut Vec<f64>| -> Option<f64> {
+        if v.is_empty() {
+            return None;
+        }
+        let med = median(&mut v.clone());
+        let inl: Vec<f64> = v.iter().cloned().filter(|x| (x - med).abs() <= 1.0).collect();
+        Some(inl.iter().sum::<f64>() / inl.len() as f64)
+    };
+    let (l, r) = (robust(&mut ls), robust(&mut rs));
+    match (l, r) {
+        (Some(l), Some(r)) if l > 1.0 && r < w as f64 - 1.0 => Ok((l, r)),
+        _ => Err(MeasureError::NoPlate(
+            "cannot find the plate's left and right edges: the band below the base line does not \
+             stand out from the background on both sides (or reaches the image border)"
+                .into(),
+        )),
+    }
+}
+
+/// Sub-pixel column where `row` leaves the slab level towards the background level `bg`,
+/// scanning from `from` in direction `dir` (-1 left, +1 right).
+fn edge_in_row(row: &[f64], slab: f64, bg: f64, from: usize, dir: isize) -> Option<f64> {
+    let w = row.len() as isize;
+    let mut x = from as isize;
+    let mut run = 0;
+    let coarse = loop {
+        x += dir;
+        if x <= 0 || x >= w - 1 {
+            return None;
+        }
+        let g = row[x as usize];
+        if (g - bg).abs() < (g - slab).abs() {
+            run += 1;
+            if run == 3 {
+                break x - 2 * dir;
+            }
+        } else {
+            run = 0;
+        }
+    };
+    let c = coarse as usize;
+    let side = |a: isize, b: isize| -> Option<f64> {
+        let (a, b) = (c as isize + dir * a, c as isize + dir * b);
+        let (lo, hi) = (a.min(b), a.max(b));
+        if lo < 0 || hi >= w {
+            return None;
+        }
+        Some(row[lo as usize..=hi as usize].iter().sum::<f64>() / (hi - lo + 1) as f64)
+    };
+    let bg_l = side(4, 10).unwrap_or(bg);
+    let slab_l = side(-10, -4).unwrap_or(slab);
+    crossing(row, 0.5 * (bg_l + slab_l), c.saturating_sub(1), 5)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_of_a_blurred_edge_is_found_at_the_edge() {
+        // a step at 40.3 blurred with sigma 1.5: erf profile
+        let p: Vec<f64> = (0..80)
+            .map(|i| {
+                let x = (i as f64 + 0.5 - 40.3) / (1.5 * std::f64::consts::SQRT_2);
+                100.0 + 60.0 * 0.5 * (1.0 + erf(x))
+            })
+            .collect();
+        let s = first_step(&p, 10, 10.0).unwrap();
+        assert!((s.pos - 40.3).abs() < 0.02, "{}", s.pos);
+        assert!((s.before - 100.0).abs() < 0.5 && (s.after - 160.0).abs() < 0.5);
+    }
+
+    /// Abramowitz–Stegun 7.1.26 (|error| < 1.5e-7).
+    fn erf(x: f64) -> f64 {
+        let t = 1.0 / (1.0 + 0.3275911 * x.abs());
+        let y = 1.0
+            - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t
+                + 0.254829592)
+                * t
+                * (-x * x).exp();
+        y.copysign(x)
+    }
+}

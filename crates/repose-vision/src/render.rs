@@ -1,0 +1,660 @@
+//! Render a set of spheres (a simulated heap) into the views of SPEC.md §5: an orthographic
+//! projection onto the vertical plane of each view, the plate drawn as a slab below z = 0,
+//! anti-aliased, as ordinary grey images that then go through the unchanged photo pipeline.
+//!
+//! Geometry. View k looks at the heap from azimuth φ = k·180°/n; its horizontal axis is
+//! e = (cos φ, sin φ, 0), so a point p lands at column `center_col + (p·e)·px_per_mm` and row
+//! `base_row − z·px_per_mm` (mm; rows grow downwards, pixel (c, r) covers [c, c+1) × [r, r+1)).
+//! A sphere projects to a disc of the same radius.
+//!
+//! Anti-aliasing. Each pixel's value is the fraction of its area covered by the UNION of the discs
+//! (the grain layer, drawn in front of the plate slab, whose coverage is exact): exact along the column (the union of the vertical chords of all discs crossing a
+//! vertical line is computed interval by interval) and sampled at `subsamples` vertical lines per
+//! pixel across it. So a boundary is located to ~1/(2·subsamples) px horizontally and exactly
+//! vertically — what the pipeline's sub-pixel boundary needs.
+//!
+//! Speed. Only the silhouette matters, so discs hidden inside it are culled first: on a coarse
+//! grid, the cells lying wholly inside some disc are marked "full", and a disc is
+//! dropped when every cell its bounding box touches is already full (discs are visited largest
+//! first; by induction every dropped disc lies inside the union of the discs kept). The union
+//! is therefore unchanged, and a heap of 262,560 grains keeps only its surface grains.
+use image::{GrayImage, Luma};
+use rayon::prelude::*;
+
+/// One grain: centre and radius in metres (SI, as the DEM and dump files use).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sphere {
+    pub center: [f64; 3],
+    pub radius: f64,
+}
+
+/// How to draw the views.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderOptions {
+    /// number of views over 180° (default 8: 0°, 22.5°, …, 157.5°)
+    pub views: usize,
+    /// scale, pixels per millimetre (default 10)
+    pub px_per_mm: f64,
+    /// plate diameter, mm (default 120); the plate is centred on the axis x = y = 0
+    pub plate_diameter_mm: f64,
+    /// thickness of the plate slab drawn below z = 0, mm (default 8)
+    pub plate_thickness_mm: f64,
+    /// free space left and right of the plate, below the slab and above the heap, mm (default 10)
+    pub margin_mm: f64,
+    /// the image shows at least this height above the plate, mm (default 20), so that an empty or
+    /// flat heap still gets a sky above it
+    pub min_sky_mm: f64,
+    /// fixed image size (width, height) in px; None (default): from plate, margins and heap top.
+    /// With a fixed size the plate is centred horizontally and its slab ends `margin_mm` above
+    /// the bottom edge.
+    pub image_size: Option<(u32, u32)>,
+    /// grey level of the grains (default 30: dark heap on a light background, like a backlit
+    /// photo)
+    pub foreground_grey: u8,
+    /// grey level of the plate slab (default 140): the pipeline finds the plate as a band that
+    /// is neither heap nor background, as in photos
+    pub plate_grey: u8,
+    /// grey level of the background (default 225)
+    pub background_grey: u8,
+    /// vertical sample lines per pixel column for horizontal anti-aliasing (default 8)
+    pub subsamples: usize,
+    /// drop discs hidden inside the silhouette before drawing (default true; the result is the
+    /// same either way, this only exists to test that)
+    pub cull: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            views: 8,
+            px_per_mm: 10.0,
+            plate_diameter_mm: 120.0,
+            plate_thickness_mm: 8.0,
+            margin_mm: 10.0,
+            min_sky_mm: 20.0,
+            image_size: None,
+            foreground_grey: 30,
+            plate_grey: 140,
+            background_grey: 225,
+            subsamples: 8,
+            cull: true,
+        }
+    }
+}
+
+/// Where things land in the image: the same for all views of one heap.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layout {
+    pub width: u32,
+    pub height: u32,
+    /// image row of the plate top (z = 0)
+    pub base_row: f64,
+    /// image column of the axis (plate centre)
+    pub center_col: f64,
+    pub px_per_mm: f64,
+    /// plate's left and right edge columns
+    pub plate_left: f64,
+    pub plate_right: f64,
+}
+
+/// What is wrong with a render request.
+#[derive(thiserror::Error, Debug, PartialEq)]
+pub enum RenderError {
+    #[error("render options: {0}")]
+    Options(String),
+    #[error("sphere {index}: {problem}")]
+    Sphere { index: usize, problem: String },
+}
+
+/// Checks the options and the spheres (finite centres, positive finite radii).
+pub fn validate(spheres: &[Sphere], opts: &RenderOptions) -> Result<(), RenderError> {
+    let bad = |m: &str| Err(RenderError::Options(m.to_string()));
+    if opts.views == 0 {
+        return bad("views must be at least 1");
+    }
+    if !(opts.px_per_mm.is_finite() && opts.px_per_mm > 0.0 && opts.px_per_mm <= 200.0) {
+        return bad("px_per_mm must be a number in (0, 200]");
+    }
+    if !(opts.plate_diameter_mm.is_finite() && opts.plate_diameter_mm > 0.0) {
+        return bad("plate_diameter_mm must be positive");
+    }
+    for (v, name) in [
+        (opts.plate_thickness_mm, "plate_thickness_mm"),
+        (opts.margin_mm, "margin_mm"),
+        (opts.min_sky_mm, "min_sky_mm"),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(RenderError::Options(format!("{name} must be a non-negative number")));
+        }
+    }
+    if opts.subsamples == 0 || opts.subsamples > 64 {
+        return bad("subsamples must be in 1..=64");
+    }
+    if let Some((w, h)) = opts.image_size {
+        if w == 0 || h == 0 || (w as u64) * (h as u64) > 200_000_000 {
+            return bad("image_size must be positive and at most 200 Mpx");
+        }
+    }
+    let (w, h) = auto_size(spheres, opts);
+    if (w as u64) * (h as u64) > 200_000_000 {
+        return bad("the image would exceed 200 Mpx; lower px_per_mm");
+    }
+    for (index, s) in spheres.iter().enumerate() {
+        if !s.center.iter().all(|c| c.is_finite()) {
+            return Err(RenderError::Sphere {
+                index,
+                problem: "centre is not finite".into(),
+            });
+        }
+        if !(s.radius.is_finite() && s.radius > 0.0) {
+            return Err(RenderError::Sphere {
+                index,
+                problem: format!("radius {} is not positive", s.radius),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Height of the heap top above the plate (mm) as seen in any view: the highest point of the
+/// spheres that can appear within the image width, capped at 1.5 plate diameters.
+fn heap_top_mm(spheres: &[Sphere], opts: &RenderOptions) -> f64 {
+    let half_w = opts.plate_diameter_mm / 2.0 + opts.margin_mm;
+    let top = spheres
+        .iter()
+        .filter(|s| {
+            let rho = (s.center[0].hypot(s.center[1]) - s.radius) * 1e3;
+            rho < half_w
+        })
+        .map(|s| (s.center[2] + s.radius) * 1e3)
+        .fold(0.0f64, f64::max);
+    top.max(opts.min_sky_mm).min(1.5 * opts.plate_diameter_mm)
+}
+
+fn auto_size(spheres: &[Sphere], opts: &RenderOptions) -> (u32, u32) {
+    let s = opts.px_per_mm;
+    let w = ((opts.plate_diameter_mm + 2.0 * opts.margin_mm) * s).ceil();
+    let base = ((opts.margin_mm + heap_top_mm(spheres, opts)) * s).ceil();
+    let h = (base + (opts.plate_thickness_mm + opts.margin_mm) * s).ceil();
+    (w.min(1e6) as u32, h.min(1e6) as u32)
+}
+
+/// The image layout for these spheres (call [`validate`] first for untrusted input).
+pub fn layout(spheres: &[Sphere], opts: &RenderOptions) -> Layout {
+    let s = opts.px_per_mm;
+    let (width, height, base_row) = match opts.image_size {
+        Some((w, h)) => (w, h, h as f64 - (opts.plate_thickness_mm + opts.margin_mm) * s),
+        None => {
+            let (w, h) = auto_size(spheres, opts);
+            let base = ((opts.margin_mm + heap_top_mm(spheres, opts)) * s).ceil();
+            (w, h, base)
+        }
+    };
+    let center_col = width as f64 / 2.0;
+    let half = opts.plate_diameter_mm / 2.0 * s;
+    Layout {
+        width,
+        height,
+        base_row,
+        center_col,
+        px_per_mm: s,
+        plate_left: center_col - half,
+        plate_right: center_col + half,
+    }
+}
+
+/// Azimuth of view k of n, degrees (k·180°/n).
+pub fn azimuth_deg(k: usize, n: usize) -> f64 {
+    k as f64 * 180.0 / n as f64
+}
+
+/// File name of view k: `view_00.png`, `view_01.png`, …
+pub fn view_name(k: usize) -> String {
+    format!("view_{k:02}.png")
+}
+
+/// A projected sphere in pixel coordinates.
+#[derive(Clone, Copy, Debug)]
+struct Disc {
+    cx: f64,
+    cy: f64,
+    r: f64,
+}
+
+/// Projects the spheres onto view plane at `azimuth_deg`, dropping discs wholly off the image.
+fn project(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout) -> Vec<Disc> {
+    let (sn, cs) = azimuth_deg.to_radians().sin_cos();
+    let k = lay.px_per_mm * 1e3; // px per metre
+    let (w, h) = (lay.width as f64, lay.height as f64);
+    spheres
+        .iter()
+        .map(|s| Disc {
+            cx: lay.center_col + (s.center[0] * cs + s.center[1] * sn) * k,
+            cy: lay.base_row - s.center[2] * k,
+            r: s.radius * k,
+        })
+        .filter(|d| d.cx + d.r > 0.0 && d.cx - d.r < w && d.cy + d.r > 0.0 && d.cy - d.r < h)
+        .collect()
+}
+
+/// Coarse occupancy grid used for culling hidden discs.
+struct CullGrid {
+    g: f64,
+    nx: usize,
+    ny: usize,
+    full: Vec<bool>,
+}
+
+impl CullGrid {
+    fn new(lay: &Layout, g: f64) -> Self {
+        let nx = (lay.width as f64 / g).ceil() as usize;
+        let ny = (lay.height as f64 / g).ceil() as usize;
+        CullGrid {
+            g,
+            nx,
+            ny,
+            full: vec![false; nx * ny],
+        }
+    }
+
+    /// Cell index range [lo, hi] (inclusive) touched by the coordinate interval [a, b], clipped.
+    fn span(&self, a: f64, b: f64, n: usize) -> Option<(usize, usize)> {
+        let lo = (a / self.g).floor().max(0.0);
+        let hi = ((b / self.g).ceil() - 1.0).min(n as f64 - 1.0);
+        (lo <= hi).then_some((lo as usize, hi as usize))
+    }
+
+    /// Marks the cells lying wholly inside the disc.
+    fn mark_disc(&mut self, d: &Disc) {
+        let g = self.g;
+        let Some((j0, j1)) = self.span(d.cy - d.r, d.cy + d.r, self.ny) else { return };
+        for j in j0..=j1 {
+            let (y0, y1) = (j as f64 * g, (j + 1) as f64 * g);
+            let dy = (y0 - d.cy).abs().max((y1 - d.cy).abs());
+            let hw2 = d.r * d.r - dy * dy;
+            if hw2 <= 0.0 {
+                continue;
+            }
+            let hw = hw2.sqrt();
+            let i0 = ((d.cx - hw) / g).ceil().max(0.0) as usize;
+            let i1 = (((d.cx + hw) / g).floor().max(0.0) as usize).min(self.nx);
+            for i in i0..i1 {
+                self.full[j * self.nx + i] = true;
+            }
+        }
+    }
+
+    /// True when every cell touched by the disc's bounding box is full (top rows first: the
+    /// uncovered side of a surface grain is usually above it).
+    fn hides(&self, d: &Disc) -> bool {
+        let (Some((j0, j1)), Some((i0, i1))) = (
+            self.span(d.cy - d.r, d.cy + d.r, self.ny),
+            self.span(d.cx - d.r, d.cx + d.r, self.nx),
+        ) else {
+            return true; // nothing of it inside the image
+        };
+        (j0..=j1).all(|j| self.full[j * self.nx + i0..=j * self.nx + i1].iter().all(|&f| f))
+    }
+}
+
+/// Indices of the discs that can show in the silhouette (in original order).
+fn visible_discs(discs: &[Disc], lay: &Layout) -> Vec<u32> {
+    if discs.is_empty() {
+        return Vec::new();
+    }
+    let mean_r = discs.iter().map(|d| d.r).sum::<f64>() / discs.len() as f64;
+    let g = if mean_r >= 8.0 { 4.0 } else { 2.0 };
+    let mut grid = CullGrid::new(lay, g);
+    let mut order: Vec<u32> = (0..discs.len() as u32).collect();
+    order.sort_by(|&a, &b| discs[b as usize].r.total_cmp(&discs[a as usize].r).then(a.cmp(&b)));
+    let mut keep = vec![false; discs.len()];
+    for &i in &order {
+        let d = &discs[i as usize];
+        if !grid.hides(d) {
+            keep[i as usize] = true;
+            grid.mark_disc(d);
+        }
+    }
+    (0..discs.len() as u32).filter(|&i| keep[i as usize]).collect()
+}
+
+/// The plate slab in pixel coordinates.
+#[derive(Clone, Copy, Debug)]
+struct PlateRect {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+}
+
+fn plate_rect(lay: &Layout, opts: &RenderOptions) -> PlateRect {
+    PlateRect {
+        x0: lay.plate_left,
+        x1: lay.plate_right,
+        y0: lay.base_row,
+        y1: lay.base_row + opts.plate_thickness_mm * lay.px_per_mm,
+    }
+}
+
+/// Adds `w` × (length of [a, b) ∩ each row) to the rows of one column.
+fn add_interval(col: &mut [f32], a: f64, b: f64, w: f64) {
+    let h = col.len() as f64;
+    let (a, b) = (a.max(0.0), b.min(h));
+    if b <= a {
+        return;
+    }
+    let (ia, ib) = (a.floor() as usize, b.floor() as usize);
+    if ia == ib {
+        col[ia] += ((b - a) * w) as f32;
+        return;
+    }
+    col[ia] += ((ia as f64 + 1.0 - a) * w) as f32;
+    for c in &mut col[ia + 1..ib] {
+        *c += w as f32;
+    }
+    if ib < col.len() {
+        col[ib] += ((b - ib as f64) * w) as f32;
+    }
+}
+
+/// Coverage (0…1) of one pixel column by the union of the listed discs.
+fn column_coverage(c: usize, list: &[u32], discs: &[Disc], height: usize, sub: usize) -> Vec<f32> {
+    let mut col = vec![0f32; height];
+    let mut iv: Vec<(f64, f64)> = Vec::with_capacity(list.len() + 1);
+    let w = 1.0 / sub as f64;
+    for s in 0..sub {
+        let x = c as f64 + (s as f64 + 0.5) * w;
+        iv.clear();
+        for &i in list {
+            let d = &discs[i as usize];
+            let dx = x - d.cx;
+            let h2 = d.r * d.r - dx * dx;
+            if h2 > 0.0 {
+                let h = h2.sqrt();
+                iv.push((d.cy - h, d.cy + h));
+            }
+        }
+        if iv.is_empty() {
+            continue;
+        }
+        iv.sort_by(|p, q| p.0.total_cmp(&q.0).then(p.1.total_cmp(&q.1)));
+        let (mut a, mut b) = iv[0];
+        for &(p, q) in &iv[1..] {
+            if p > b {
+                add_interval(&mut col, a, b, w);
+                (a, b) = (p, q);
+            } else if q > b {
+                b = q;
+            }
+        }
+        add_interval(&mut col, a, b, w);
+    }
+    for v in &mut col {
+        *v = v.min(1.0);
+    }
+    col
+}
+
+/// Coverage map of the grains (row-major, width × height, values 0…1) in one view.
+pub fn coverage_view(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout, opts: &RenderOptions) -> Vec<f32> {
+    let discs = project(spheres, azimuth_deg, lay);
+    let kept: Vec<u32> = if opts.cull {
+        visible_discs(&discs, lay)
+    } else {
+        (0..discs.len() as u32).collect()
+    };
+    // discs per pixel column (CSR), in kept order
+    let (w, h) = (lay.width as usize, lay.height as usize);
+    let col_range = |d: &Disc| {
+        let c0 = (d.cx - d.r).floor().max(0.0) as usize;
+        let c1 = ((d.cx + d.r).ceil() as usize).min(w);
+        (c0, c1)
+    };
+    let mut start = vec![0usize; w + 1];
+    for &i in &kept {
+        let (c0, c1) = col_range(&discs[i as usize]);
+        for c in c0..c1 {
+            start[c + 1] += 1;
+        }
+    }
+    for c in 0..w {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut items = vec![0u32; start[w]];
+    for &i in &kept {
+        let (c0, c1) = col_range(&discs[i as usize]);
+        for c in c0..c1 {
+            items[fill[c]] = i;
+            fill[c] += 1;
+        }
+    }
+    let cols: Vec<Vec<f32>> = (0..w)
+        .into_par_iter()
+        .map(|c| column_coverage(c, &items[start[c]..start[c + 1]], &discs, h, opts.subsamples))
+        .collect();
+    let mut out = vec![0f32; w * h];
+    for (c, col) in cols.iter().enumerate() {
+        for (r, &v) in col.iter().enumerate() {
+            out[r * w + c] = v;
+        }
+    }
+    out
+}
+
+/// Length of the overlap of [a0, a1] and [b0, b1].
+fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
+    (a1.min(b1) - a0.max(b0)).max(0.0)
+}
+
+/// Exact coverage (0…1) of pixel (c, r) by the plate slab.
+fn plate_coverage(p: &PlateRect, c: usize, r: usize) -> f64 {
+    let (x, y) = (c as f64, r as f64);
+    overlap(x, x + 1.0, p.x0, p.x1) * overlap(y, y + 1.0, p.y0, p.y1)
+}
+
+/// Turns a grain coverage map into a grey image: grains in front of the plate slab in front of
+/// the background, each blended by its coverage.
+pub fn shade(coverage: &[f32], lay: &Layout, opts: &RenderOptions) -> GrayImage {
+    let (fg, pg, bg) = (opts.foreground_grey as f64, opts.plate_grey as f64, opts.background_grey as f64);
+    let plate = plate_rect(lay, opts);
+    let w = lay.width as usize;
+    let mut img = GrayImage::new(lay.width, lay.height);
+    for (i, (p, &c)) in img.pixels_mut().zip(coverage).enumerate() {
+        let (col, row) = (i % w, i / w);
+        let cp = if (row as f64 + 1.0) > plate.y0 && (row as f64) < plate.y1 {
+            plate_coverage(&plate, col, row)
+        } else {
+            0.0
+        };
+        let back = bg + (pg - bg) * cp;
+        let c = c as f64;
+        *p = Luma([(back + (fg - back) * c).round().clamp(0.0, 255.0) as u8]);
+    }
+    img
+}
+
+/// Renders one view at `azimuth_deg`.
+pub fn render_view(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout, opts: &RenderOptions) -> GrayImage {
+    shade(&coverage_view(spheres, azimuth_deg, lay, opts), lay, opts)
+}
+
+/// Renders the `opts.views` views (view k at azimuth k·180°/n) as (`view_kk.png`, image), in order.
+/// The spheres are in metres. Invalid input: see [`validate`] / [`try_render_views`].
+pub fn render_views(spheres: &[Sphere], opts: &RenderOptions) -> Vec<(String, GrayImage)> {
+    let lay = layout(spheres, opts);
+    (0..opts.views)
+        .into_par_iter()
+        .map(|k| (view_name(k), render_view(spheres, azimuth_deg(k, opts.views), &lay, opts)))
+        .collect()
+}
+
+/// [`render_views`] after [`validate`], also returning the layout.
+pub fn try_render_views(
+    spheres: &[Sphere],
+    opts: &RenderOptions,
+) -> Result<(Layout, Vec<(String, GrayImage)>), RenderError> {
+    validate(spheres, opts)?;
+    Ok((layout(spheres, opts), render_views(spheres, opts)))
+}
+
+/// A synthetic heap: `n` spheres with radii uniform in `radius_m` (min, max), centres uniformly
+/// random (seeded) inside the cone of base angle `angle_deg` on a base of `base_diameter_mm`,
+/// shrunk so that every sphere lies inside the cone: the outer surface of the packing is the
+/// cone (touched by the outermost spheres), apart from the gaps between grains. The spheres
+/// drawn with centres below 2r are put down on the plate (centre at z = r), so that, as in a
+/// real heap, a layer of grains touches the plate. For tests and benchmarks of render + measure.
+pub fn cone_of_spheres(angle_deg: f64, base_diameter_mm: f64, radius_m: (f64, f64), n: usize, seed: u64) -> Vec<Sphere> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (sn, cs) = angle_deg.to_radians().sin_cos();
+    let big_r = base_diameter_mm / 2.0 * 1e-3;
+    let h = big_r * sn / cs;
+    let mut out = Vec::with_capacity(n);
+    let mut tries = 0usize;
+    while out.len() < n && tries < 1000 * n.max(1) {
+        tries += 1;
+        let r = if radius_m.1 > radius_m.0 { rng.gen_range(radius_m.0..radius_m.1) } else { radius_m.0 };
+        let (x, y, z) = (
+            rng.gen_range(-big_r..big_r),
+            rng.gen_range(-big_r..big_r),
+            rng.gen_range(0.0..h),
+        );
+        let rho = x.hypot(y);
+        // distance inside the cone surface, and above the plate
+        if (big_r - rho) * sn - z * cs >= r && z >= r {
+            let z = if z < 2.0 * r { r } else { z };
+            out.push(Sphere { center: [x, y, z], radius: r });
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts() -> RenderOptions {
+        RenderOptions::default()
+    }
+
+    fn total(cov: &[f32]) -> f64 {
+        cov.iter().map(|&c| c as f64).sum()
+    }
+
+    #[test]
+    fn plate_slab_is_drawn_exactly() {
+        let o = RenderOptions {
+            plate_diameter_mm: 100.05,
+            ..opts()
+        };
+        let lay = layout(&[], &o);
+        let p = plate_rect(&lay, &o);
+        let sum: f64 = (0..lay.height as usize)
+            .flat_map(|r| (0..lay.width as usize).map(move |c| (c, r)))
+            .map(|(c, r)| plate_coverage(&p, c, r))
+            .sum();
+        let want = 100.05 * 8.0 * 100.0; // mm² × px²/mm²
+        assert!((sum - want).abs() < 1e-6, "{sum} vs {want}");
+        // the slab's top is at base_row, its edges at the plate edges; no grains
+        let img = shade(&coverage_view(&[], 0.0, &lay, &o), &lay, &o);
+        let (w, r) = (lay.width / 2, lay.base_row as u32);
+        assert_eq!(img.get_pixel(w, r - 1)[0], 225);
+        assert_eq!(img.get_pixel(w, r)[0], 140);
+        // width 1201 px (ceil of 1200.5), centre 600.5, left edge 600.5 - 500.25 = 100.25
+        assert_eq!(lay.plate_left, 100.25);
+        assert_eq!(img.get_pixel(100, r + 5)[0], (225.0 - 85.0 * 0.75f64).round() as u8);
+        assert_eq!(img.get_pixel(101, r + 5)[0], 140);
+    }
+
+    #[test]
+    fn one_disc_has_area_pi_r2_and_is_symmetric_in_views() {
+        let s = [Sphere {
+            center: [0.0123, -0.004, 0.02],
+            radius: 0.00337,
+        }];
+        let o = RenderOptions {
+            plate_thickness_mm: 0.0,
+            ..opts()
+        };
+        let lay = layout(&s, &o);
+        let r_px = 33.7;
+        for az in [0.0, 22.5, 90.0, 157.5] {
+            let a = total(&coverage_view(&s, az, &lay, &o));
+            let want = std::f64::consts::PI * r_px * r_px;
+            assert!((a - want).abs() / want < 2e-4, "az {az}: {a} vs {want}");
+        }
+    }
+
+    #[test]
+    fn culling_does_not_change_the_picture() {
+        // a dense random blob of overlapping spheres on the plate
+        let mut s = Vec::new();
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..4000 {
+            let (x, y, z) = (rnd() * 0.08 - 0.04, rnd() * 0.08 - 0.04, rnd() * 0.03);
+            s.push(Sphere {
+                center: [x, y, z + 0.002],
+                radius: 0.001 + 0.003 * rnd(),
+            });
+        }
+        let on = opts();
+        let off = RenderOptions { cull: false, ..opts() };
+        let lay = layout(&s, &on);
+        for az in [0.0, 67.5] {
+            let a = coverage_view(&s, az, &lay, &on);
+            let b = coverage_view(&s, az, &lay, &off);
+            let maxdiff = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0, f32::max);
+            assert!(maxdiff < 1e-5, "max diff {maxdiff}");
+            assert_eq!(shade(&a, &lay, &on), shade(&b, &lay, &off));
+        }
+        let discs = project(&s, 0.0, &lay);
+        let kept = visible_discs(&discs, &lay);
+        assert!(kept.len() < discs.len() / 2, "culling kept {} of {}", kept.len(), discs.len());
+    }
+
+    #[test]
+    fn same_result_with_any_thread_count() {
+        let s: Vec<Sphere> = (0..500)
+            .map(|i| {
+                let t = i as f64 * 0.618;
+                Sphere {
+                    center: [0.05 * t.sin() * (i as f64 / 500.0), 0.05 * t.cos() * 0.5, 0.001 * (i % 37) as f64],
+                    radius: 0.0015,
+                }
+            })
+            .collect();
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let a = one.install(|| render_views(&s, &opts()));
+        let b = two.install(|| render_views(&s, &opts()));
+        assert_eq!(a, b);
+        assert_eq!(a.len(), 8);
+        assert_eq!(a[3].0, "view_03.png");
+    }
+
+    #[test]
+    fn bad_input_is_refused() {
+        let s = [Sphere {
+            center: [0.0, f64::NAN, 0.0],
+            radius: 0.001,
+        }];
+        assert!(matches!(validate(&s, &opts()), Err(RenderError::Sphere { index: 0, .. })));
+        let s = [Sphere {
+            center: [0.0; 3],
+            radius: -1.0,
+        }];
+        assert!(validate(&s, &opts()).is_err());
+        let o = RenderOptions { views: 0, ..opts() };
+        assert!(validate(&[], &o).is_err());
+        let o = RenderOptions {
+            px_per_mm: f64::NAN,
+            ..opts()
+        };
+        assert!(validate(&[], &o).is_err());
+    }
+}

@@ -1,0 +1,267 @@
+//! `repose export-liggghts`: write a case as a LIGGGHTS 3.8 deck (issue 5), optionally run it, and
+//! optionally cross-check it against repose from the same settled packing.
+//!
+//! The deck (`in.heap`, `plate.stl`, `cylinder.stl` for a lift at speed, `packing.data` when it
+//! starts from a packing) runs with `cd DIR && mpirun -np N liggghts -in in.heap` and leaves the
+//! heap in `DIR/heap.dump`, which `repose render`/`measure`/`compare` read like repose's own dumps.
+//!
+//! `--cross-check NP`: repose fills and settles the case (or takes `--from-packing`), writes that bed
+//! to `DIR/packing.dump`, exports the deck from it and runs LIGGGHTS on NP ranks; repose collapses
+//! the same bed; both heaps are rendered into the same views and measured by the same pipeline.
+//! The comparison is printed and written to `DIR/crosscheck.json` (repose's heap to
+//! `DIR/repose_heap.dump`).
+use anyhow::{bail, Context};
+use repose_dem::case::Case;
+use repose_dem::dump::{read_dump, write_atoms, DumpAtom, DumpData};
+use repose_dem::liggghts::{self, ExportOptions, LogSummary, Packing};
+use repose_dem::scenario::{Control, Phase, Scenario};
+use repose_vision::render::{render_views, RenderOptions, Sphere};
+use repose_vision::{measure_views, MeasureOptions};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Case file (TOML)
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    /// Override a case value, e.g. `--set friction.mu_s=0.5` (repeatable)
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Folder to write the deck into (created)
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Start from this packing instead of LIGGGHTS' own fill: a dump file, or a folder holding
+    /// `settled.dump` or `packing.dump`
+    #[arg(long, value_name = "DUMP_OR_RUN_DIR")]
+    pub from_packing: Option<PathBuf>,
+    /// Represent each size class of a uniform or sieve distribution by K discrete sizes (LIGGGHTS
+    /// templates have one radius each); without it such distributions are refused
+    #[arg(long, value_name = "K")]
+    pub discretise: Option<usize>,
+    /// Accept a time step above 0.5 T_R
+    #[arg(long)]
+    pub force: bool,
+    /// Replace a deck already in --out
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Run the deck with LIGGGHTS on N MPI ranks after writing it
+    #[arg(long, value_name = "N")]
+    pub run: Option<usize>,
+    /// Settle with repose, collapse that bed with both repose and LIGGGHTS (NP ranks), measure
+    /// both heaps with the same pipeline; writes crosscheck.json
+    #[arg(long, value_name = "NP")]
+    pub cross_check: Option<usize>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let case = Case::load(&a.config, &a.set, a.force)?;
+    let mut packing = match &a.from_packing {
+        Some(p) => Some(load_packing(p)?),
+        None => None,
+    };
+    if let Some(np) = a.cross_check {
+        return cross_check(&case, packing, &a, np);
+    }
+    let opts = ExportOptions { discretise: a.discretise, packing: packing.take() };
+    let deck = liggghts::export_deck(&case, &opts)?;
+    liggghts::write_deck(&deck, &a.out, a.overwrite)?;
+    for f in &deck.files {
+        println!("{}", a.out.join(&f.name).display());
+    }
+    if let Some(np) = a.run {
+        let log = liggghts::run_deck(&a.out, np)?;
+        print_run(&a.out, &log);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Reads the packing: the file itself, or `settled.dump` / `packing.dump` in a folder.
+fn load_packing(path: &Path) -> anyhow::Result<Packing> {
+    let file = if path.is_dir() {
+        let names = ["settled.dump", "packing.dump"];
+        match names.iter().map(|n| path.join(n)).find(|p| p.is_file()) {
+            Some(f) => f,
+            None => bail!("{}: a folder without a packing (looked for {})", path.display(), names.join(", ")),
+        }
+    } else {
+        path.to_path_buf()
+    };
+    let dump = read_dump(&file)?;
+    Ok(Packing { dump, source: file })
+}
+
+fn print_run(dir: &Path, log: &LogSummary) {
+    println!(
+        "LIGGGHTS: {} grains on the plate ({}), {} steps, {:.1} s, {:.2} M particle-steps/s on {} rank(s)",
+        log.get("final", "on_plate").unwrap_or("?"),
+        dir.join("heap.dump").display(),
+        log.steps,
+        log.loop_seconds,
+        log.throughput() / 1e6,
+        log.procs
+    );
+}
+
+/// One heap as measured for the cross-check.
+#[derive(Serialize, Debug)]
+pub struct HeapFigures {
+    pub on_plate: usize,
+    pub regression_deg: f64,
+    pub regression_std_deg: f64,
+    pub triangle_deg: f64,
+    pub triangle_std_deg: f64,
+    pub height_mm: f64,
+    pub views_measured: usize,
+    /// wall-clock time of the collapse, s
+    pub wall_s: f64,
+    /// particle-steps per second of the collapse
+    pub particle_steps_per_s: f64,
+}
+
+#[derive(Serialize, Debug)]
+struct CrossCheck {
+    case: String,
+    rolling: String,
+    grains: usize,
+    liggghts_ranks: usize,
+    repose: HeapFigures,
+    liggghts: HeapFigures,
+    diff_regression_deg: f64,
+    diff_triangle_deg: f64,
+    diff_on_plate_rel: f64,
+}
+
+/// Renders and measures a heap (metres) on the case's plate.
+fn measure(atoms: &[DumpAtom], plate_diameter_m: f64) -> anyhow::Result<(f64, f64, f64, f64, f64, usize)> {
+    let spheres: Vec<Sphere> = atoms.iter().map(|a| Sphere { center: a.x, radius: a.radius }).collect();
+    let ropts = RenderOptions { plate_diameter_mm: plate_diameter_m * 1e3, ..RenderOptions::default() };
+    let views: Vec<(String, image::DynamicImage)> =
+        render_views(&spheres, &ropts).into_iter().map(|(n, g)| (n, image::DynamicImage::ImageLuma8(g))).collect();
+    let m = measure_views(&views, &MeasureOptions { plate_diameter_mm: plate_diameter_m * 1e3, ..MeasureOptions::default() });
+    let s = m.summary.with_context(|| {
+        format!(
+            "no view of the heap could be measured: {}",
+            m.failures.iter().map(|f| format!("{}: {}", f.image, f.error)).collect::<Vec<_>>().join("; ")
+        )
+    })?;
+    Ok((s.regression_deg.mean, s.regression_deg.std, s.triangle_deg.mean, s.triangle_deg.std, s.height_mm.mean, s.views))
+}
+
+fn figures(atoms: &[DumpAtom], plate: f64, wall_s: f64, psteps: f64) -> anyhow::Result<HeapFigures> {
+    let (r, rs, t, ts, h, v) = measure(atoms, plate)?;
+    Ok(HeapFigures {
+        on_plate: atoms.len(),
+        regression_deg: r,
+        regression_std_deg: rs,
+        triangle_deg: t,
+        triangle_std_deg: ts,
+        height_mm: h,
+        views_measured: v,
+        wall_s,
+        particle_steps_per_s: if wall_s > 0.0 { psteps / wall_s } else { 0.0 },
+    })
+}
+
+/// All grains of a scenario as dump atoms, sorted by id.
+fn all_atoms(s: &Scenario) -> Vec<DumpAtom> {
+    let p = &s.sim.particles;
+    let mut atoms: Vec<DumpAtom> = (0..p.len())
+        .map(|k| DumpAtom {
+            id: p.id[k],
+            kind: p.material[k] as u32 + 1,
+            x: p.x[k].to_array(),
+            v: Some(p.v[k].to_array()),
+            radius: p.radius[k],
+        })
+        .collect();
+    atoms.sort_by_key(|a| a.id);
+    atoms
+}
+
+fn cross_check(case: &Case, packing: Option<Packing>, a: &Args, np: usize) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    if a.out.join("crosscheck.json").exists() && !a.overwrite {
+        bail!("{}: a cross-check is already there; choose another folder or pass --overwrite", a.out.display());
+    }
+    // 1. the settled bed
+    let packing = match packing {
+        Some(p) => p,
+        None => {
+            let t0 = Instant::now();
+            let mut s = Scenario::new(case.clone())?;
+            s.advance(|s| if s.phase == Phase::Settle { Control::Continue } else { Control::Stop })?;
+            let atoms = all_atoms(&s);
+            let path = a.out.join("packing.dump");
+            write_atoms(&path, s.sim.step_count, &atoms)?;
+            eprintln!("repose settled {} grains in {:.1} s -> {}", atoms.len(), t0.elapsed().as_secs_f64(), path.display());
+            let dump = DumpData { timestep: s.sim.step_count, box_bounds: [[0.0; 2]; 3], columns: vec![], atoms };
+            Packing { dump, source: path }
+        }
+    };
+    let grains = packing.dump.atoms.len();
+    // 2. LIGGGHTS from that bed
+    let opts = ExportOptions { discretise: a.discretise, packing: Some(packing.clone()) };
+    let deck = liggghts::export_deck(case, &opts)?;
+    liggghts::write_deck(&deck, &a.out, true)?;
+    let log = liggghts::run_deck(&a.out, np)?;
+    print_run(&a.out, &log);
+    let lg_heap = read_dump(&a.out.join("heap.dump"))?;
+    // 3. repose from the same bed
+    let mut s = liggghts::scenario_from_packing(case.clone(), &packing.dump)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", packing.source.display()))?;
+    let t0 = Instant::now();
+    s.advance(|_| Control::Continue)?;
+    let repose_wall = t0.elapsed().as_secs_f64();
+    let steps = s.sim.step_count as f64;
+    let rp_heap = s.heap_atoms();
+    write_atoms(&a.out.join("repose_heap.dump"), s.sim.step_count, &rp_heap)?;
+    // 4. the same pipeline for both
+    let plate = case.geometry.plate_diameter;
+    // particle-steps of repose: steps × grains at the start (an upper bound as grains fall off)
+    let rp = figures(&rp_heap, plate, repose_wall, steps * grains as f64)?;
+    let lg = figures(&lg_heap.atoms, plate, log.loop_seconds, log.particle_steps)?;
+    let cc = CrossCheck {
+        case: a.config.display().to_string(),
+        rolling: format!("{:?}", case.contact.rolling).to_lowercase(),
+        grains,
+        liggghts_ranks: np,
+        diff_regression_deg: rp.regression_deg - lg.regression_deg,
+        diff_triangle_deg: rp.triangle_deg - lg.triangle_deg,
+        diff_on_plate_rel: (rp.on_plate as f64 - lg.on_plate as f64) / (lg.on_plate.max(1) as f64),
+        repose: rp,
+        liggghts: lg,
+    };
+    let json = a.out.join("crosscheck.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&cc)?).with_context(|| format!("{}: cannot write", json.display()))?;
+    println!(
+        "cross-check ({} grains, rolling {}):\n  {:<9} {:>9} {:>14} {:>12} {:>10} {:>14}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>14.2}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>14.2}\n  difference: regression {:+.2}°, triangle {:+.2}°, on plate {:+.2} %",
+        cc.grains,
+        cc.rolling,
+        "",
+        "on plate",
+        "regression °",
+        "triangle °",
+        "height mm",
+        "M p-steps/s",
+        "repose",
+        cc.repose.on_plate,
+        cc.repose.regression_deg,
+        cc.repose.triangle_deg,
+        cc.repose.height_mm,
+        cc.repose.particle_steps_per_s / 1e6,
+        "LIGGGHTS",
+        cc.liggghts.on_plate,
+        cc.liggghts.regression_deg,
+        cc.liggghts.triangle_deg,
+        cc.liggghts.height_mm,
+        cc.liggghts.particle_steps_per_s / 1e6,
+        cc.diff_regression_deg,
+        cc.diff_triangle_deg,
+        100.0 * cc.diff_on_plate_rel
+    );
+    println!("{}", json.display());
+    Ok(ExitCode::SUCCESS)
+}

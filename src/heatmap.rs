@@ -1,0 +1,165 @@
+//! Pictures of a sweep: a heat map of an angle over a 2-D grid (with the target's iso-line and
+//! the band consistent with target ± sd), or the angle against the parameter for a 1-D sweep.
+use anyhow::{anyhow, Context, Result};
+use plotters::prelude::*;
+use repose_dem::calibrate::{CalibrationLine, Grid2};
+use repose_vision::plot::{register_font, FONT_FAMILY};
+use std::path::Path;
+
+/// Viridis-like colour for t in [0, 1].
+fn colour(t: f64) -> RGBColor {
+    let c = ViridisRGB::get_color(t.clamp(0.0, 1.0));
+    RGBColor(c.0, c.1, c.2)
+}
+
+/// Heat map of `grid` (title names the method), with the calibration lines drawn when given.
+pub fn heat_map(grid: &Grid2, labels: (&str, &str), title: &str, calib: Option<(&[CalibrationLine], f64)>, path: &Path) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (900, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let (zmin, zmax) = grid.range();
+    let span = (zmax - zmin).max(1e-9);
+    let half = |axis: &[f64], k: usize| -> (f64, f64) {
+        let lo = if k == 0 { axis[0] - (axis.get(1).unwrap_or(&(axis[0] + 1.0)) - axis[0]) / 2.0 } else { (axis[k - 1] + axis[k]) / 2.0 };
+        let hi = if k + 1 == axis.len() { axis[k] + (axis[k] - axis[k.saturating_sub(1)]).max(1e-9) / 2.0 } else { (axis[k] + axis[k + 1]) / 2.0 };
+        if axis.len() == 1 {
+            (axis[0] - 0.05, axis[0] + 0.05)
+        } else {
+            (lo, hi)
+        }
+    };
+    let (x0, x1) = (half(&grid.x, 0).0, half(&grid.x, grid.x.len() - 1).1);
+    let (y0, y1) = (half(&grid.y, 0).0, half(&grid.y, grid.y.len() - 1).1);
+    let (plot_area, bar_area) = root.split_horizontally(780);
+    let mut chart = ChartBuilder::on(&plot_area)
+        .caption(title, (FONT_FAMILY, 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc(labels.0)
+        .y_desc(labels.1)
+        .label_style((FONT_FAMILY, 16))
+        .disable_mesh()
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (i, _) in grid.x.iter().enumerate() {
+        for (j, _) in grid.y.iter().enumerate() {
+            let (a, b) = half(&grid.x, i);
+            let (c, d) = half(&grid.y, j);
+            let z = grid.z[i][j];
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(a, c), (b, d)], colour((z - zmin) / span).filled())))
+                .map_err(|e| anyhow!("{e}"))?;
+            let text_colour = if (z - zmin) / span > 0.6 { BLACK } else { WHITE };
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{z:.1}"),
+                    ((a + b) / 2.0 - (b - a) * 0.22, (c + d) / 2.0 + (d - c) * 0.12),
+                    (FONT_FAMILY, 13).into_font().color(&text_colour),
+                )))
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+    }
+    if let Some((lines, target)) = calib {
+        let band: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.consistent.iter().flat_map(move |&(a, b)| [(l.x, a), (l.x, b)])).collect();
+        chart
+            .draw_series(band.iter().map(|&p| Circle::new(p, 2, RGBColor(255, 255, 255).mix(0.8).filled())))
+            .map_err(|e| anyhow!("{e}"))?;
+        let hits: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.hits.iter().map(move |&y| (l.x, y))).collect();
+        chart
+            .draw_series(hits.iter().map(|&p| Circle::new(p, 3, RED.filled())))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("target {target:.1}° (red), ± sd (white)"))
+            .legend(|(x, y)| Circle::new((x, y), 4, RED.filled()));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .label_font((FONT_FAMILY, 15))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    // colour bar
+    let mut bar = ChartBuilder::on(&bar_area)
+        .margin_top(60)
+        .margin_bottom(60)
+        .margin_right(10)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..1.0, zmin..zmax.max(zmin + 1e-9))
+        .map_err(|e| anyhow!("{e}"))?;
+    bar.configure_mesh()
+        .disable_x_axis()
+        .disable_mesh()
+        .y_desc("angle (°)")
+        .label_style((FONT_FAMILY, 14))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let n = 100;
+    bar.draw_series((0..n).map(|k| {
+        let (a, b) = (zmin + span * k as f64 / n as f64, zmin + span * (k + 1) as f64 / n as f64);
+        Rectangle::new([(0.0, a), (1.0, b)], colour(k as f64 / n as f64).filled())
+    }))
+    .map_err(|e| anyhow!("{e}"))?;
+    root.present().with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// Angle against the parameter of a 1-D sweep, both methods, with the target band.
+pub fn line_plot(xs: &[f64], series: &[(&str, Vec<(f64, f64)>)], xlabel: &str, target: Option<(f64, f64)>, path: &Path) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let all: Vec<f64> = series.iter().flat_map(|(_, v)| v.iter().flat_map(|&(m, s)| [m - s, m + s])).chain(target.map(|(t, s)| [t - s, t + s]).into_iter().flatten()).collect();
+    let lo = all.iter().copied().fold(f64::INFINITY, f64::min) - 1.0;
+    let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max) + 1.0;
+    let (x0, x1) = (xs[0], *xs.last().unwrap());
+    let pad = ((x1 - x0) * 0.05).max(0.01);
+    let mut chart = ChartBuilder::on(&root)
+        .caption("angle of repose over the sweep", (FONT_FAMILY, 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0 - pad..x1 + pad, lo..hi)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc("angle (°)")
+        .label_style((FONT_FAMILY, 16))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    if let Some((t, s)) = target {
+        chart
+            .draw_series(std::iter::once(Rectangle::new([(x0 - pad, t - s), (x1 + pad, t + s)], RGBColor(255, 200, 200).mix(0.5).filled())))
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .draw_series(LineSeries::new([(x0 - pad, t), (x1 + pad, t)], RED.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("target {t:.1} ± {s:.1}°"))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+    }
+    for (k, (name, pts)) in series.iter().enumerate() {
+        let c = Palette99::pick(k).to_rgba();
+        let line: Vec<(f64, f64)> = xs.iter().zip(pts).map(|(&x, &(m, _))| (x, m)).collect();
+        chart
+            .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
+        chart
+            .draw_series(xs.iter().zip(pts).map(|(&x, &(m, s))| ErrorBar::new_vertical(x, m - s, m, m + s, c.filled(), 8)))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font((FONT_FAMILY, 15))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
