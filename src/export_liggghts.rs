@@ -115,6 +115,8 @@ pub struct HeapFigures {
     pub triangle_std_deg: f64,
     pub height_mm: f64,
     pub views_measured: usize,
+    /// simulated duration of the collapse (cylinder removal to rest), s
+    pub simulated_s: f64,
     /// wall-clock time of the collapse, s
     pub wall_s: f64,
     /// particle-steps per second of the collapse
@@ -150,7 +152,7 @@ fn measure(atoms: &[DumpAtom], plate_diameter_m: f64) -> anyhow::Result<(f64, f6
     Ok((s.regression_deg.mean, s.regression_deg.std, s.triangle_deg.mean, s.triangle_deg.std, s.height_mm.mean, s.views))
 }
 
-fn figures(atoms: &[DumpAtom], plate: f64, wall_s: f64, psteps: f64) -> anyhow::Result<HeapFigures> {
+fn figures(atoms: &[DumpAtom], plate: f64, simulated_s: f64, wall_s: f64, psteps: f64) -> anyhow::Result<HeapFigures> {
     let (r, rs, t, ts, h, v) = measure(atoms, plate)?;
     Ok(HeapFigures {
         on_plate: atoms.len(),
@@ -160,6 +162,7 @@ fn figures(atoms: &[DumpAtom], plate: f64, wall_s: f64, psteps: f64) -> anyhow::
         triangle_std_deg: ts,
         height_mm: h,
         views_measured: v,
+        simulated_s,
         wall_s,
         particle_steps_per_s: if wall_s > 0.0 { psteps / wall_s } else { 0.0 },
     })
@@ -221,8 +224,9 @@ fn cross_check(case: &Case, packing: Option<Packing>, a: &Args, np: usize) -> an
     // 4. the same pipeline for both
     let plate = case.geometry.plate_diameter;
     // particle-steps of repose: steps × grains at the start (an upper bound as grains fall off)
-    let rp = figures(&rp_heap, plate, repose_wall, steps * grains as f64)?;
-    let lg = figures(&lg_heap.atoms, plate, log.loop_seconds, log.particle_steps)?;
+    let rp = figures(&rp_heap, plate, s.sim.time, repose_wall, steps * grains as f64)?;
+    let lg_t: f64 = log.get("rest", "t").and_then(|t| t.parse().ok()).unwrap_or(f64::NAN);
+    let lg = figures(&lg_heap.atoms, plate, lg_t, log.loop_seconds, log.particle_steps)?;
     let cc = CrossCheck {
         case: a.config.display().to_string(),
         rolling: format!("{:?}", case.contact.rolling).to_lowercase(),
@@ -237,7 +241,7 @@ fn cross_check(case: &Case, packing: Option<Packing>, a: &Args, np: usize) -> an
     let json = a.out.join("crosscheck.json");
     std::fs::write(&json, serde_json::to_string_pretty(&cc)?).with_context(|| format!("{}: cannot write", json.display()))?;
     println!(
-        "cross-check ({} grains, rolling {}):\n  {:<9} {:>9} {:>14} {:>12} {:>10} {:>14}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>14.2}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>14.2}\n  difference: regression {:+.2}°, triangle {:+.2}°, on plate {:+.2} %",
+        "cross-check ({} grains, rolling {}):\n  {:<9} {:>9} {:>14} {:>12} {:>10} {:>8} {:>14}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>8.3} {:>14.2}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>8.3} {:>14.2}\n  difference: regression {:+.2}°, triangle {:+.2}°, on plate {:+.2} %",
         cc.grains,
         cc.rolling,
         "",
@@ -245,18 +249,21 @@ fn cross_check(case: &Case, packing: Option<Packing>, a: &Args, np: usize) -> an
         "regression °",
         "triangle °",
         "height mm",
+        "t rest s",
         "M p-steps/s",
         "repose",
         cc.repose.on_plate,
         cc.repose.regression_deg,
         cc.repose.triangle_deg,
         cc.repose.height_mm,
+        cc.repose.simulated_s,
         cc.repose.particle_steps_per_s / 1e6,
         "LIGGGHTS",
         cc.liggghts.on_plate,
         cc.liggghts.regression_deg,
         cc.liggghts.triangle_deg,
         cc.liggghts.height_mm,
+        cc.liggghts.simulated_s,
         cc.liggghts.particle_steps_per_s / 1e6,
         cc.diff_regression_deg,
         cc.diff_triangle_deg,

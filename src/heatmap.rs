@@ -65,9 +65,10 @@ pub fn heat_map(grid: &Grid2, labels: (&str, &str), title: &str, calib: Option<(
         }
     }
     if let Some((lines, target)) = calib {
-        let band: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.consistent.iter().flat_map(move |&(a, b)| [(l.x, a), (l.x, b)])).collect();
+        // The band consistent with target ± sd: a white bar along each calibration line.
+        let band: Vec<(f64, f64, f64)> = lines.iter().flat_map(|l| l.consistent.iter().map(move |&(a, b)| (l.x, a, b))).collect();
         chart
-            .draw_series(band.iter().map(|&p| Circle::new(p, 2, RGBColor(255, 255, 255).mix(0.8).filled())))
+            .draw_series(band.iter().map(|&(x, a, b)| PathElement::new([(x, a), (x, b)], WHITE.mix(0.7).stroke_width(3))))
             .map_err(|e| anyhow!("{e}"))?;
         let hits: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.hits.iter().map(move |&y| (l.x, y))).collect();
         chart
@@ -107,8 +108,26 @@ pub fn heat_map(grid: &Grid2, labels: (&str, &str), title: &str, calib: Option<(
     Ok(())
 }
 
-/// Angle against the parameter of a 1-D sweep, both methods, with the target band.
-pub fn line_plot(xs: &[f64], series: &[(&str, Vec<(f64, f64)>)], xlabel: &str, target: Option<(f64, f64)>, path: &Path) -> Result<()> {
+/// Colours of the plotted series (the target is red).
+const SERIES_COLOURS: [RGBColor; 4] = [RGBColor(31, 119, 180), RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(140, 86, 75)];
+
+/// The calibration drawn on a 1-D plot: parameter values hitting the target and the intervals
+/// within target ± sd.
+pub type LineCalibration<'a> = (&'a [f64], &'a [(f64, f64)]);
+
+/// Angle (mean ± std) against the parameter of a 1-D sweep, one line per method, with the target
+/// band (target, sd) and, when given, the calibration (hits as vertical lines, intervals shaded).
+pub fn line_plot(
+    xs: &[f64],
+    series: &[(&str, Vec<(f64, f64)>)],
+    xlabel: &str,
+    target: Option<(f64, f64)>,
+    calib: Option<LineCalibration>,
+    path: &Path,
+) -> Result<()> {
+    if xs.is_empty() {
+        return Err(anyhow!("{}: nothing to plot (no points)", path.display()));
+    }
     register_font();
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
@@ -141,8 +160,21 @@ pub fn line_plot(xs: &[f64], series: &[(&str, Vec<(f64, f64)>)], xlabel: &str, t
             .label(format!("target {t:.1} ± {s:.1}°"))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
     }
+    if let Some((hits, consistent)) = calib {
+        chart
+            .draw_series(consistent.iter().map(|&(a, b)| Rectangle::new([(a, lo), (b, hi)], RGBColor(120, 120, 120).mix(0.2).filled())))
+            .map_err(|e| anyhow!("{e}"))?;
+        for (k, &h) in hits.iter().enumerate() {
+            let s = chart
+                .draw_series(LineSeries::new([(h, lo), (h, hi)], BLACK.stroke_width(1)))
+                .map_err(|e| anyhow!("{e}"))?;
+            if k == 0 {
+                s.label("parameter at target (grey: within ± sd)").legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+            }
+        }
+    }
     for (k, (name, pts)) in series.iter().enumerate() {
-        let c = Palette99::pick(k).to_rgba();
+        let c = SERIES_COLOURS[k % SERIES_COLOURS.len()];
         let line: Vec<(f64, f64)> = xs.iter().zip(pts).map(|(&x, &(m, _))| (x, m)).collect();
         chart
             .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))

@@ -4,6 +4,9 @@ use clap::{Parser, Subcommand};
 mod compare;
 mod demo;
 mod export_liggghts;
+mod heatmap;
+mod sweep;
+mod calibrate;
 mod measure;
 mod render;
 mod simulate;
@@ -29,6 +32,10 @@ enum Command {
     Demo(demo::Args),
     /// Write the case as a LIGGGHTS 3.8 input deck (run it with `mpirun -np N liggghts -in in.heap`)
     ExportLiggghts(export_liggghts::Args),
+    /// Run a case over a parameter grid
+    Sweep(sweep::Args),
+    /// Friction parameters consistent with a measured angle, from a sweep
+    Calibrate(calibrate::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -40,6 +47,8 @@ fn main() -> std::process::ExitCode {
         Command::Compare(a) => compare::run(a),
         Command::Demo(a) => demo::run(a),
         Command::ExportLiggghts(a) => export_liggghts::run(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::Calibrate(a) => calibrate::run(a),
     };
     match result {
         Ok(code) => code,

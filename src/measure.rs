@@ -80,8 +80,12 @@ pub struct Collected {
 pub fn collect_inputs(args: &[PathBuf]) -> Result<Collected> {
     let mut out = Collected::default();
     for arg in args {
-        let meta = std::fs::metadata(arg)
-            .with_context(|| format!("{}: no such file or folder", arg.display()))?;
+        let meta = std::fs::metadata(arg).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => {
+                anyhow::anyhow!("{}: no such file or folder", arg.display())
+            }
+            _ => anyhow::anyhow!("{}: {e}", arg.display()),
+        })?;
         if meta.is_dir() {
             let (images, skipped) = list_images(arg)?;
             for s in skipped {
@@ -512,6 +516,7 @@ pub fn format_table(heap: &HeapMeasurement, view_names: &[String]) -> String {
     );
     // views keep the input order, so walk them alongside the names
     let mut measured = heap.views.iter().peekable();
+    let mut failed = heap.failures.iter().peekable();
     for (k, name) in view_names.iter().enumerate() {
         let az = format!("{:.1}°", k as f64 * 180.0 / n as f64);
         let img = short(name);
@@ -534,10 +539,14 @@ pub fn format_table(heap: &HeapMeasurement, view_names: &[String]) -> String {
             None => {
                 let _ = writeln!(
                     s,
-                    "{:>4}  {:<iw$}  {:>8}  not measured (see the error above)",
+                    "{:>4}  {:<iw$}  {:>8}  not measured: {}",
                     k + 1,
                     img,
-                    az
+                    az,
+                    failed
+                        .next_if(|f| &f.image == name)
+                        .map(|f| f.error.as_str())
+                        .unwrap_or("see the errors")
                 );
             }
         }
@@ -578,6 +587,18 @@ pub fn exit_code(measured: usize, total: usize, write_errors: usize) -> u8 {
     }
 }
 
+/// Writes `s` to stdout; a closed pipe (`repose measure … | head`) is not an error.
+fn print_stdout(s: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(s.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(e).context("cannot write to stdout")
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Prints an input error: on stderr, and with `--json` also as the one JSON object.
 fn input_error(e: &anyhow::Error, args: &Args) -> Result<ExitCode> {
     eprintln!("error: {e:#}");
@@ -595,7 +616,7 @@ fn input_error(e: &anyhow::Error, args: &Args) -> Result<ExitCode> {
             }],
             summary: None,
         };
-        println!("{}", serde_json::to_string_pretty(&heap)?);
+        print_stdout(&format!("{}\n", serde_json::to_string_pretty(&heap)?))?;
     }
     Ok(ExitCode::from(2))
 }
@@ -622,9 +643,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let heap = &report.heap;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(heap)?);
+        print_stdout(&format!("{}\n", serde_json::to_string_pretty(heap)?))?;
     } else {
-        print!("{}", format_table(heap, &report.names));
+        print_stdout(&format_table(heap, &report.names))?;
     }
     let measured = heap.views.len();
     if measured == 0 {

@@ -24,13 +24,23 @@ use std::time::Instant;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The case file (TOML; see examples/*.toml for every key, its unit and default)
-    #[arg(long, value_name = "FILE", required_unless_present = "resume", conflicts_with = "resume")]
+    #[arg(
+        long,
+        value_name = "FILE",
+        required_unless_present = "resume",
+        conflicts_with = "resume"
+    )]
     pub config: Option<PathBuf>,
     /// Override a case value, e.g. --set friction.mu_s=0.5 (repeatable; dotted keys)
     #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
     pub set: Vec<String>,
     /// Output folder (created; refused if it holds an earlier run, unless --overwrite)
-    #[arg(long, value_name = "DIR", required_unless_present = "resume", conflicts_with = "resume")]
+    #[arg(
+        long,
+        value_name = "DIR",
+        required_unless_present = "resume",
+        conflicts_with = "resume"
+    )]
     pub out: Option<PathBuf>,
     /// Continue the interrupted run in this output folder from its last checkpoint
     #[arg(long, value_name = "DIR")]
@@ -49,7 +59,13 @@ pub struct Args {
 /// Name of the work folder inside the output folder.
 const PARTIAL: &str = ".partial";
 /// Files and folders a run writes; their presence marks an earlier run.
-const RESULTS: &[&str] = &["case.toml", "run.json", "heap.dump", "vtk", checkpoint::FILE_NAME];
+const RESULTS: &[&str] = &[
+    "case.toml",
+    "run.json",
+    "heap.dump",
+    "vtk",
+    checkpoint::FILE_NAME,
+];
 
 /// Output bookkeeping that must survive a resume (part of the checkpoint).
 #[derive(Serialize, Deserialize, Clone, Debug)]
@@ -79,8 +95,14 @@ struct State {
 
 /// Runs `repose simulate`.
 pub fn run(args: Args) -> Result<ExitCode> {
-    let threads = args.threads.map(|n| n as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("cannot start the worker threads")?;
+    let threads = args
+        .threads
+        .map(|n| n as usize)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the worker threads")?;
     pool.install(|| match &args.resume {
         Some(dir) => resume(dir, threads),
         None => start(&args, threads),
@@ -89,11 +111,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
 
 /// A fresh run.
 fn start(args: &Args, threads: usize) -> Result<ExitCode> {
-    let (config, out) = (args.config.as_ref().expect("clap requires --config"), args.out.as_ref().expect("clap requires --out"));
+    let (config, out) = (
+        args.config.as_ref().expect("clap requires --config"),
+        args.out.as_ref().expect("clap requires --out"),
+    );
     let case = Case::load(config, &args.set, args.force)?;
     prepare_out_dir(out, args.overwrite)?;
     let work = out.join(PARTIAL);
-    std::fs::create_dir_all(&work).with_context(|| format!("{}: cannot create the work folder", work.display()))?;
+    std::fs::create_dir_all(&work)
+        .with_context(|| format!("{}: cannot create the work folder", work.display()))?;
     write_atomic(&work.join("case.toml"), case.to_toml().as_bytes())?;
     let t0 = Instant::now();
     let scenario = Scenario::new(case)?;
@@ -112,8 +138,18 @@ fn start(args: &Args, threads: usize) -> Result<ExitCode> {
         out.display()
     );
     let mut state = State { scenario, output };
-    write_vtk_if_due(&work, &mut state.scenario, &mut state.output, true)?;
-    checkpoint::save(&work, &StateRef { scenario: &state.scenario, output: &state.output })?;
+    let interval = state.scenario.case.output.vtk_interval_s;
+    if interval > 0.0 {
+        write_snapshot(&work, &state.scenario, &mut state.output)?;
+        state.output.next_vtk_s = interval;
+    }
+    checkpoint::save(
+        &work,
+        &StateRef {
+            scenario: &state.scenario,
+            output: &state.output,
+        },
+    )?;
     drive(out, state, threads)
 }
 
@@ -122,9 +158,17 @@ fn resume(dir: &Path, threads: usize) -> Result<ExitCode> {
     let work = dir.join(PARTIAL);
     if !checkpoint::path_in(&work).exists() {
         if dir.join("run.json").exists() {
-            bail!("{}: this run is complete (run.json exists); nothing to resume", dir.display());
+            bail!(
+                "{}: this run is complete (run.json exists); nothing to resume",
+                dir.display()
+            );
         }
-        bail!("{}: no interrupted run to resume (no {}/{})", dir.display(), PARTIAL, checkpoint::FILE_NAME);
+        bail!(
+            "{}: no interrupted run to resume (no {}/{})",
+            dir.display(),
+            PARTIAL,
+            checkpoint::FILE_NAME
+        );
     }
     let state: State = checkpoint::resume(&work)?;
     eprintln!(
@@ -154,7 +198,11 @@ fn drive(out: &Path, mut state: State, threads: usize) -> Result<ExitCode> {
                         "settled: fill height {:.1} mm (top grain {:.1} mm), {}",
                         fill.fill_height_m * 1e3,
                         fill.fill_top_m * 1e3,
-                        if s.phases[0].reached_rest { "at rest" } else { "settle.max_s reached before rest" }
+                        if s.phases[0].reached_rest {
+                            "at rest"
+                        } else {
+                            "settle.max_s reached before rest"
+                        }
                     ));
                     if let Some(w) = fill.warning() {
                         progress.println(&format!("warning: {w}"));
@@ -182,7 +230,12 @@ fn drive(out: &Path, mut state: State, threads: usize) -> Result<ExitCode> {
 }
 
 /// The observer's output duties after a chunk: ParaView snapshot and checkpoint when due.
-fn observe(work: &Path, s: &Scenario, output: &mut OutputState, progress: &mut Progress) -> Result<()> {
+fn observe(
+    work: &Path,
+    s: &Scenario,
+    output: &mut OutputState,
+    progress: &mut Progress,
+) -> Result<()> {
     let o = &s.case.output;
     let eps = 0.5 * s.sim.params.dt;
     if o.vtk_interval_s > 0.0 && s.sim.time + eps >= output.next_vtk_s && s.phase != Phase::Done {
@@ -191,22 +244,21 @@ fn observe(work: &Path, s: &Scenario, output: &mut OutputState, progress: &mut P
             output.next_vtk_s += o.vtk_interval_s;
         }
     }
-    if o.checkpoint_interval_s > 0.0 && s.sim.time + eps >= output.next_checkpoint_s && s.phase != Phase::Done {
+    if o.checkpoint_interval_s > 0.0
+        && s.sim.time + eps >= output.next_checkpoint_s
+        && s.phase != Phase::Done
+    {
         while output.next_checkpoint_s <= s.sim.time + eps {
             output.next_checkpoint_s += o.checkpoint_interval_s;
         }
-        let path = checkpoint::save(work, &StateRef { scenario: s, output })?;
+        let path = checkpoint::save(
+            work,
+            &StateRef {
+                scenario: s,
+                output,
+            },
+        )?;
         progress.note_checkpoint(s, &path);
-    }
-    Ok(())
-}
-
-/// Writes the first snapshot when due (at t = 0 for a fresh run).
-fn write_vtk_if_due(work: &Path, s: &mut Scenario, output: &mut OutputState, first: bool) -> Result<()> {
-    let interval = s.case.output.vtk_interval_s;
-    if interval > 0.0 && first {
-        write_snapshot(work, s, output)?;
-        output.next_vtk_s = interval;
     }
     Ok(())
 }
@@ -214,7 +266,12 @@ fn write_vtk_if_due(work: &Path, s: &mut Scenario, output: &mut OutputState, fir
 /// One ParaView snapshot of all grains into work/vtk.
 fn write_snapshot(work: &Path, s: &Scenario, output: &mut OutputState) -> Result<()> {
     let p = &s.sim.particles;
-    let snap = Snapshot { x: &p.x, v: &p.v, radius: &p.radius, id: &p.id };
+    let snap = Snapshot {
+        x: &p.x,
+        v: &p.v,
+        radius: &p.radius,
+        id: &p.id,
+    };
     output.vtk.add(&work.join("vtk"), s.sim.time, &snap)?;
     Ok(())
 }
@@ -227,9 +284,18 @@ fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) ->
     }
     let atoms = s.heap_atoms();
     repose_dem::dump::write_atoms(&work.join("heap.dump"), s.sim.step_count, &atoms)?;
-    checkpoint::save(&work, &StateRef { scenario: s, output })?;
+    checkpoint::save(
+        &work,
+        &StateRef {
+            scenario: s,
+            output,
+        },
+    )?;
     let json = run_json(s, output, threads);
-    write_atomic(&work.join("run.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    write_atomic(
+        &work.join("run.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
     publish(&work, out)?;
     let r = s.report();
     eprintln!(
@@ -296,9 +362,17 @@ fn run_json(s: &Scenario, output: &OutputState, threads: usize) -> serde_json::V
 /// Refuses an output folder that holds an earlier run unless `overwrite`; clears a stale work folder.
 fn prepare_out_dir(out: &Path, overwrite: bool) -> Result<()> {
     if out.exists() && !out.is_dir() {
-        bail!("{}: the output path exists and is not a folder", out.display());
+        bail!(
+            "{}: the output path exists and is not a folder",
+            out.display()
+        );
     }
-    let earlier: Vec<&str> = RESULTS.iter().copied().chain([PARTIAL]).filter(|n| out.join(n).exists()).collect();
+    let earlier: Vec<&str> = RESULTS
+        .iter()
+        .copied()
+        .chain([PARTIAL])
+        .filter(|n| out.join(n).exists())
+        .collect();
     if !earlier.is_empty() && !overwrite {
         bail!(
             "{}: holds an earlier run ({}); use --overwrite to replace it (it is replaced only when the new run finishes), or --resume {} to continue an interrupted one",
@@ -309,9 +383,11 @@ fn prepare_out_dir(out: &Path, overwrite: bool) -> Result<()> {
     }
     let work = out.join(PARTIAL);
     if work.exists() {
-        std::fs::remove_dir_all(&work).with_context(|| format!("{}: cannot remove the old work folder", work.display()))?;
+        std::fs::remove_dir_all(&work)
+            .with_context(|| format!("{}: cannot remove the old work folder", work.display()))?;
     }
-    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
     Ok(())
 }
 
@@ -343,7 +419,8 @@ fn publish(work: &Path, out: &Path) -> Result<()> {
     }
     let dst = out.join("run.json");
     std::fs::rename(work.join("run.json"), &dst).with_context(|| ctx(&dst))?;
-    std::fs::remove_dir_all(work).with_context(|| format!("{}: cannot remove the work folder", work.display()))?;
+    std::fs::remove_dir_all(work)
+        .with_context(|| format!("{}: cannot remove the work folder", work.display()))?;
     Ok(())
 }
 
@@ -370,16 +447,27 @@ struct Progress {
 impl Progress {
     fn new(s: &Scenario) -> Progress {
         let bar = std::io::stderr().is_terminal().then(|| {
-            let bar = ProgressBar::with_draw_target(Some(budget_ms(s)), ProgressDrawTarget::stderr());
+            let bar =
+                ProgressBar::with_draw_target(Some(budget_ms(s)), ProgressDrawTarget::stderr());
             bar.set_style(
-                ProgressStyle::with_template("{spinner} [{bar:30}] {msg} (elapsed {elapsed}, ETA ≤ {eta})")
-                    .expect("valid template")
-                    .progress_chars("=> "),
+                ProgressStyle::with_template(
+                    "{spinner} [{bar:30}] {msg} (elapsed {elapsed}, ETA ≤ {eta})",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
             );
             bar
         });
         let now = Instant::now();
-        Progress { bar, started: now, last_line: now, last_phase: s.phase, last_step: s.sim.step_count, last_wall: now, steps_per_s: 0.0 }
+        Progress {
+            bar,
+            started: now,
+            last_line: now,
+            last_phase: s.phase,
+            last_step: s.sim.step_count,
+            last_wall: now,
+            steps_per_s: 0.0,
+        }
     }
 
     fn message(&self, s: &Scenario) -> String {
@@ -412,7 +500,11 @@ impl Progress {
             None => {
                 if phase_changed || now.duration_since(self.last_line).as_secs_f64() > 5.0 {
                     self.last_line = now;
-                    eprintln!("{} (wall {:.1} s)", self.message(s), self.started.elapsed().as_secs_f64());
+                    eprintln!(
+                        "{} (wall {:.1} s)",
+                        self.message(s),
+                        self.started.elapsed().as_secs_f64()
+                    );
                 }
             }
         }
@@ -427,7 +519,12 @@ impl Progress {
 
     fn note_checkpoint(&self, s: &Scenario, path: &Path) {
         if self.bar.is_none() {
-            eprintln!("checkpoint: t = {:.4} s, step {} -> {}", s.sim.time, s.sim.step_count, path.display());
+            eprintln!(
+                "checkpoint: t = {:.4} s, step {} -> {}",
+                s.sim.time,
+                s.sim.step_count,
+                path.display()
+            );
         }
     }
 

@@ -515,4 +515,19 @@ fn polarity_base_row_and_threshold_reach_the_pipeline() {
 #[ignore = "writes an 8-view set to /tmp/repose_measure_sample/views to look at"]
 fn write_sample_set() {
     write_set(Path::new("/tmp/repose_measure_sample/views"), 7310);
+    let light = SynthParams {
+        width: 420,
+        height: 300,
+        px_per_mm: 3.0,
+        plate_center_x: 210.2,
+        base_row: 215.3,
+        polarity: repose_vision::pipeline::Polarity::LightHeap,
+        jpeg_quality: Some(85),
+        ..params()
+    };
+    let dir = Path::new("/tmp/repose_measure_sample/light3");
+    std::fs::create_dir_all(dir).unwrap();
+    for (k, (img, _)) in generate_set(&light, 8, 7313).into_iter().enumerate() {
+        img.save(dir.join(format!("view_{k:02}.jpg"))).unwrap();
+    }
 }

@@ -35,12 +35,37 @@ fn settled_packing(n: usize, settle_s: f64) -> Sim {
             }
         }
     }
-    let mat = Material { density: 2120.0, youngs_modulus: 5e6, poisson_ratio: 0.3 };
-    let t = MaterialTable::single(mat, PairProps { restitution: 0.1, friction: 0.6, rolling_friction: 0.3, rolling_damping: 0.3 });
+    let mat = Material {
+        density: 2120.0,
+        youngs_modulus: 5e6,
+        poisson_ratio: 0.3,
+    };
+    let t = MaterialTable::single(
+        mat,
+        PairProps {
+            restitution: 0.1,
+            friction: 0.6,
+            rolling_friction: 0.3,
+            rolling_damping: 0.3,
+        },
+    );
     let walls = vec![
-        Wall { shape: WallShape::Disc { center: DVec3::ZERO, radius: 0.06 }, material: 0, velocity: DVec3::ZERO, active: true },
         Wall {
-            shape: WallShape::Cylinder { center_xy: [0.0, 0.0], radius: rc, z_min: 0.0, z_max: 0.3 },
+            shape: WallShape::Disc {
+                center: DVec3::ZERO,
+                radius: 0.06,
+            },
+            material: 0,
+            velocity: DVec3::ZERO,
+            active: true,
+        },
+        Wall {
+            shape: WallShape::Cylinder {
+                center_xy: [0.0, 0.0],
+                radius: rc,
+                z_min: 0.0,
+                z_max: 0.3,
+            },
             material: 0,
             velocity: DVec3::ZERO,
             active: true,
@@ -55,7 +80,10 @@ fn settled_packing(n: usize, settle_s: f64) -> Sim {
 }
 
 fn bench_step(c: &mut Criterion) {
-    let n: usize = std::env::var("REPOSE_BENCH_N").ok().and_then(|s| s.parse().ok()).unwrap_or(12_315);
+    let n: usize = std::env::var("REPOSE_BENCH_N")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(12_315);
     let mut sim = settled_packing(n, 0.4);
     eprintln!(
         "packing: {} grains, {} contacts, {} pairs, mean speed {:.2e} m/s, threads {}",

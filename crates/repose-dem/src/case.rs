@@ -23,7 +23,7 @@ pub enum CaseError {
     /// Malformed TOML or an unknown / mistyped key (line and column when known).
     #[error("{origin}: {message}")]
     Parse {
-        /// File name, with `:line:column` when the parser located the problem.
+        /// File name (the message starts with "line L, column C:" when the parser located the problem).
         origin: String,
         /// The parser's message.
         message: String,
@@ -84,7 +84,11 @@ pub struct MaterialCase {
 
 impl Default for MaterialCase {
     fn default() -> Self {
-        MaterialCase { density: 2120.0, youngs_modulus: 5.0e6, poisson_ratio: 0.3 }
+        MaterialCase {
+            density: 2120.0,
+            youngs_modulus: 5.0e6,
+            poisson_ratio: 0.3,
+        }
     }
 }
 
@@ -104,7 +108,12 @@ pub struct ContactCase {
 
 impl Default for ContactCase {
     fn default() -> Self {
-        ContactCase { restitution: 0.1, rolling: Rolling::Cdt, eta_r: 0.3, limit_force: false }
+        ContactCase {
+            restitution: 0.1,
+            rolling: Rolling::Cdt,
+            eta_r: 0.3,
+            limit_force: false,
+        }
     }
 }
 
@@ -120,7 +129,10 @@ pub struct FrictionCase {
 
 impl Default for FrictionCase {
     fn default() -> Self {
-        FrictionCase { mu_s: 0.6, mu_r: 0.3 }
+        FrictionCase {
+            mu_s: 0.6,
+            mu_r: 0.3,
+        }
     }
 }
 
@@ -153,7 +165,11 @@ pub struct Geometry {
 
 impl Default for Geometry {
     fn default() -> Self {
-        Geometry { plate_diameter: 0.120, cylinder_diameter: 0.100, cylinder_height: 0.100 }
+        Geometry {
+            plate_diameter: 0.120,
+            cylinder_diameter: 0.100,
+            cylinder_height: 0.100,
+        }
     }
 }
 
@@ -178,7 +194,12 @@ pub struct ParticlesCase {
 
 impl Default for ParticlesCase {
     fn default() -> Self {
-        ParticlesCase { count: None, fill_height: None, solid_fraction: 0.6, size: SizeDistribution::default() }
+        ParticlesCase {
+            count: None,
+            fill_height: None,
+            solid_fraction: 0.6,
+            size: SizeDistribution::default(),
+        }
     }
 }
 
@@ -292,7 +313,11 @@ pub struct LiftCase {
 
 impl Default for LiftCase {
     fn default() -> Self {
-        LiftCase { mode: LiftMode::Instant, speed: 0.005, clearance: 0.002 }
+        LiftCase {
+            mode: LiftMode::Instant,
+            speed: 0.005,
+            clearance: 0.002,
+        }
     }
 }
 
@@ -308,7 +333,10 @@ pub struct OutputCase {
 
 impl Default for OutputCase {
     fn default() -> Self {
-        OutputCase { vtk_interval_s: 0.05, checkpoint_interval_s: 0.1 }
+        OutputCase {
+            vtk_interval_s: 0.05,
+            checkpoint_interval_s: 0.1,
+        }
     }
 }
 
@@ -348,23 +376,34 @@ pub const DEFAULT_COUNT: usize = 12_315;
 impl Case {
     /// Reads, overrides (`key=value` strings), resolves and validates a case file.
     pub fn load(path: &Path, overrides: &[String], force: bool) -> Result<Case, CaseError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CaseError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| CaseError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Case::from_toml_str(&text, &path.display().to_string(), overrides, force)
     }
 
     /// As [`Case::load`] from a string; `origin` names the source in errors.
-    pub fn from_toml_str(text: &str, origin: &str, overrides: &[String], force: bool) -> Result<Case, CaseError> {
+    pub fn from_toml_str(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+        force: bool,
+    ) -> Result<Case, CaseError> {
         let mut case: Case = if overrides.is_empty() {
             toml::from_str(text).map_err(|e| parse_error(origin, text, &e))?
         } else {
-            let mut table: toml::Table = toml::from_str(text).map_err(|e| parse_error(origin, text, &e))?;
+            let mut table: toml::Table =
+                toml::from_str(text).map_err(|e| parse_error(origin, text, &e))?;
             for arg in overrides {
                 apply_set(&mut table, arg)?;
             }
-            toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| CaseError::Parse {
-                origin: format!("{origin} (after --set)"),
-                message: e.message().trim().to_string(),
-            })?
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| CaseError::Parse {
+                    origin: format!("{origin} (after --set)"),
+                    message: e.message().trim().to_string(),
+                })?
         };
         if force {
             case.numerics.force = true;
@@ -390,7 +429,9 @@ impl Case {
 
     /// The time step (resolved), s.
     pub fn dt(&self) -> f64 {
-        self.numerics.dt.unwrap_or_else(|| self.numerics.dt_fraction * self.rayleigh_time())
+        self.numerics
+            .dt
+            .unwrap_or_else(|| self.numerics.dt_fraction * self.rayleigh_time())
     }
 
     /// Grain–wall sliding friction (resolved).
@@ -435,14 +476,44 @@ impl Case {
     pub fn validate(&self, origin: &str) -> Result<(), CaseError> {
         let v = Validator { origin };
         let m = &self.material;
-        v.check("material.density", m.density, m.density > 0.0, "must be > 0 kg/m³")?;
-        v.check("material.youngs_modulus", m.youngs_modulus, m.youngs_modulus > 0.0, "must be > 0 Pa")?;
-        v.check("material.poisson_ratio", m.poisson_ratio, (0.0..0.5).contains(&m.poisson_ratio), "must be in [0, 0.5)")?;
+        v.check(
+            "material.density",
+            m.density,
+            m.density > 0.0,
+            "must be > 0 kg/m³",
+        )?;
+        v.check(
+            "material.youngs_modulus",
+            m.youngs_modulus,
+            m.youngs_modulus > 0.0,
+            "must be > 0 Pa",
+        )?;
+        v.check(
+            "material.poisson_ratio",
+            m.poisson_ratio,
+            (0.0..0.5).contains(&m.poisson_ratio),
+            "must be in [0, 0.5)",
+        )?;
         let c = &self.contact;
-        v.check("contact.restitution", c.restitution, c.restitution > 0.0 && c.restitution <= 1.0, "must be in (0, 1]")?;
+        v.check(
+            "contact.restitution",
+            c.restitution,
+            c.restitution > 0.0 && c.restitution <= 1.0,
+            "must be in (0, 1]",
+        )?;
         v.check("contact.eta_r", c.eta_r, c.eta_r >= 0.0, "must be ≥ 0")?;
-        v.check("friction.mu_s", self.friction.mu_s, self.friction.mu_s >= 0.0, "must be ≥ 0")?;
-        v.check("friction.mu_r", self.friction.mu_r, self.friction.mu_r >= 0.0, "must be ≥ 0")?;
+        v.check(
+            "friction.mu_s",
+            self.friction.mu_s,
+            self.friction.mu_s >= 0.0,
+            "must be ≥ 0",
+        )?;
+        v.check(
+            "friction.mu_r",
+            self.friction.mu_r,
+            self.friction.mu_r >= 0.0,
+            "must be ≥ 0",
+        )?;
         if let Some(x) = self.walls.mu_s {
             v.check("walls.mu_s", x, x >= 0.0, "must be ≥ 0")?;
         }
@@ -450,20 +521,42 @@ impl Case {
             v.check("walls.mu_r", x, x >= 0.0, "must be ≥ 0")?;
         }
         if let Some(x) = self.walls.restitution {
-            v.check("walls.restitution", x, x > 0.0 && x <= 1.0, "must be in (0, 1]")?;
+            v.check(
+                "walls.restitution",
+                x,
+                x > 0.0 && x <= 1.0,
+                "must be in (0, 1]",
+            )?;
         }
         let g = &self.geometry;
-        v.check("geometry.cylinder_diameter", g.cylinder_diameter, g.cylinder_diameter > 0.0, "must be > 0 m")?;
-        v.check("geometry.cylinder_height", g.cylinder_height, g.cylinder_height > 0.0, "must be > 0 m")?;
+        v.check(
+            "geometry.cylinder_diameter",
+            g.cylinder_diameter,
+            g.cylinder_diameter > 0.0,
+            "must be > 0 m",
+        )?;
+        v.check(
+            "geometry.cylinder_height",
+            g.cylinder_height,
+            g.cylinder_height > 0.0,
+            "must be > 0 m",
+        )?;
         v.check(
             "geometry.plate_diameter",
             g.plate_diameter,
             g.plate_diameter >= g.cylinder_diameter,
-            &format!("must be ≥ geometry.cylinder_diameter = {} m", g.cylinder_diameter),
+            &format!(
+                "must be ≥ geometry.cylinder_diameter = {} m",
+                g.cylinder_diameter
+            ),
         )?;
         let p = &self.particles;
         if let Err(e) = p.size.validate() {
-            return Err(CaseError::Invalid { origin: origin.into(), key: format!("particles.size.{}", e.key), message: e.message });
+            return Err(CaseError::Invalid {
+                origin: origin.into(),
+                key: format!("particles.size.{}", e.key),
+                message: e.message,
+            });
         }
         match (p.count, p.fill_height) {
             (Some(_), Some(_)) => {
@@ -477,17 +570,30 @@ impl Case {
             (None, Some(h)) => v.check("particles.fill_height", h, h > 0.0, "must be > 0 m")?,
             (None, None) => {}
         }
-        v.check("particles.solid_fraction", p.solid_fraction, p.solid_fraction > 0.0 && p.solid_fraction <= 0.74, "must be in (0, 0.74]")?;
+        v.check(
+            "particles.solid_fraction",
+            p.solid_fraction,
+            p.solid_fraction > 0.0 && p.solid_fraction <= 0.74,
+            "must be in (0, 0.74]",
+        )?;
         let d_max = p.size.d_max();
         if d_max >= g.cylinder_diameter {
             return Err(CaseError::Invalid {
                 origin: origin.into(),
                 key: "particles.size".into(),
-                message: format!("has grains of {d_max} m that do not fit into the cylinder of diameter {} m", g.cylinder_diameter),
+                message: format!(
+                    "has grains of {d_max} m that do not fit into the cylinder of diameter {} m",
+                    g.cylinder_diameter
+                ),
             });
         }
         let n = &self.numerics;
-        v.check("numerics.dt_fraction", n.dt_fraction, n.dt_fraction > 0.0 && (n.dt_fraction <= 0.5 || n.force), "must be in (0, 0.5] (or set numerics.force = true)")?;
+        v.check(
+            "numerics.dt_fraction",
+            n.dt_fraction,
+            n.dt_fraction > 0.0 && (n.dt_fraction <= 0.5 || n.force),
+            "must be in (0, 0.5] (or set numerics.force = true)",
+        )?;
         let t_r = self.rayleigh_time();
         if let Some(dt) = n.dt {
             v.check("numerics.dt", dt, dt > 0.0, "must be > 0 s")?;
@@ -503,26 +609,80 @@ impl Case {
                 });
             }
         }
-        v.check("numerics.skin", n.skin, n.skin > 0.0 && n.skin <= 1.0, "must be in (0, 1] (fraction of the largest diameter)")?;
-        v.check("numerics.max_speed", n.max_speed, n.max_speed > 0.0, "must be > 0 m/s")?;
-        v.check("numerics.remove_below_z", n.remove_below_z, n.remove_below_z < 0.0, "must be < 0 m (below the plate top)")?;
+        v.check(
+            "numerics.skin",
+            n.skin,
+            n.skin > 0.0 && n.skin <= 1.0,
+            "must be in (0, 1] (fraction of the largest diameter)",
+        )?;
+        v.check(
+            "numerics.max_speed",
+            n.max_speed,
+            n.max_speed > 0.0,
+            "must be > 0 m/s",
+        )?;
+        v.check(
+            "numerics.remove_below_z",
+            n.remove_below_z,
+            n.remove_below_z < 0.0,
+            "must be < 0 m (below the plate top)",
+        )?;
         let dt = self.dt();
-        v.check("numerics.check_interval_s", n.check_interval_s, n.check_interval_s >= dt, &format!("must be ≥ dt = {dt:.4e} s"))?;
+        v.check(
+            "numerics.check_interval_s",
+            n.check_interval_s,
+            n.check_interval_s >= dt,
+            &format!("must be ≥ dt = {dt:.4e} s"),
+        )?;
         if n.seed > i64::MAX as u64 {
-            return Err(CaseError::Invalid { origin: origin.into(), key: "numerics.seed".into(), message: format!("= {} must be ≤ {}", n.seed, i64::MAX) });
+            return Err(CaseError::Invalid {
+                origin: origin.into(),
+                key: "numerics.seed".into(),
+                message: format!("= {} must be ≤ {}", n.seed, i64::MAX),
+            });
         }
         for (sec, c) in [("settle", self.settle()), ("rest", self.rest())] {
             v.check(&format!("{sec}.ke"), c.ke, c.ke > 0.0, "must be > 0 J")?;
-            v.check(&format!("{sec}.min_s"), c.min_s, c.min_s >= 0.0, "must be ≥ 0 s")?;
-            v.check(&format!("{sec}.max_s"), c.max_s, c.max_s >= c.min_s, &format!("must be ≥ {sec}.min_s = {} s", c.min_s))?;
-            v.check(&format!("{sec}.hold_s"), c.hold_s, c.hold_s >= 0.0, "must be ≥ 0 s")?;
+            v.check(
+                &format!("{sec}.min_s"),
+                c.min_s,
+                c.min_s >= 0.0,
+                "must be ≥ 0 s",
+            )?;
+            v.check(
+                &format!("{sec}.max_s"),
+                c.max_s,
+                c.max_s >= c.min_s,
+                &format!("must be ≥ {sec}.min_s = {} s", c.min_s),
+            )?;
+            v.check(
+                &format!("{sec}.hold_s"),
+                c.hold_s,
+                c.hold_s >= 0.0,
+                "must be ≥ 0 s",
+            )?;
         }
         let l = &self.lift;
         v.check("lift.speed", l.speed, l.speed > 0.0, "must be > 0 m/s")?;
-        v.check("lift.clearance", l.clearance, l.clearance >= 0.0, "must be ≥ 0 m")?;
+        v.check(
+            "lift.clearance",
+            l.clearance,
+            l.clearance >= 0.0,
+            "must be ≥ 0 m",
+        )?;
         let o = &self.output;
-        v.check("output.vtk_interval_s", o.vtk_interval_s, o.vtk_interval_s >= 0.0, "must be ≥ 0 s (0 = off)")?;
-        v.check("output.checkpoint_interval_s", o.checkpoint_interval_s, o.checkpoint_interval_s >= 0.0, "must be ≥ 0 s (0 = off)")?;
+        v.check(
+            "output.vtk_interval_s",
+            o.vtk_interval_s,
+            o.vtk_interval_s >= 0.0,
+            "must be ≥ 0 s (0 = off)",
+        )?;
+        v.check(
+            "output.checkpoint_interval_s",
+            o.checkpoint_interval_s,
+            o.checkpoint_interval_s >= 0.0,
+            "must be ≥ 0 s (0 = off)",
+        )?;
         Ok(())
     }
 }
@@ -537,7 +697,11 @@ impl Validator<'_> {
         if ok && value.is_finite() {
             Ok(())
         } else {
-            Err(CaseError::Invalid { origin: self.origin.into(), key: key.into(), message: format!("= {value} is out of range: {allowed}") })
+            Err(CaseError::Invalid {
+                origin: self.origin.into(),
+                key: key.into(),
+                message: format!("= {value} is out of range: {allowed}"),
+            })
         }
     }
 }
@@ -548,9 +712,15 @@ fn parse_error(origin: &str, text: &str, e: &toml::de::Error) -> CaseError {
     match e.span() {
         Some(span) => {
             let (line, col) = line_column(text, span.start);
-            CaseError::Parse { origin: format!("{origin}:{line}:{col}"), message: format!("line {line}, column {col}: {message}") }
+            CaseError::Parse {
+                origin: origin.to_string(),
+                message: format!("line {line}, column {col}: {message}"),
+            }
         }
-        None => CaseError::Parse { origin: origin.into(), message },
+        None => CaseError::Parse {
+            origin: origin.into(),
+            message,
+        },
     }
 }
 
@@ -564,8 +734,13 @@ pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
 
 /// Applies one `dotted.key=value` override; the value is parsed as TOML, else taken as a string.
 pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), CaseError> {
-    let err = |message: String| CaseError::Set { arg: arg.to_string(), message };
-    let (key, raw) = arg.split_once('=').ok_or_else(|| err("expected key=value".into()))?;
+    let err = |message: String| CaseError::Set {
+        arg: arg.to_string(),
+        message,
+    };
+    let (key, raw) = arg
+        .split_once('=')
+        .ok_or_else(|| err("expected key=value".into()))?;
     let key = key.trim();
     let parts: Vec<&str> = key.split('.').map(str::trim).collect();
     if parts.iter().any(|p| p.is_empty()) {
@@ -574,8 +749,15 @@ pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), CaseError> {
     let value = parse_value(raw.trim());
     let mut cur = table;
     for (i, part) in parts[..parts.len() - 1].iter().enumerate() {
-        let entry = cur.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = entry.as_table_mut().ok_or_else(|| err(format!("`{}` is a value, not a table", parts[..=i].join("."))))?;
+        let entry = cur
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry.as_table_mut().ok_or_else(|| {
+            err(format!(
+                "`{}` is a value, not a table",
+                parts[..=i].join(".")
+            ))
+        })?;
     }
     cur.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
@@ -584,7 +766,9 @@ pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), CaseError> {
 /// A `--set` value: TOML (number, bool, array, quoted string) or else a bare string.
 fn parse_value(raw: &str) -> toml::Value {
     match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
-        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.into())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(raw.into())),
         Err(_) => toml::Value::String(raw.into()),
     }
 }

@@ -41,13 +41,19 @@ pub fn path_in(dir: &Path) -> PathBuf {
 pub fn save<T: Serialize>(dir: &Path, state: &T) -> Result<PathBuf, CheckpointError> {
     let path = path_in(dir);
     let tmp = dir.join(format!("{FILE_NAME}.tmp"));
-    let io = |source| CheckpointError::Io { path: path.clone(), source };
-    let bytes = bincode::serialize(state)
-        .map_err(|e| CheckpointError::Format { path: path.clone(), message: e.to_string() })?;
+    let io = |source| CheckpointError::Io {
+        path: path.clone(),
+        source,
+    };
+    let bytes = bincode::serialize(state).map_err(|e| CheckpointError::Format {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
     {
         let mut f = std::fs::File::create(&tmp).map_err(io)?;
         f.write_all(MAGIC).map_err(io)?;
-        f.write_all(&(bytes.len() as u64).to_le_bytes()).map_err(io)?;
+        f.write_all(&(bytes.len() as u64).to_le_bytes())
+            .map_err(io)?;
         f.write_all(&bytes).map_err(io)?;
         f.sync_all().map_err(io)?;
     }
@@ -61,14 +67,25 @@ pub fn save<T: Serialize>(dir: &Path, state: &T) -> Result<PathBuf, CheckpointEr
 /// Reads the checkpoint in `dir`.
 pub fn resume<T: DeserializeOwned>(dir: &Path) -> Result<T, CheckpointError> {
     let path = path_in(dir);
-    let bytes = std::fs::read(&path).map_err(|source| CheckpointError::Io { path: path.clone(), source })?;
-    let bad = |message: String| CheckpointError::Format { path: path.clone(), message };
+    let bytes = std::fs::read(&path).map_err(|source| CheckpointError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let bad = |message: String| CheckpointError::Format {
+        path: path.clone(),
+        message,
+    };
     if bytes.len() < 16 || &bytes[..8] != MAGIC {
-        return Err(bad("wrong header (not a checkpoint of this repose version)".into()));
+        return Err(bad(
+            "wrong header (not a checkpoint of this repose version)".into(),
+        ));
     }
     let len = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes")) as usize;
     if bytes.len() != 16 + len {
-        return Err(bad(format!("truncated: {} bytes of payload, header says {len}", bytes.len() - 16)));
+        return Err(bad(format!(
+            "truncated: {} bytes of payload, header says {len}",
+            bytes.len() - 16
+        )));
     }
     bincode::deserialize(&bytes[16..]).map_err(|e| bad(e.to_string()))
 }
@@ -84,7 +101,10 @@ mod tests {
         save(dir.path(), &state).unwrap();
         let back: (u64, Vec<f64>, String) = resume(dir.path()).unwrap();
         assert_eq!(back, state);
-        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names, [FILE_NAME]);
     }
 
@@ -97,10 +117,19 @@ mod tests {
         bytes.truncate(50);
         std::fs::write(&p, &bytes).unwrap();
         let e = resume::<Vec<u8>>(dir.path()).unwrap_err();
-        assert!(e.to_string().contains("checkpoint.bin") && e.to_string().contains("truncated"), "{e}");
+        assert!(
+            e.to_string().contains("checkpoint.bin") && e.to_string().contains("truncated"),
+            "{e}"
+        );
         std::fs::write(&p, b"hello").unwrap();
-        assert!(resume::<Vec<u8>>(dir.path()).unwrap_err().to_string().contains("header"));
+        assert!(resume::<Vec<u8>>(dir.path())
+            .unwrap_err()
+            .to_string()
+            .contains("header"));
         let missing = tempfile::tempdir().unwrap();
-        assert!(matches!(resume::<Vec<u8>>(missing.path()), Err(CheckpointError::Io { .. })));
+        assert!(matches!(
+            resume::<Vec<u8>>(missing.path()),
+            Err(CheckpointError::Io { .. })
+        ));
     }
 }

@@ -82,7 +82,7 @@ pub fn hertz_energy(e_star: f64, r_eff: f64, delta: f64) -> f64 {
 }
 
 /// Rotate `xi` into the plane normal to `n`, keeping its length.
-#[inline]
+#[inline(always)]
 pub fn rotate_into_plane(xi: DVec3, n: DVec3) -> DVec3 {
     let len2 = xi.length_squared();
     if len2 == 0.0 {
@@ -99,7 +99,7 @@ pub fn rotate_into_plane(xi: DVec3, n: DVec3) -> DVec3 {
 
 /// One Hertz–Mindlin contact evaluation (SPEC §2); updates the history (`dt` = 0 evaluates without
 /// advancing ξt, used for the initial force evaluation).
-#[inline]
+#[inline(always)]
 pub fn hertz_mindlin(inp: &ContactInput, hist: &mut ContactHistory, dt: f64) -> ContactOutput {
     let n = inp.n;
     let s = (inp.r_eff * inp.delta).sqrt();
@@ -131,7 +131,13 @@ pub fn hertz_mindlin(inp: &ContactInput, hist: &mut ContactHistory, dt: f64) -> 
     };
     hist.xi = xi;
     hist.touching = true;
-    ContactOutput { f_n: fn_scalar * n, f_t, kn, fn_mag, sliding }
+    ContactOutput {
+        f_n: fn_scalar * n,
+        f_t,
+        kn,
+        fn_mag,
+        sliding,
+    }
 }
 
 /// Friction torque on a particle of radius `r` from tangential force `f_t`: (−r n) × Ft.

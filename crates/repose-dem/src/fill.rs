@@ -18,7 +18,11 @@ pub enum Amount {
 }
 
 /// Draws grain diameters (m) from `psd`, in drawing order.
-pub fn draw_diameters<R: Rng + ?Sized>(psd: &SizeDistribution, amount: Amount, rng: &mut R) -> Vec<f64> {
+pub fn draw_diameters<R: Rng + ?Sized>(
+    psd: &SizeDistribution,
+    amount: Amount,
+    rng: &mut R,
+) -> Vec<f64> {
     match amount {
         Amount::Count(n) => (0..n).map(|_| psd.sample(rng)).collect(),
         Amount::SolidVolume(v) => {
@@ -74,7 +78,14 @@ struct Grid {
 impl Grid {
     fn new(radius: f64, z0: f64, cell: f64) -> Grid {
         let n = ((2.0 * radius) / cell).ceil().max(1.0) as usize;
-        Grid { cell, origin: [-radius, -radius], z0, nx: n, ny: n, cells: Vec::new() }
+        Grid {
+            cell,
+            origin: [-radius, -radius],
+            z0,
+            nx: n,
+            ny: n,
+            cells: Vec::new(),
+        }
     }
 
     fn coords(&self, x: DVec3) -> (usize, usize, usize) {
@@ -124,7 +135,10 @@ pub fn place<R: Rng + ?Sized>(diameters: &[f64], column: &Column, rng: &mut R) -
     order.sort_by(|&a, &b| diameters[b].total_cmp(&diameters[a]));
     let r_max = 0.5 * diameters[order[0]];
     let gap_max = column.gap * r_max;
-    let volume: f64 = diameters.iter().map(|d| std::f64::consts::PI / 6.0 * d * d * d).sum();
+    let volume: f64 = diameters
+        .iter()
+        .map(|d| std::f64::consts::PI / 6.0 * d * d * d)
+        .sum();
     let area = std::f64::consts::PI * column.radius * column.radius;
     let mut height = (volume / (column.solid_fraction * area)).max(2.0 * r_max);
     let mut grid = Grid::new(column.radius, column.z0, 2.0 * r_max + gap_max);
@@ -138,7 +152,8 @@ pub fn place<R: Rng + ?Sized>(diameters: &[f64], column: &Column, rng: &mut R) -
             let mut found = None;
             for _ in 0..ATTEMPTS {
                 let x = random_point_in_disc(reach.max(0.0), rng);
-                let z = column.z0 + r + gap + (height - 2.0 * (r + gap)).max(0.0) * rng.gen::<f64>();
+                let z =
+                    column.z0 + r + gap + (height - 2.0 * (r + gap)).max(0.0) * rng.gen::<f64>();
                 let c = DVec3::new(x[0], x[1], z);
                 if grid.is_free(c, r, gap, &placed) {
                     found = Some(c);
@@ -188,13 +203,21 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn column() -> Column {
-        Column { radius: 0.02, z0: 0.0, solid_fraction: 0.3, gap: 0.01 }
+        Column {
+            radius: 0.02,
+            z0: 0.0,
+            solid_fraction: 0.3,
+            gap: 0.01,
+        }
     }
 
     fn assert_no_overlap_and_inside(p: &[Placed], col: &Column) {
         for (i, a) in p.iter().enumerate() {
             let rho = (a.x.x * a.x.x + a.x.y * a.x.y).sqrt();
-            assert!(rho + a.r <= col.radius, "grain {i} sticks out of the cylinder");
+            assert!(
+                rho + a.r <= col.radius,
+                "grain {i} sticks out of the cylinder"
+            );
             assert!(a.x.z - a.r >= col.z0, "grain {i} is below the plate");
             for b in &p[i + 1..] {
                 assert!((a.x - b.x).length() >= a.r + b.r, "overlap");
@@ -204,7 +227,10 @@ mod tests {
 
     #[test]
     fn placement_is_non_overlapping_and_inside_for_mixed_sizes() {
-        let psd = SizeDistribution::Uniform { d_min: 0.001, d_max: 0.005 };
+        let psd = SizeDistribution::Uniform {
+            d_min: 0.001,
+            d_max: 0.005,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let d = draw_diameters(&psd, Amount::Count(1500), &mut rng);
         let p = place(&d, &column(), &mut rng);
@@ -214,7 +240,10 @@ mod tests {
 
     #[test]
     fn dense_request_grows_the_column_instead_of_failing() {
-        let col = Column { solid_fraction: 0.55, ..column() };
+        let col = Column {
+            solid_fraction: 0.55,
+            ..column()
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let d = vec![0.004; 400];
         let p = place(&d, &col, &mut rng);
@@ -236,7 +265,11 @@ mod tests {
     fn volume_amount_reaches_the_target_volume() {
         let psd = SizeDistribution::Constant { d: 0.002 };
         let v1 = std::f64::consts::PI / 6.0 * 8e-9;
-        let d = draw_diameters(&psd, Amount::SolidVolume(100.5 * v1), &mut ChaCha8Rng::seed_from_u64(1));
+        let d = draw_diameters(
+            &psd,
+            Amount::SolidVolume(100.5 * v1),
+            &mut ChaCha8Rng::seed_from_u64(1),
+        );
         assert_eq!(d.len(), 101);
     }
 

@@ -8,11 +8,23 @@ use rayon::prelude::*;
 pub const MIN_LEN: usize = 1024;
 
 /// Half kick: v += F/m·h, ω += T/I·h.
-pub fn kick(v: &mut [DVec3], omega: &mut [DVec3], force: &[DVec3], torque: &[DVec3], mass: &[f64], inertia: &[f64], h: f64) {
-    v.par_iter_mut().zip(omega.par_iter_mut()).enumerate().with_min_len(MIN_LEN).for_each(|(k, (v, w))| {
-        *v += force[k] * (h / mass[k]);
-        *w += torque[k] * (h / inertia[k]);
-    });
+pub fn kick(
+    v: &mut [DVec3],
+    omega: &mut [DVec3],
+    force: &[DVec3],
+    torque: &[DVec3],
+    mass: &[f64],
+    inertia: &[f64],
+    h: f64,
+) {
+    v.par_iter_mut()
+        .zip(omega.par_iter_mut())
+        .enumerate()
+        .with_min_len(MIN_LEN)
+        .for_each(|(k, (v, w))| {
+            *v += force[k] * (h / mass[k]);
+            *w += torque[k] * (h / inertia[k]);
+        });
 }
 
 /// Drift: x += v·dt. Returns the largest squared displacement from `x_ref`.

@@ -18,3 +18,5 @@ pub mod checkpoint;
 pub mod scenario;
 pub mod dump;
 pub mod liggghts;
+pub mod sweep;
+pub mod calibrate;

@@ -38,7 +38,10 @@ pub struct MaterialTable {
 impl MaterialTable {
     /// A table with one material interacting with itself.
     pub fn single(m: Material, p: PairProps) -> Self {
-        MaterialTable { materials: vec![m], pairs: vec![p] }
+        MaterialTable {
+            materials: vec![m],
+            pairs: vec![p],
+        }
     }
 
     /// Pair properties of materials `a` and `b` (panics on an index out of range; `Sim::new` validates).
@@ -57,24 +60,40 @@ impl MaterialTable {
         }
         for (k, m) in self.materials.iter().enumerate() {
             if !(m.density.is_finite() && m.density > 0.0) {
-                return Err(format!("material {k}: density must be > 0, got {}", m.density));
+                return Err(format!(
+                    "material {k}: density must be > 0, got {}",
+                    m.density
+                ));
             }
             if !(m.youngs_modulus.is_finite() && m.youngs_modulus > 0.0) {
-                return Err(format!("material {k}: youngs_modulus must be > 0, got {}", m.youngs_modulus));
+                return Err(format!(
+                    "material {k}: youngs_modulus must be > 0, got {}",
+                    m.youngs_modulus
+                ));
             }
             if !(m.poisson_ratio.is_finite() && (0.0..0.5).contains(&m.poisson_ratio)) {
-                return Err(format!("material {k}: poisson_ratio must be in [0, 0.5), got {}", m.poisson_ratio));
+                return Err(format!(
+                    "material {k}: poisson_ratio must be in [0, 0.5), got {}",
+                    m.poisson_ratio
+                ));
             }
         }
         if self.pairs.len() != n * n {
-            return Err(format!("pair table has {} entries, expected {} ({n}×{n})", self.pairs.len(), n * n));
+            return Err(format!(
+                "pair table has {} entries, expected {} ({n}×{n})",
+                self.pairs.len(),
+                n * n
+            ));
         }
         for a in 0..n {
             for b in 0..n {
                 let p = &self.pairs[a * n + b];
                 let at = format!("pair ({a},{b})");
                 if !(p.restitution.is_finite() && p.restitution > 0.0 && p.restitution <= 1.0) {
-                    return Err(format!("{at}: restitution must be in (0, 1], got {}", p.restitution));
+                    return Err(format!(
+                        "{at}: restitution must be in (0, 1], got {}",
+                        p.restitution
+                    ));
                 }
                 for (name, v) in [
                     ("friction", p.friction),
@@ -117,7 +136,10 @@ pub struct ContactModel {
 
 impl Default for ContactModel {
     fn default() -> Self {
-        ContactModel { rolling: RollingModel::Cdt, limit_force: false }
+        ContactModel {
+            rolling: RollingModel::Cdt,
+            limit_force: false,
+        }
     }
 }
 
@@ -135,7 +157,8 @@ pub fn effective_youngs(a: &Material, b: &Material) -> f64 {
 
 /// Effective shear modulus (Mindlin / LIGGGHTS form): 1/G* = 2(2−νa)(1+νa)/Ea + 2(2−νb)(1+νb)/Eb.
 pub fn effective_shear(a: &Material, b: &Material) -> f64 {
-    let f = |m: &Material| 2.0 * (2.0 - m.poisson_ratio) * (1.0 + m.poisson_ratio) / m.youngs_modulus;
+    let f =
+        |m: &Material| 2.0 * (2.0 - m.poisson_ratio) * (1.0 + m.poisson_ratio) / m.youngs_modulus;
     1.0 / (f(a) + f(b))
 }
 
@@ -177,7 +200,11 @@ impl MaterialTable {
         let mut out = Vec::with_capacity(n * n);
         for a in 0..n {
             for b in 0..n {
-                out.push(PairCoeff::new(&self.materials[a], &self.materials[b], &self.pairs[a * n + b]));
+                out.push(PairCoeff::new(
+                    &self.materials[a],
+                    &self.materials[b],
+                    &self.pairs[a * n + b],
+                ));
             }
         }
         out
@@ -189,7 +216,11 @@ mod tests {
     use super::*;
 
     fn coke() -> Material {
-        Material { density: 2120.0, youngs_modulus: 5e6, poisson_ratio: 0.3 }
+        Material {
+            density: 2120.0,
+            youngs_modulus: 5e6,
+            poisson_ratio: 0.3,
+        }
     }
 
     #[test]
@@ -210,8 +241,16 @@ mod tests {
 
     #[test]
     fn validate_rejects_asymmetric_and_bad_values() {
-        let p = PairProps { restitution: 0.5, friction: 0.5, rolling_friction: 0.1, rolling_damping: 0.3 };
-        let mut t = MaterialTable { materials: vec![coke(), coke()], pairs: vec![p; 4] };
+        let p = PairProps {
+            restitution: 0.5,
+            friction: 0.5,
+            rolling_friction: 0.1,
+            rolling_damping: 0.3,
+        };
+        let mut t = MaterialTable {
+            materials: vec![coke(), coke()],
+            pairs: vec![p; 4],
+        };
         assert!(t.validate().is_ok());
         t.pairs[1].friction = 0.7;
         assert!(t.validate().unwrap_err().contains("symmetric"));

@@ -36,7 +36,9 @@ impl Grid {
         let mut dims = [0usize; 3];
         let mut origin = lo.to_array();
         for a in 0..3 {
-            dims[a] = ((ext[a] / cell).floor() as usize).saturating_add(1).min(1 << 20);
+            dims[a] = ((ext[a] / cell).floor() as usize)
+                .saturating_add(1)
+                .min(1 << 20);
         }
         let limit = 4 * x.len() + 4096;
         while dims[0].saturating_mul(dims[1]).saturating_mul(dims[2]) > limit {
@@ -44,7 +46,11 @@ impl Grid {
             dims[a] = (dims[a] / 2).max(1);
             origin[a] = mean[a] - 0.5 * dims[a] as f64 * cell;
         }
-        Grid { origin: DVec3::from_array(origin), inv_cell: 1.0 / cell, dims }
+        Grid {
+            origin: DVec3::from_array(origin),
+            inv_cell: 1.0 / cell,
+            dims,
+        }
     }
 
     /// Number of cells.
@@ -73,7 +79,11 @@ impl Grid {
                 (v as usize).min(d - 1)
             }
         };
-        [c(q.x, self.dims[0]), c(q.y, self.dims[1]), c(q.z, self.dims[2])]
+        [
+            c(q.x, self.dims[0]),
+            c(q.y, self.dims[1]),
+            c(q.z, self.dims[2]),
+        ]
     }
 
     /// Linear index of cell coordinates (x fastest).
@@ -85,8 +95,12 @@ impl Grid {
 
 /// Permutation sorting particles by (cell index, id): new position k holds old index `perm[k]`.
 pub fn spatial_order(x: &[DVec3], id: &[u64], grid: &Grid) -> Vec<u32> {
-    let mut keys: Vec<(u64, u64, u32)> =
-        x.iter().zip(id).enumerate().map(|(k, (p, &i))| (grid.index(grid.coords(*p)) as u64, i, k as u32)).collect();
+    let mut keys: Vec<(u64, u64, u32)> = x
+        .iter()
+        .zip(id)
+        .enumerate()
+        .map(|(k, (p, &i))| (grid.index(grid.coords(*p)) as u64, i, k as u32))
+        .collect();
     keys.par_sort_unstable();
     keys.into_iter().map(|(_, _, k)| k).collect()
 }
@@ -192,7 +206,9 @@ mod tests {
     fn half_list_equals_brute_force() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let n = 600;
-        let mut x: Vec<DVec3> = (0..n).map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 0.05).collect();
+        let mut x: Vec<DVec3> = (0..n)
+            .map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 0.05)
+            .collect();
         // one far outlier exercises clamping
         x[7] = DVec3::new(40.0, -3.0, 0.01);
         let r: Vec<f64> = (0..n).map(|_| rng.gen_range(0.001..0.003)).collect();
@@ -220,7 +236,10 @@ mod tests {
         assert_eq!(inc.entries.len(), 2 * pairs.len());
         for p in 0..n {
             let e = &inc.entries[inc.start[p] as usize..inc.start[p + 1] as usize];
-            assert!(e.windows(2).all(|w| w[0] >> 1 < w[1] >> 1), "ascending pair order");
+            assert!(
+                e.windows(2).all(|w| w[0] >> 1 < w[1] >> 1),
+                "ascending pair order"
+            );
             for &v in e {
                 assert_eq!(pairs[(v >> 1) as usize][(v & 1) as usize], p as u32);
             }

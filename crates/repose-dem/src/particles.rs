@@ -42,7 +42,16 @@ impl Particles {
 
     /// Append a sphere; mass ρ·4/3·π·R³ and inertia 2/5·m·R² are derived from `density`.
     #[allow(clippy::too_many_arguments)]
-    pub fn push(&mut self, id: u64, material: u16, radius: f64, density: f64, x: DVec3, v: DVec3, omega: DVec3) {
+    pub fn push(
+        &mut self,
+        id: u64,
+        material: u16,
+        radius: f64,
+        density: f64,
+        x: DVec3,
+        v: DVec3,
+        omega: DVec3,
+    ) {
         let mass = density * 4.0 / 3.0 * std::f64::consts::PI * radius * radius * radius;
         self.id.push(id);
         self.material.push(material);
@@ -112,7 +121,15 @@ mod tests {
     fn permute_moves_every_field() {
         let mut p = Particles::default();
         for k in 0..3 {
-            p.push(k, 0, 0.001 * (k + 1) as f64, 1000.0, DVec3::splat(k as f64), DVec3::ZERO, DVec3::ZERO);
+            p.push(
+                k,
+                0,
+                0.001 * (k + 1) as f64,
+                1000.0,
+                DVec3::splat(k as f64),
+                DVec3::ZERO,
+                DVec3::ZERO,
+            );
         }
         p.permute(&[2, 0, 1]);
         assert_eq!(p.id, vec![2, 0, 1]);

@@ -81,7 +81,9 @@ impl SizeDistribution {
                     return err("d_max", format!("= {d_max} m; must be ≥ d_min = {d_min} m"));
                 }
             }
-            SizeDistribution::Sieve { sizes, fractions, .. } => {
+            SizeDistribution::Sieve {
+                sizes, fractions, ..
+            } => {
                 if sizes.len() < 2 || sizes.len() != fractions.len() + 1 {
                     return err(
                         "sizes",
@@ -93,17 +95,36 @@ impl SizeDistribution {
                     );
                 }
                 if !(sizes[0].is_finite() && sizes[0] > 0.0) {
-                    return err("sizes", format!("[0] = {} m; a diameter must be > 0", sizes[0]));
+                    return err(
+                        "sizes",
+                        format!("[0] = {} m; a diameter must be > 0", sizes[0]),
+                    );
                 }
-                if let Some(i) = sizes.windows(2).position(|w| !(w[1].is_finite() && w[1] > w[0])) {
-                    return err("sizes", format!("[{}] = {} m; sieve sizes must increase strictly", i + 1, sizes[i + 1]));
+                if let Some(i) = sizes
+                    .windows(2)
+                    .position(|w| !(w[1].is_finite() && w[1] > w[0]))
+                {
+                    return err(
+                        "sizes",
+                        format!(
+                            "[{}] = {} m; sieve sizes must increase strictly",
+                            i + 1,
+                            sizes[i + 1]
+                        ),
+                    );
                 }
                 if let Some(i) = fractions.iter().position(|f| !(f.is_finite() && *f >= 0.0)) {
-                    return err("fractions", format!("[{i}] = {}; a fraction must be ≥ 0", fractions[i]));
+                    return err(
+                        "fractions",
+                        format!("[{i}] = {}; a fraction must be ≥ 0", fractions[i]),
+                    );
                 }
                 let sum: f64 = fractions.iter().sum();
                 if !(0.99..=1.01).contains(&sum) {
-                    return err("fractions", format!("sum to {sum}; they must sum to 1 (± 0.01)"));
+                    return err(
+                        "fractions",
+                        format!("sum to {sum}; they must sum to 1 (± 0.01)"),
+                    );
                 }
             }
         }
@@ -115,7 +136,9 @@ impl SizeDistribution {
         match self {
             SizeDistribution::Constant { d } => *d,
             SizeDistribution::Uniform { d_min, .. } => *d_min,
-            SizeDistribution::Sieve { sizes, fractions, .. } => {
+            SizeDistribution::Sieve {
+                sizes, fractions, ..
+            } => {
                 let first = fractions.iter().position(|f| *f > 0.0).unwrap_or(0);
                 sizes[first]
             }
@@ -127,8 +150,13 @@ impl SizeDistribution {
         match self {
             SizeDistribution::Constant { d } => *d,
             SizeDistribution::Uniform { d_max, .. } => *d_max,
-            SizeDistribution::Sieve { sizes, fractions, .. } => {
-                let last = fractions.iter().rposition(|f| *f > 0.0).unwrap_or(fractions.len() - 1);
+            SizeDistribution::Sieve {
+                sizes, fractions, ..
+            } => {
+                let last = fractions
+                    .iter()
+                    .rposition(|f| *f > 0.0)
+                    .unwrap_or(fractions.len() - 1);
                 sizes[last + 1]
             }
         }
@@ -138,7 +166,11 @@ impl SizeDistribution {
     /// for the other kinds.
     pub fn number_fractions(&self) -> Vec<f64> {
         match self {
-            SizeDistribution::Sieve { basis, sizes, fractions } => {
+            SizeDistribution::Sieve {
+                basis,
+                sizes,
+                fractions,
+            } => {
                 let raw: Vec<f64> = match basis {
                     Basis::Number => fractions.clone(),
                     Basis::Mass => fractions
@@ -182,7 +214,9 @@ impl SizeDistribution {
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
         match self {
             SizeDistribution::Constant { d } => *d,
-            SizeDistribution::Uniform { d_min, d_max } => d_min + (d_max - d_min) * rng.gen::<f64>(),
+            SizeDistribution::Uniform { d_min, d_max } => {
+                d_min + (d_max - d_min) * rng.gen::<f64>()
+            }
             SizeDistribution::Sieve { basis, sizes, .. } => {
                 let fr = self.number_fractions();
                 let u: f64 = rng.gen();
@@ -244,7 +278,10 @@ mod tests {
 
     #[test]
     fn uniform_sample_statistics_match_analytic_moments() {
-        let psd = SizeDistribution::Uniform { d_min: 0.002, d_max: 0.006 };
+        let psd = SizeDistribution::Uniform {
+            d_min: 0.002,
+            d_max: 0.006,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let n = 200_000;
         let samples: Vec<f64> = (0..n).map(|_| psd.sample(&mut rng)).collect();
@@ -263,7 +300,10 @@ mod tests {
         let mut counts = [0usize; 3];
         for _ in 0..n {
             let d = psd.sample(&mut rng);
-            let c = [0.002, 0.004, 0.008].iter().position(|e| d < *e).unwrap_or(2);
+            let c = [0.002, 0.004, 0.008]
+                .iter()
+                .position(|e| d < *e)
+                .unwrap_or(2);
             counts[c] += 1;
         }
         for (c, f) in counts.iter().zip([0.2, 0.3, 0.5]) {
@@ -282,7 +322,10 @@ mod tests {
         for _ in 0..n {
             let d = psd.sample(&mut rng);
             assert!((0.001..=0.008).contains(&d));
-            let c = [0.002, 0.004, 0.008].iter().position(|e| d < *e).unwrap_or(2);
+            let c = [0.002, 0.004, 0.008]
+                .iter()
+                .position(|e| d < *e)
+                .unwrap_or(2);
             mass[c] += d * d * d;
             cube_sum += d * d * d;
         }
@@ -292,7 +335,11 @@ mod tests {
             assert!((got - f).abs() < 0.02, "mass fraction {got} vs {f}");
         }
         let mean_cube = cube_sum / n as f64;
-        assert!((mean_cube / psd.mean_cube() - 1.0).abs() < 0.03, "{mean_cube} vs {}", psd.mean_cube());
+        assert!(
+            (mean_cube / psd.mean_cube() - 1.0).abs() < 0.03,
+            "{mean_cube} vs {}",
+            psd.mean_cube()
+        );
     }
 
     #[test]
@@ -305,10 +352,24 @@ mod tests {
 
     #[test]
     fn validation_names_the_key() {
-        assert_eq!(SizeDistribution::Constant { d: -0.001 }.validate().unwrap_err().key, "d");
-        let bad = SizeDistribution::Sieve { basis: Basis::Mass, sizes: vec![0.001, 0.002], fractions: vec![0.5] };
+        assert_eq!(
+            SizeDistribution::Constant { d: -0.001 }
+                .validate()
+                .unwrap_err()
+                .key,
+            "d"
+        );
+        let bad = SizeDistribution::Sieve {
+            basis: Basis::Mass,
+            sizes: vec![0.001, 0.002],
+            fractions: vec![0.5],
+        };
         assert_eq!(bad.validate().unwrap_err().key, "fractions");
-        let bad = SizeDistribution::Sieve { basis: Basis::Mass, sizes: vec![0.002, 0.001], fractions: vec![1.0] };
+        let bad = SizeDistribution::Sieve {
+            basis: Basis::Mass,
+            sizes: vec![0.002, 0.001],
+            fractions: vec![1.0],
+        };
         assert_eq!(bad.validate().unwrap_err().key, "sizes");
         assert!(sieve(Basis::Mass).validate().is_ok());
     }

@@ -22,7 +22,7 @@ pub fn tangential_part(w: DVec3, n: DVec3) -> DVec3 {
 }
 
 /// cdt: M = −μr · kn δn · R* · ωr/|ωr| (torque on i).
-#[inline]
+#[inline(always)]
 pub fn cdt_torque(n: DVec3, omega_rel: DVec3, kn: f64, delta: f64, r_eff: f64, mu_r: f64) -> DVec3 {
     let wr = tangential_part(omega_rel, n);
     let mag = wr.length();
@@ -68,7 +68,7 @@ pub struct EpsdInput {
 
 /// epsd: kr = 2.25 kn μr² R*²; Mk ← Mk − kr ωr dt, capped at μr R* |Fn|; plus −Cr ωr with
 /// Cr = ηr·2√(Ir kr) unless the spring is at its cap. Returns the torque on i; updates `mk`.
-#[inline]
+#[inline(always)]
 pub fn epsd_torque(inp: &EpsdInput, dt: f64, mk: &mut DVec3) -> DVec3 {
     let wr = tangential_part(inp.omega_rel, inp.n);
     let kr = 2.25 * inp.kn * inp.mu_r * inp.mu_r * inp.r_eff * inp.r_eff;
@@ -95,7 +95,10 @@ mod tests {
         let n = DVec3::Z;
         let m = cdt_torque(n, DVec3::new(0.0, 3.0, 50.0), 1e3, 1e-5, 1e-3, 0.5);
         assert!((m - DVec3::new(0.0, -0.5 * 1e3 * 1e-5 * 1e-3, 0.0)).length() < 1e-18);
-        assert_eq!(cdt_torque(n, DVec3::new(0.0, 0.0, 7.0), 1e3, 1e-5, 1e-3, 0.5), DVec3::ZERO);
+        assert_eq!(
+            cdt_torque(n, DVec3::new(0.0, 0.0, 7.0), 1e3, 1e-5, 1e-3, 0.5),
+            DVec3::ZERO
+        );
     }
 
     #[test]
@@ -113,11 +116,20 @@ mod tests {
         let mut mk = DVec3::ZERO;
         let kr = 2.25 * 1e3 * 0.09 * 1e-6;
         let m = epsd_torque(&inp, 1e-6, &mut mk);
-        assert!((mk.x + kr * 1e-6).abs() < 1e-20, "spring advanced by −kr ωr dt");
+        assert!(
+            (mk.x + kr * 1e-6).abs() < 1e-20,
+            "spring advanced by −kr ωr dt"
+        );
         let cr = 0.3 * 2.0 * (1e-9 * kr).sqrt();
-        assert!((m.x - (mk.x - cr)).abs() < 1e-18, "damping while below the cap");
+        assert!(
+            (m.x - (mk.x - cr)).abs() < 1e-18,
+            "damping while below the cap"
+        );
         let m = epsd_torque(&inp, 10.0, &mut mk);
         let cap = 0.3 * 1e-3 * 0.01;
-        assert!((m.x + cap).abs() < 1e-18 && (mk.x + cap).abs() < 1e-18, "capped, no damping");
+        assert!(
+            (m.x + cap).abs() < 1e-18 && (mk.x + cap).abs() < 1e-18,
+            "capped, no damping"
+        );
     }
 }

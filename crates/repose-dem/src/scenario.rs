@@ -142,14 +142,14 @@ pub struct HeapReport {
 #[derive(thiserror::Error, Debug)]
 pub enum ScenarioError {
     /// The simulation could not be built or blew up.
-    #[error("{phase} phase, t = {time:.6} s: {source}")]
+    #[error("{phase} phase, t = {time:.6} s: {error}")]
     Sim {
         /// Phase name.
         phase: &'static str,
         /// Simulated time, s.
         time: f64,
         /// The engine's error (names step and particle).
-        source: SimError,
+        error: SimError,
     },
 }
 
@@ -186,7 +186,8 @@ mod case_as_toml {
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Case, D::Error> {
         let text = String::deserialize(d)?;
-        Case::from_toml_str(&text, "case stored in the checkpoint", &[], false).map_err(D::Error::custom)
+        Case::from_toml_str(&text, "case stored in the checkpoint", &[], false)
+            .map_err(D::Error::custom)
     }
 }
 
@@ -209,7 +210,10 @@ pub fn materials(case: &Case) -> MaterialTable {
         rolling_friction: case.wall_mu_r(),
         rolling_damping: case.contact.eta_r,
     };
-    MaterialTable { materials: vec![m.clone(), m], pairs: vec![gg, gw, gw, gw] }
+    MaterialTable {
+        materials: vec![m.clone(), m],
+        pairs: vec![gg, gw, gw, gw],
+    }
 }
 
 /// The engine's parameters for a case.
@@ -223,7 +227,10 @@ pub fn sim_params(case: &Case) -> SimParams {
         dt: case.dt(),
         gravity: DVec3::new(0.0, 0.0, -9.81),
         skin: case.numerics.skin * case.particles.size.d_max(),
-        contact: ContactModel { rolling, limit_force: case.contact.limit_force },
+        contact: ContactModel {
+            rolling,
+            limit_force: case.contact.limit_force,
+        },
         max_speed: case.numerics.max_speed,
         remove_below_z: Some(case.numerics.remove_below_z),
     }
@@ -234,12 +241,19 @@ pub fn fill_particles(case: &Case) -> Vec<fill::Placed> {
     let mut rng = ChaCha8Rng::seed_from_u64(case.numerics.seed);
     let rc = 0.5 * case.geometry.cylinder_diameter;
     let amount = match (case.particles.count, case.particles.fill_height) {
-        (_, Some(h)) => Amount::SolidVolume(fill::solid_volume(rc, h, case.particles.solid_fraction)),
+        (_, Some(h)) => {
+            Amount::SolidVolume(fill::solid_volume(rc, h, case.particles.solid_fraction))
+        }
         (Some(n), None) => Amount::Count(n),
         (None, None) => Amount::Count(crate::case::DEFAULT_COUNT),
     };
     let d = fill::draw_diameters(&case.particles.size, amount, &mut rng);
-    let column = Column { radius: rc, z0: 0.0, solid_fraction: COLUMN_SOLID_FRACTION, gap: 0.01 };
+    let column = Column {
+        radius: rc,
+        z0: 0.0,
+        solid_fraction: COLUMN_SOLID_FRACTION,
+        gap: 0.01,
+    };
     fill::place(&d, &column, &mut rng)
 }
 
@@ -249,14 +263,25 @@ impl Scenario {
         let placed = fill_particles(&case);
         let mut particles = Particles::default();
         for (k, p) in placed.iter().enumerate() {
-            particles.push(k as u64 + 1, 0, p.r, case.material.density, p.x, DVec3::ZERO, DVec3::ZERO);
+            particles.push(
+                k as u64 + 1,
+                0,
+                p.r,
+                case.material.density,
+                p.x,
+                DVec3::ZERO,
+                DVec3::ZERO,
+            );
         }
         let column_top = placed.iter().map(|p| p.x.z + p.r).fold(0.0, f64::max);
         let g = &case.geometry;
         let d_max = case.particles.size.d_max();
         let walls = vec![
             Wall {
-                shape: WallShape::Disc { center: DVec3::ZERO, radius: 0.5 * g.plate_diameter },
+                shape: WallShape::Disc {
+                    center: DVec3::ZERO,
+                    radius: 0.5 * g.plate_diameter,
+                },
                 material: 1,
                 velocity: DVec3::ZERO,
                 active: true,
@@ -274,15 +299,28 @@ impl Scenario {
                 active: true,
             },
         ];
-        let sim = Sim::new(particles, walls, materials(&case), sim_params(&case))
-            .map_err(|source| ScenarioError::Sim { phase: "fill", time: 0.0, source })?;
+        let sim =
+            Sim::new(particles, walls, materials(&case), sim_params(&case)).map_err(|error| {
+                ScenarioError::Sim {
+                    phase: "fill",
+                    time: 0.0,
+                    error,
+                }
+            })?;
         Ok(Scenario {
             particles_initial: placed.len(),
             case,
             sim,
             phase: Phase::Settle,
             calm_checks: 0,
-            phases: vec![PhaseRecord { phase: Phase::Settle, start_s: 0.0, end_s: 0.0, steps: 0, wall_s: 0.0, reached_rest: false }],
+            phases: vec![PhaseRecord {
+                phase: Phase::Settle,
+                start_s: 0.0,
+                end_s: 0.0,
+                steps: 0,
+                wall_s: 0.0,
+                reached_rest: false,
+            }],
             fill: None,
             column_top_m: column_top,
         })
@@ -310,11 +348,19 @@ impl Scenario {
             LiftMode::Instant => 0.0,
             LiftMode::Speed => (self.column_top_m + c.lift.clearance) / c.lift.speed,
         };
-        let settle_end = match self.phases.iter().find(|p| p.phase == Phase::Settle && self.phase != Phase::Settle) {
+        let settle_end = match self
+            .phases
+            .iter()
+            .find(|p| p.phase == Phase::Settle && self.phase != Phase::Settle)
+        {
             Some(p) => p.end_s,
             None => c.settle().max_s,
         };
-        let lift_end = match self.phases.iter().find(|p| p.phase == Phase::Lift && self.phase == Phase::RunToRest) {
+        let lift_end = match self
+            .phases
+            .iter()
+            .find(|p| p.phase == Phase::Lift && self.phase == Phase::RunToRest)
+        {
             Some(p) => p.end_s,
             None => settle_end + lift,
         };
@@ -322,15 +368,22 @@ impl Scenario {
     }
 
     /// Runs until the test is done or the observer returns [`Control::Stop`].
-    pub fn advance<F: FnMut(&Scenario) -> Control>(&mut self, mut observer: F) -> Result<Outcome, ScenarioError> {
+    pub fn advance<F: FnMut(&Scenario) -> Control>(
+        &mut self,
+        mut observer: F,
+    ) -> Result<Outcome, ScenarioError> {
         while self.phase != Phase::Done {
             let started = std::time::Instant::now();
             let n = self.chunk_steps();
             let result = self.sim.run(n);
             let rec = self.phases.last_mut().expect("a phase record");
             rec.wall_s += started.elapsed().as_secs_f64();
-            if let Err(source) = result {
-                return Err(ScenarioError::Sim { phase: self.phase.name(), time: self.sim.time, source });
+            if let Err(error) = result {
+                return Err(ScenarioError::Sim {
+                    phase: self.phase.name(),
+                    time: self.sim.time,
+                    error,
+                });
             }
             self.check();
             if observer(self) == Control::Stop && self.phase != Phase::Done {
@@ -349,10 +402,19 @@ impl Scenario {
         let check = self.case.numerics.check_interval_s;
         match self.phase {
             Phase::Settle | Phase::RunToRest => {
-                let crit = if self.phase == Phase::Settle { self.case.settle() } else { self.case.rest() };
-                self.calm_checks = if ke < crit.ke { self.calm_checks + 1 } else { 0 };
+                let crit = if self.phase == Phase::Settle {
+                    self.case.settle()
+                } else {
+                    self.case.rest()
+                };
+                self.calm_checks = if ke < crit.ke {
+                    self.calm_checks + 1
+                } else {
+                    0
+                };
                 let hold = ((crit.hold_s / check).ceil() as u64).max(1);
-                let calm = self.calm_checks >= hold && elapsed >= crit.min_s - 0.5 * self.sim.params.dt;
+                let calm =
+                    self.calm_checks >= hold && elapsed >= crit.min_s - 0.5 * self.sim.params.dt;
                 let timeout = elapsed >= crit.max_s - 0.5 * self.sim.params.dt;
                 if calm || timeout {
                     self.finish_phase(calm);
@@ -365,9 +427,18 @@ impl Scenario {
                 }
             }
             Phase::Lift => {
-                let top = self.sim.particles.x.iter().zip(&self.sim.particles.radius).map(|(x, r)| x.z + r).fold(0.0, f64::max);
+                let top = self
+                    .sim
+                    .particles
+                    .x
+                    .iter()
+                    .zip(&self.sim.particles.radius)
+                    .map(|(x, r)| x.z + r)
+                    .fold(0.0, f64::max);
                 if let WallShape::Cylinder { z_min, .. } = self.sim.walls[CYLINDER].shape {
-                    if z_min >= top + self.case.lift.clearance || z_min >= self.column_top_m + self.case.lift.clearance {
+                    if z_min >= top + self.case.lift.clearance
+                        || z_min >= self.column_top_m + self.case.lift.clearance
+                    {
                         self.sim.set_wall_velocity(CYLINDER, DVec3::ZERO);
                         self.sim.set_wall_active(CYLINDER, false);
                         self.finish_phase(true);
@@ -386,7 +457,8 @@ impl Scenario {
                 self.enter(Phase::RunToRest);
             }
             LiftMode::Speed => {
-                self.sim.set_wall_velocity(CYLINDER, DVec3::new(0.0, 0.0, self.case.lift.speed));
+                self.sim
+                    .set_wall_velocity(CYLINDER, DVec3::new(0.0, 0.0, self.case.lift.speed));
                 self.enter(Phase::Lift);
             }
         }
@@ -394,7 +466,10 @@ impl Scenario {
 
     fn finish_phase(&mut self, reached_rest: bool) {
         let (t, steps) = (self.sim.time, self.sim.step_count);
-        let start_steps: u64 = self.phases[..self.phases.len() - 1].iter().map(|p| p.steps).sum();
+        let start_steps: u64 = self.phases[..self.phases.len() - 1]
+            .iter()
+            .map(|p| p.steps)
+            .sum();
         let rec = self.phases.last_mut().expect("a phase record");
         rec.end_s = t;
         rec.steps = steps - start_steps;
@@ -406,7 +481,14 @@ impl Scenario {
         self.calm_checks = 0;
         let t = self.sim.time;
         if phase != Phase::Done {
-            self.phases.push(PhaseRecord { phase, start_s: t, end_s: t, steps: 0, wall_s: 0.0, reached_rest: false });
+            self.phases.push(PhaseRecord {
+                phase,
+                start_s: t,
+                end_s: t,
+                steps: 0,
+                wall_s: 0.0,
+                reached_rest: false,
+            });
         }
     }
 
@@ -438,8 +520,15 @@ impl Scenario {
     pub fn report(&self) -> HeapReport {
         let p = &self.sim.particles;
         let on: Vec<usize> = (0..p.len()).filter(|&k| self.on_plate(k)).collect();
-        let height = on.iter().map(|&k| p.x[k].z + p.radius[k]).fold(0.0, f64::max);
-        let mean_speed = if on.is_empty() { 0.0 } else { on.iter().map(|&k| p.v[k].length()).sum::<f64>() / on.len() as f64 };
+        let height = on
+            .iter()
+            .map(|&k| p.x[k].z + p.radius[k])
+            .fold(0.0, f64::max);
+        let mean_speed = if on.is_empty() {
+            0.0
+        } else {
+            on.iter().map(|&k| p.v[k].length()).sum::<f64>() / on.len() as f64
+        };
         HeapReport {
             particles_initial: self.particles_initial,
             particles_on_plate: on.len(),

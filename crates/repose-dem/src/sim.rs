@@ -133,7 +133,7 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     /// Forces of pair (i, j); resets the history when apart.
-    #[inline]
+    #[inline(always)]
     fn pair(&self, i: usize, j: usize, h: &mut ContactHistory) -> PairForce {
         let d = self.x[i] - self.x[j];
         let (ri, rj) = (self.radius[i], self.radius[j]);
@@ -251,44 +251,27 @@ fn pair_key(a: u64, b: u64) -> (u64, u64) {
 impl Sim {
     /// Validate the input, sort particles spatially, build the neighbour list and evaluate the
     /// initial forces.
-    pub fn new(particles: Particles, walls: Vec<Wall>, materials: MaterialTable, params: SimParams) -> Result<Sim, SimError> {
+    pub fn new(
+        particles: Particles,
+        walls: Vec<Wall>,
+        materials: MaterialTable,
+        params: SimParams,
+    ) -> Result<Sim, SimError> {
         let bad = SimError::InvalidInput;
         materials.validate().map_err(bad)?;
         params.validate().map_err(bad)?;
-        if !particles.is_consistent() {
-            return Err(bad("particle arrays have different lengths".into()));
-        }
-        if particles.len() >= u32::MAX as usize / 2 {
-            return Err(bad(format!("too many particles ({})", particles.len())));
-        }
+        validate_particles(&particles, materials.materials.len()).map_err(bad)?;
         let n_mat = materials.materials.len();
-        let p = &particles;
-        for k in 0..p.len() {
-            let id = p.id[k];
-            let r = p.radius[k];
-            if !(r.is_finite() && r > 0.0) {
-                return Err(bad(format!("particle {id}: radius must be > 0, got {r}")));
-            }
-            if !(p.mass[k].is_finite() && p.mass[k] > 0.0 && p.inertia[k].is_finite() && p.inertia[k] > 0.0) {
-                return Err(bad(format!("particle {id}: mass and inertia must be > 0")));
-            }
-            if !(p.x[k].is_finite() && p.v[k].is_finite() && p.omega[k].is_finite()) {
-                return Err(bad(format!("particle {id}: position, velocity and spin must be finite")));
-            }
-            if p.material[k] as usize >= n_mat {
-                return Err(bad(format!("particle {id}: material {} does not exist ({n_mat} materials)", p.material[k])));
-            }
-        }
-        let mut ids = p.id.clone();
-        ids.sort_unstable();
-        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
-            return Err(bad(format!("particle id {} is used twice", w[0])));
-        }
         let mut walls = walls;
         for (k, w) in walls.iter_mut().enumerate() {
-            w.shape.validate().map_err(|e| bad(format!("wall {k}: {e}")))?;
+            w.shape
+                .validate()
+                .map_err(|e| bad(format!("wall {k}: {e}")))?;
             if w.material as usize >= n_mat {
-                return Err(bad(format!("wall {k}: material {} does not exist ({n_mat} materials)", w.material)));
+                return Err(bad(format!(
+                    "wall {k}: material {} does not exist ({n_mat} materials)",
+                    w.material
+                )));
             }
             if !w.velocity.is_finite() {
                 return Err(bad(format!("wall {k}: velocity must be finite")));
@@ -337,7 +320,12 @@ impl Sim {
 
         let mut perm: Vec<u32>;
         if let (true, Some(z)) = (remove, self.params.remove_below_z) {
-            perm = (0..self.particles.len() as u32).filter(|&k| !(self.particles.x[k as usize].z < z)).collect();
+            perm = (0..self.particles.len() as u32)
+                .filter(|&k| {
+                    let zk = self.particles.x[k as usize].z;
+                    zk >= z || zk.is_nan() // a NaN is kept for the blow-up report
+                })
+                .collect();
             let gone = self.particles.len() - perm.len();
             if gone > 0 {
                 self.removed += gone as u64;
@@ -353,14 +341,22 @@ impl Sim {
         self.wall_hist = permute_strided(&self.wall_hist, &perm, stride);
 
         let starts = cell_starts(&self.particles.x, &grid);
-        self.pairs = half_list(&self.particles.x, &self.particles.radius, self.params.skin, &grid, &starts);
+        self.pairs = half_list(
+            &self.particles.x,
+            &self.particles.radius,
+            self.params.skin,
+            &grid,
+            &starts,
+        );
         let id = &self.particles.id;
         self.pair_hist = self
             .pairs
             .iter()
             .map(|p| {
                 let key = pair_key(id[p[0] as usize], id[p[1] as usize]);
-                old.binary_search_by_key(&key, |e| e.0).map(|k| old[k].1).unwrap_or_default()
+                old.binary_search_by_key(&key, |e| e.0)
+                    .map(|k| old[k].1)
+                    .unwrap_or_default()
             })
             .collect();
         self.x_ref.clone_from(&self.particles.x);
@@ -371,14 +367,27 @@ impl Sim {
     fn rebuild_scratch(&mut self) {
         self.scratch.inc = Incidence::build(self.particles.len(), &self.pairs);
         self.scratch.out.clear();
-        self.scratch.out.resize(self.pairs.len(), PairForce::default());
+        self.scratch
+            .out
+            .resize(self.pairs.len(), PairForce::default());
     }
 
     /// Evaluate all forces and torques at the current state into `particles.force/torque`,
     /// advancing contact histories by `dt` (0 for the initial evaluation).
     fn compute_forces(&mut self, dt: f64) {
         let stride = self.stride();
-        let Particles { x, v, omega, radius, mass, inertia, material, force, torque, .. } = &mut self.particles;
+        let Particles {
+            x,
+            v,
+            omega,
+            radius,
+            mass,
+            inertia,
+            material,
+            force,
+            torque,
+            ..
+        } = &mut self.particles;
         let ctx = Ctx {
             x,
             v,
@@ -444,14 +453,26 @@ impl Sim {
     /// a particle moved more than skin/2 or one fell below `remove_below_z` (it is removed), forces,
     /// half kick, blow-up check.
     pub fn step(&mut self) -> Result<(), SimError> {
-        if self.scratch.inc.start.len() != self.particles.len() + 1 || self.scratch.out.len() != self.pairs.len() {
+        let n = self.particles.len();
+        if self.x_ref.len() != n || self.wall_hist.len() != n * self.stride() {
+            self.resync()?;
+        }
+        if self.scratch.inc.start.len() != n + 1 || self.scratch.out.len() != self.pairs.len() {
             self.rebuild_scratch();
         }
         let dt = self.params.dt;
         let h = 0.5 * dt;
         {
             let p = &mut self.particles;
-            kick(&mut p.v, &mut p.omega, &p.force, &p.torque, &p.mass, &p.inertia, h);
+            kick(
+                &mut p.v,
+                &mut p.omega,
+                &p.force,
+                &p.torque,
+                &p.mass,
+                &p.inertia,
+                h,
+            );
         }
         let max_d2 = drift(&mut self.particles.x, &self.particles.v, &self.x_ref, dt);
         for w in &mut self.walls {
@@ -460,9 +481,14 @@ impl Sim {
             }
         }
         self.step_count += 1;
-        self.time = self.step_count as f64 * dt;
+        self.time += dt;
         let fell = match self.params.remove_below_z {
-            Some(z) => self.particles.x.par_iter().with_min_len(MIN_LEN).any(|x| x.z < z),
+            Some(z) => self
+                .particles
+                .x
+                .par_iter()
+                .with_min_len(MIN_LEN)
+                .any(|x| x.z < z),
             None => false,
         };
         let half_skin = 0.5 * self.params.skin;
@@ -472,9 +498,48 @@ impl Sim {
         self.compute_forces(dt);
         {
             let p = &mut self.particles;
-            kick(&mut p.v, &mut p.omega, &p.force, &p.torque, &p.mass, &p.inertia, h);
+            kick(
+                &mut p.v,
+                &mut p.omega,
+                &p.force,
+                &p.torque,
+                &p.mass,
+                &p.inertia,
+                h,
+            );
         }
         self.check_blowup()
+    }
+
+    /// Re-validate and rebuild everything derived after particles or walls were added or removed
+    /// directly through the pub fields (called by `step` when it notices a size change). Pair
+    /// histories are kept only if the particle count is unchanged; wall histories only if neither
+    /// count changed. Forces are re-evaluated at the current state.
+    pub fn resync(&mut self) -> Result<(), SimError> {
+        let n_mat = self.materials.materials.len();
+        validate_particles(&self.particles, n_mat).map_err(SimError::InvalidInput)?;
+        for (k, w) in self.walls.iter_mut().enumerate() {
+            w.shape
+                .validate()
+                .map_err(|e| SimError::InvalidInput(format!("wall {k}: {e}")))?;
+            if w.material as usize >= n_mat {
+                return Err(SimError::InvalidInput(format!(
+                    "wall {k}: material {} does not exist",
+                    w.material
+                )));
+            }
+        }
+        let n = self.particles.len();
+        if self.x_ref.len() != n {
+            self.pairs.clear();
+            self.pair_hist.clear();
+        }
+        if self.wall_hist.len() != n * self.stride() || self.x_ref.len() != n {
+            self.wall_hist = vec![ContactHistory::default(); n * self.stride()];
+        }
+        self.rebuild(false);
+        self.compute_forces(0.0);
+        Ok(())
     }
 
     /// Run `n` steps, stopping at the first error.
@@ -488,9 +553,13 @@ impl Sim {
     fn check_blowup(&self) -> Result<(), SimError> {
         let p = &self.particles;
         let vmax2 = self.params.max_speed * self.params.max_speed;
-        let bad = (0..p.len()).into_par_iter().with_min_len(MIN_LEN).find_first(|&k| {
-            !(p.x[k].is_finite() && p.v[k].is_finite() && p.omega[k].is_finite()) || p.v[k].length_squared() > vmax2
-        });
+        let bad = (0..p.len())
+            .into_par_iter()
+            .with_min_len(MIN_LEN)
+            .find_first(|&k| {
+                !(p.x[k].is_finite() && p.v[k].is_finite() && p.omega[k].is_finite())
+                    || p.v[k].length_squared() > vmax2
+            });
         match bad {
             None => Ok(()),
             Some(k) => {
@@ -505,7 +574,11 @@ impl Sim {
                         self.params.max_speed
                     )
                 };
-                Err(SimError::BlewUp { step: self.step_count, id: p.id[k], what })
+                Err(SimError::BlewUp {
+                    step: self.step_count,
+                    id: p.id[k],
+                    what,
+                })
             }
         }
     }
@@ -524,7 +597,11 @@ impl Sim {
 
     /// Largest particle speed, m/s (0 without particles).
     pub fn max_speed(&self) -> f64 {
-        self.particles.v.iter().map(|v| v.length()).fold(0.0, f64::max)
+        self.particles
+            .v
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0, f64::max)
     }
 
     /// Mean particle speed, m/s (0 without particles).
@@ -559,7 +636,10 @@ impl Sim {
         let walls = if self.walls.is_empty() {
             0
         } else {
-            self.wall_hist.chunks(stride).map(|c| c.iter().filter(|h| h.touching).count()).sum()
+            self.wall_hist
+                .chunks(stride)
+                .map(|c| c.iter().filter(|h| h.touching).count())
+                .sum()
         };
         pairs + walls
     }
@@ -603,6 +683,48 @@ impl Sim {
     pub fn index_of(&self, id: u64) -> Option<usize> {
         self.particles.id.iter().position(|&i| i == id)
     }
+}
+
+/// Checks every particle (radius, mass, finiteness, material index) and id uniqueness; the error
+/// names the particle id.
+fn validate_particles(p: &Particles, n_mat: usize) -> Result<(), String> {
+    if !p.is_consistent() {
+        return Err("particle arrays have different lengths".into());
+    }
+    if p.len() >= u32::MAX as usize / 2 {
+        return Err(format!("too many particles ({})", p.len()));
+    }
+    for k in 0..p.len() {
+        let id = p.id[k];
+        let r = p.radius[k];
+        if !(r.is_finite() && r > 0.0) {
+            return Err(format!("particle {id}: radius must be > 0, got {r}"));
+        }
+        if !(p.mass[k].is_finite()
+            && p.mass[k] > 0.0
+            && p.inertia[k].is_finite()
+            && p.inertia[k] > 0.0)
+        {
+            return Err(format!("particle {id}: mass and inertia must be > 0"));
+        }
+        if !(p.x[k].is_finite() && p.v[k].is_finite() && p.omega[k].is_finite()) {
+            return Err(format!(
+                "particle {id}: position, velocity and spin must be finite"
+            ));
+        }
+        if p.material[k] as usize >= n_mat {
+            return Err(format!(
+                "particle {id}: material {} does not exist ({n_mat} materials)",
+                p.material[k]
+            ));
+        }
+    }
+    let mut ids = p.id.clone();
+    ids.sort_unstable();
+    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!("particle id {} is used twice", w[0]));
+    }
+    Ok(())
 }
 
 /// Reorder per-particle blocks of `stride` entries by `perm`.

@@ -243,12 +243,19 @@ pub fn read_csv(text: &str) -> Result<(Vec<String>, Vec<Row>), String> {
             return Err(format!("line {lno}: {} fields, expected {}", f.len(), header.len()));
         }
         let num = |i: usize| -> Result<f64, String> {
-            f[i].parse::<f64>().map_err(|_| format!("line {lno}: `{}` is not a number", f[i]))
+            match f[i].parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(format!("line {lno}: `{}` (column {}) is not a finite number", f[i], header[i])),
+            }
         };
         let values = (1..=n_axes).map(num).collect::<Result<Vec<_>, _>>()?;
         let b = 1 + n_axes;
+        let index: usize = f[0].parse().map_err(|_| format!("line {lno}: bad index `{}`", f[0]))?;
+        if rows.iter().any(|r: &Row| r.index == index) {
+            return Err(format!("line {lno}: grid point {index} appears twice"));
+        }
         rows.push(Row {
-            index: f[0].parse().map_err(|_| format!("line {lno}: bad index `{}`", f[0]))?,
+            index,
             values,
             regression: (num(b)?, num(b + 1)?),
             triangle: (num(b + 2)?, num(b + 3)?),
@@ -320,5 +327,9 @@ mod tests {
         assert_eq!(back[0].index, 0);
         assert_eq!(back[1].regression, (35.5, 0.5));
         assert!(read_csv("index,a\n").is_err());
+        let nan = text.replace("35.5000", "NaN");
+        assert!(read_csv(&nan).unwrap_err().starts_with("line 3: `NaN` (column regression_deg)"));
+        let twice = format!("{text}{}", text.lines().nth(1).unwrap());
+        assert!(read_csv(&twice).unwrap_err().contains("line 4: grid point 0 appears twice"));
     }
 }

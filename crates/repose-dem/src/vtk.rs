@@ -6,8 +6,8 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use vtkio::model::{
-    Attribute, Attributes, ByteOrder, CellType, Cells, DataArray, DataSet, ElementType, IOBuffer, UnstructuredGridPiece,
-    Version, VertexNumbers, Vtk,
+    Attribute, Attributes, ByteOrder, CellType, Cells, DataArray, DataSet, ElementType, IOBuffer,
+    UnstructuredGridPiece, Version, VertexNumbers, Vtk,
 };
 
 /// A failure writing ParaView output, naming the file.
@@ -34,7 +34,10 @@ pub struct Snapshot<'a> {
 
 /// Writes one snapshot as an XML `.vtu` file (written to a temporary name, then renamed).
 pub fn write_vtu(path: &Path, s: &Snapshot) -> Result<(), VtkError> {
-    let err = |message: String| VtkError { path: path.to_path_buf(), message };
+    let err = |message: String| VtkError {
+        path: path.to_path_buf(),
+        message,
+    };
     let n = s.x.len();
     if s.v.len() != n || s.radius.len() != n || s.id.len() != n {
         return Err(err("arrays of different lengths".into()));
@@ -54,7 +57,10 @@ pub fn write_vtu(path: &Path, s: &Snapshot) -> Result<(), VtkError> {
             point: vec![
                 Attribute::DataArray(DataArray {
                     name: "radius".into(),
-                    elem: ElementType::Scalars { num_comp: 1, lookup_table: None },
+                    elem: ElementType::Scalars {
+                        num_comp: 1,
+                        lookup_table: None,
+                    },
                     data: IOBuffer::F64(s.radius.to_vec()),
                 }),
                 Attribute::DataArray(DataArray {
@@ -64,7 +70,10 @@ pub fn write_vtu(path: &Path, s: &Snapshot) -> Result<(), VtkError> {
                 }),
                 Attribute::DataArray(DataArray {
                     name: "id".into(),
-                    elem: ElementType::Scalars { num_comp: 1, lookup_table: None },
+                    elem: ElementType::Scalars {
+                        num_comp: 1,
+                        lookup_table: None,
+                    },
                     data: IOBuffer::U64(s.id.to_vec()),
                 }),
             ],
@@ -96,12 +105,18 @@ pub struct VtkSeries {
 impl VtkSeries {
     /// An empty series named `stem`.
     pub fn new(stem: &str) -> Self {
-        VtkSeries { stem: stem.into(), entries: Vec::new() }
+        VtkSeries {
+            stem: stem.into(),
+            entries: Vec::new(),
+        }
     }
 
     /// Writes snapshot number `entries.len()` at `time` into `dir` and rewrites the `.pvd`.
     pub fn add(&mut self, dir: &Path, time: f64, s: &Snapshot) -> Result<PathBuf, VtkError> {
-        std::fs::create_dir_all(dir).map_err(|e| VtkError { path: dir.into(), message: e.to_string() })?;
+        std::fs::create_dir_all(dir).map_err(|e| VtkError {
+            path: dir.into(),
+            message: e.to_string(),
+        })?;
         let name = format!("{}_{:06}.vtu", self.stem, self.entries.len());
         let path = dir.join(&name);
         write_vtu(&path, s)?;
@@ -116,7 +131,9 @@ impl VtkSeries {
             "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <Collection>\n",
         );
         for (t, name) in &self.entries {
-            out.push_str(&format!("    <DataSet timestep=\"{t:e}\" group=\"\" part=\"0\" file=\"{name}\"/>\n"));
+            out.push_str(&format!(
+                "    <DataSet timestep=\"{t:e}\" group=\"\" part=\"0\" file=\"{name}\"/>\n"
+            ));
         }
         out.push_str("  </Collection>\n</VTKFile>\n");
         out
@@ -132,7 +149,10 @@ impl VtkSeries {
         let tmp = path.with_extension("pvd.tmp");
         std::fs::write(&tmp, self.pvd_text())
             .and_then(|_| std::fs::rename(&tmp, &path))
-            .map_err(|e| VtkError { path, message: e.to_string() })
+            .map_err(|e| VtkError {
+                path,
+                message: e.to_string(),
+            })
     }
 }
 
@@ -148,11 +168,26 @@ mod tests {
         let r = vec![0.002, 0.003];
         let id = vec![7u64, 9];
         let mut series = VtkSeries::new("heap");
-        let p = series.add(dir.path(), 0.5, &Snapshot { x: &x, v: &v, radius: &r, id: &id }).unwrap();
+        let p = series
+            .add(
+                dir.path(),
+                0.5,
+                &Snapshot {
+                    x: &x,
+                    v: &v,
+                    radius: &r,
+                    id: &id,
+                },
+            )
+            .unwrap();
         assert!(p.ends_with("heap_000000.vtu"));
         let vtk = vtkio::Vtk::import(&p).unwrap();
-        let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else { panic!("not a grid") };
-        let vtkio::model::Piece::Inline(piece) = &pieces[0] else { panic!("not inline") };
+        let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
+            panic!("not a grid")
+        };
+        let vtkio::model::Piece::Inline(piece) = &pieces[0] else {
+            panic!("not inline")
+        };
         assert_eq!(piece.num_points(), 2);
         let names: Vec<&str> = piece.data.point.iter().map(|a| a.name()).collect();
         assert_eq!(names, ["radius", "velocity", "id"]);
@@ -164,7 +199,16 @@ mod tests {
     fn mismatched_arrays_are_an_error_naming_the_file() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("a.vtu");
-        let e = write_vtu(&path, &Snapshot { x: &[DVec3::ZERO], v: &[], radius: &[1.0], id: &[1] }).unwrap_err();
+        let e = write_vtu(
+            &path,
+            &Snapshot {
+                x: &[DVec3::ZERO],
+                v: &[],
+                radius: &[1.0],
+                id: &[1],
+            },
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("a.vtu"));
     }
 }

@@ -72,7 +72,11 @@ fn circle_point(x: DVec3, c: [f64; 2], rc: f64, z: f64) -> DVec3 {
     let dx = x.x - c[0];
     let dy = x.y - c[1];
     let rho = (dx * dx + dy * dy).sqrt();
-    let (ux, uy) = if rho > 0.0 { (dx / rho, dy / rho) } else { (1.0, 0.0) };
+    let (ux, uy) = if rho > 0.0 {
+        (dx / rho, dy / rho)
+    } else {
+        (1.0, 0.0)
+    };
     DVec3::new(c[0] + rc * ux, c[1] + rc * uy, z)
 }
 
@@ -102,10 +106,19 @@ impl WallShape {
                         None
                     }
                 } else {
-                    point_contact(x, r, circle_point(x, [center.x, center.y], radius, center.z))
+                    point_contact(
+                        x,
+                        r,
+                        circle_point(x, [center.x, center.y], radius, center.z),
+                    )
                 }
             }
-            WallShape::Cylinder { center_xy, radius, z_min, z_max } => {
+            WallShape::Cylinder {
+                center_xy,
+                radius,
+                z_min,
+                z_max,
+            } => {
                 let dx = x.x - center_xy[0];
                 let dy = x.y - center_xy[1];
                 let rho2 = dx * dx + dy * dy;
@@ -145,7 +158,12 @@ impl WallShape {
         match self {
             WallShape::Plane { point, .. } => *point += d,
             WallShape::Disc { center, .. } => *center += d,
-            WallShape::Cylinder { center_xy, z_min, z_max, .. } => {
+            WallShape::Cylinder {
+                center_xy,
+                z_min,
+                z_max,
+                ..
+            } => {
                 center_xy[0] += d.x;
                 center_xy[1] += d.y;
                 *z_min += d.z;
@@ -164,11 +182,18 @@ impl WallShape {
                 *normal = normal.normalize();
             }
             WallShape::Disc { center, radius } => {
-                if !center.is_finite() || !(radius.is_finite() && *radius > 0.0) {
-                    return Err(format!("disc needs a finite centre and radius > 0, got {radius}"));
+                if !(center.is_finite() && radius.is_finite() && *radius > 0.0) {
+                    return Err(format!(
+                        "disc needs a finite centre and radius > 0, got {radius}"
+                    ));
                 }
             }
-            WallShape::Cylinder { center_xy, radius, z_min, z_max } => {
+            WallShape::Cylinder {
+                center_xy,
+                radius,
+                z_min,
+                z_max,
+            } => {
                 if !(center_xy[0].is_finite() && center_xy[1].is_finite()) {
                     return Err("cylinder centre must be finite".into());
                 }
@@ -176,7 +201,9 @@ impl WallShape {
                     return Err(format!("cylinder radius must be > 0, got {radius}"));
                 }
                 if !(z_min.is_finite() && z_max.is_finite() && z_max > z_min) {
-                    return Err(format!("cylinder needs z_min < z_max, got {z_min}..{z_max}"));
+                    return Err(format!(
+                        "cylinder needs z_min < z_max, got {z_min}..{z_max}"
+                    ));
                 }
             }
         }
@@ -190,7 +217,10 @@ mod tests {
 
     #[test]
     fn disc_face_and_rim() {
-        let d = WallShape::Disc { center: DVec3::ZERO, radius: 0.06 };
+        let d = WallShape::Disc {
+            center: DVec3::ZERO,
+            radius: 0.06,
+        };
         let (n, delta) = d.contact(DVec3::new(0.01, 0.0, 0.0019), 0.002).unwrap();
         assert_eq!(n, DVec3::Z);
         assert!((delta - 1e-4).abs() < 1e-15);
@@ -205,7 +235,12 @@ mod tests {
 
     #[test]
     fn cylinder_inner_face_and_bottom_rim() {
-        let c = WallShape::Cylinder { center_xy: [0.0, 0.0], radius: 0.05, z_min: 0.0, z_max: 0.1 };
+        let c = WallShape::Cylinder {
+            center_xy: [0.0, 0.0],
+            radius: 0.05,
+            z_min: 0.0,
+            z_max: 0.1,
+        };
         let (n, delta) = c.contact(DVec3::new(0.0485, 0.0, 0.05), 0.002).unwrap();
         assert!((n - DVec3::NEG_X).length() < 1e-15);
         assert!((delta - 0.0005).abs() < 1e-12);
@@ -217,7 +252,10 @@ mod tests {
 
     #[test]
     fn plane_any_orientation() {
-        let mut p = WallShape::Plane { point: DVec3::ZERO, normal: DVec3::new(0.0, 0.0, 2.0) };
+        let mut p = WallShape::Plane {
+            point: DVec3::ZERO,
+            normal: DVec3::new(0.0, 0.0, 2.0),
+        };
         p.validate().unwrap();
         let (n, delta) = p.contact(DVec3::new(5.0, 5.0, 0.0015), 0.002).unwrap();
         assert_eq!(n, DVec3::Z);

@@ -24,7 +24,11 @@ fn packing(n: usize, rolling: RollingModel, seed: u64) -> Sim {
                 }
                 let r = rng.gen_range(0.0015..r_max);
                 let jitter = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * (r_max - r);
-                let v = DVec3::new(rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1));
+                let v = DVec3::new(
+                    rng.gen_range(-0.1..0.1),
+                    rng.gen_range(-0.1..0.1),
+                    rng.gen_range(-0.1..0.1),
+                );
                 p.push(k * 7 + 3, 0, r, 2120.0, x + jitter, v, DVec3::ZERO);
                 k += 1;
                 if k as usize == n {
@@ -33,12 +37,37 @@ fn packing(n: usize, rolling: RollingModel, seed: u64) -> Sim {
             }
         }
     }
-    let mat = Material { density: 2120.0, youngs_modulus: 5e6, poisson_ratio: 0.3 };
-    let t = MaterialTable::single(mat, PairProps { restitution: 0.3, friction: 0.6, rolling_friction: 0.3, rolling_damping: 0.3 });
+    let mat = Material {
+        density: 2120.0,
+        youngs_modulus: 5e6,
+        poisson_ratio: 0.3,
+    };
+    let t = MaterialTable::single(
+        mat,
+        PairProps {
+            restitution: 0.3,
+            friction: 0.6,
+            rolling_friction: 0.3,
+            rolling_damping: 0.3,
+        },
+    );
     let walls = vec![
-        Wall { shape: WallShape::Disc { center: DVec3::ZERO, radius: 0.05 }, material: 0, velocity: DVec3::ZERO, active: true },
         Wall {
-            shape: WallShape::Cylinder { center_xy: [0.0, 0.0], radius: rc, z_min: 0.0, z_max: 0.2 },
+            shape: WallShape::Disc {
+                center: DVec3::ZERO,
+                radius: 0.05,
+            },
+            material: 0,
+            velocity: DVec3::ZERO,
+            active: true,
+        },
+        Wall {
+            shape: WallShape::Cylinder {
+                center_xy: [0.0, 0.0],
+                radius: rc,
+                z_min: 0.0,
+                z_max: 0.2,
+            },
             material: 0,
             velocity: DVec3::ZERO,
             active: true,
@@ -54,7 +83,10 @@ fn state(sim: &Sim) -> Vec<u8> {
 }
 
 fn run_in_pool(threads: usize, rolling: RollingModel, steps: u64) -> Sim {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
         // settle (0.15 s), then lift the cylinder fast and follow the collapse
         let mut sim = packing(1500, rolling, 42);
@@ -70,9 +102,21 @@ fn one_and_two_threads_give_identical_state() {
     for rolling in [RollingModel::Cdt, RollingModel::Epsd] {
         let a = run_in_pool(1, rolling, 400);
         let b = run_in_pool(2, rolling, 400);
-        assert!(a.rebuild_count() > 2, "the run re-sorts and rebuilds ({})", a.rebuild_count());
-        eprintln!("{rolling:?}: {} contacts, {} rebuilds", a.contact_count(), a.rebuild_count());
-        assert!(a.contact_count() > 1500, "dense: {} contacts", a.contact_count());
+        assert!(
+            a.rebuild_count() > 2,
+            "the run re-sorts and rebuilds ({})",
+            a.rebuild_count()
+        );
+        eprintln!(
+            "{rolling:?}: {} contacts, {} rebuilds",
+            a.contact_count(),
+            a.rebuild_count()
+        );
+        assert!(
+            a.contact_count() > 1500,
+            "dense: {} contacts",
+            a.contact_count()
+        );
         assert_eq!(a.particles, b.particles, "{rolling:?}: particles differ");
         assert_eq!(state(&a), state(&b), "{rolling:?}: full state differs");
     }

@@ -2,23 +2,37 @@
 
 use glam::DVec3;
 use repose_dem::contact::{hertz_force, hertz_mindlin, ContactHistory, ContactInput};
-use repose_dem::material::{beta, effective_shear, effective_youngs, Material, MaterialTable, PairProps, RollingModel};
+use repose_dem::error::SimError;
+use repose_dem::material::{
+    beta, effective_shear, effective_youngs, Material, MaterialTable, PairProps, RollingModel,
+};
 use repose_dem::particles::Particles;
 use repose_dem::sim::{Sim, SimParams};
 use repose_dem::timestep::rayleigh_time;
 use repose_dem::wall::{Wall, WallShape};
-use repose_dem::error::SimError;
 
 const R: f64 = 0.002;
 const RHO: f64 = 2120.0;
 const G: f64 = 9.81;
 
 fn coke() -> Material {
-    Material { density: RHO, youngs_modulus: 5e6, poisson_ratio: 0.3 }
+    Material {
+        density: RHO,
+        youngs_modulus: 5e6,
+        poisson_ratio: 0.3,
+    }
 }
 
 fn table(e: f64, mu_s: f64, mu_r: f64) -> MaterialTable {
-    MaterialTable::single(coke(), PairProps { restitution: e, friction: mu_s, rolling_friction: mu_r, rolling_damping: 0.3 })
+    MaterialTable::single(
+        coke(),
+        PairProps {
+            restitution: e,
+            friction: mu_s,
+            rolling_friction: mu_r,
+            rolling_damping: 0.3,
+        },
+    )
 }
 
 fn t_r() -> f64 {
@@ -33,7 +47,15 @@ fn params(dt: f64, rolling: RollingModel, gravity: DVec3) -> SimParams {
 }
 
 fn plate(radius: f64) -> Wall {
-    Wall { shape: WallShape::Disc { center: DVec3::ZERO, radius }, material: 0, velocity: DVec3::ZERO, active: true }
+    Wall {
+        shape: WallShape::Disc {
+            center: DVec3::ZERO,
+            radius,
+        },
+        material: 0,
+        velocity: DVec3::ZERO,
+        active: true,
+    }
 }
 
 fn e_star() -> f64 {
@@ -64,21 +86,48 @@ fn hertz_force_for_a_given_overlap() {
     let delta = 4e-5;
     // sphere on the plate, no gravity: the initial force is the Hertz force.
     let p = single(DVec3::new(0.0, 0.0, R - delta), DVec3::ZERO, DVec3::ZERO);
-    let sim = Sim::new(p, vec![plate(0.06)], table(0.5, 0.5, 0.0), params(1e-6, RollingModel::None, DVec3::ZERO)).unwrap();
+    let sim = Sim::new(
+        p,
+        vec![plate(0.06)],
+        table(0.5, 0.5, 0.0),
+        params(1e-6, RollingModel::None, DVec3::ZERO),
+    )
+    .unwrap();
     let expect = 4.0 / 3.0 * e_star() * R.sqrt() * delta.powf(1.5);
-    assert!(rel(sim.particles.force[0].z, expect) < 1e-12, "{} vs {expect}", sim.particles.force[0].z);
+    assert!(
+        rel(sim.particles.force[0].z, expect) < 1e-12,
+        "{} vs {expect}",
+        sim.particles.force[0].z
+    );
     // two spheres of radii R and 2R: R* = 2R/3, equal and opposite forces along the line of centres.
     let mut p = Particles::default();
     p.push(1, 0, R, RHO, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
     let d = (3.0 * R - delta) / 3f64.sqrt();
-    p.push(2, 0, 2.0 * R, RHO, DVec3::splat(d), DVec3::ZERO, DVec3::ZERO);
-    let sim = Sim::new(p, vec![], table(0.5, 0.5, 0.0), params(1e-6, RollingModel::None, DVec3::ZERO)).unwrap();
+    p.push(
+        2,
+        0,
+        2.0 * R,
+        RHO,
+        DVec3::splat(d),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    let sim = Sim::new(
+        p,
+        vec![],
+        table(0.5, 0.5, 0.0),
+        params(1e-6, RollingModel::None, DVec3::ZERO),
+    )
+    .unwrap();
     let expect = 4.0 / 3.0 * e_star() * (2.0 * R / 3.0).sqrt() * delta.powf(1.5);
     let a = sim.index_of(1).unwrap();
     let b = sim.index_of(2).unwrap();
     let f = sim.particles.force[a];
     assert!(rel(f.length(), expect) < 1e-9, "{} vs {expect}", f.length());
-    assert!((f.normalize() + DVec3::ONE.normalize()).length() < 1e-9, "pushes 1 away from 2");
+    assert!(
+        (f.normalize() + DVec3::ONE.normalize()).length() < 1e-9,
+        "pushes 1 away from 2"
+    );
     assert_eq!(sim.particles.force[b], -f);
 }
 
@@ -86,9 +135,31 @@ fn hertz_force_for_a_given_overlap() {
 fn binary_restitution(e: f64, speed: f64) -> f64 {
     let mut p = Particles::default();
     let gap = 1e-5;
-    p.push(1, 0, R, RHO, DVec3::new(-R - gap, 0.0, 0.0), DVec3::new(speed, 0.0, 0.0), DVec3::ZERO);
-    p.push(2, 0, R, RHO, DVec3::new(R + gap, 0.0, 0.0), DVec3::new(-speed, 0.0, 0.0), DVec3::ZERO);
-    let mut sim = Sim::new(p, vec![], table(e, 0.5, 0.0), params(2e-7, RollingModel::None, DVec3::ZERO)).unwrap();
+    p.push(
+        1,
+        0,
+        R,
+        RHO,
+        DVec3::new(-R - gap, 0.0, 0.0),
+        DVec3::new(speed, 0.0, 0.0),
+        DVec3::ZERO,
+    );
+    p.push(
+        2,
+        0,
+        R,
+        RHO,
+        DVec3::new(R + gap, 0.0, 0.0),
+        DVec3::new(-speed, 0.0, 0.0),
+        DVec3::ZERO,
+    );
+    let mut sim = Sim::new(
+        p,
+        vec![],
+        table(e, 0.5, 0.0),
+        params(2e-7, RollingModel::None, DVec3::ZERO),
+    )
+    .unwrap();
     let mut touched = false;
     for _ in 0..200_000 {
         sim.step().unwrap();
@@ -120,9 +191,19 @@ fn restitution_of_binary_collision() {
 fn restitution_of_sphere_dropped_on_plate() {
     for e in [0.1, 0.5, 0.9] {
         let v_in = 2.0;
-        let p = single(DVec3::new(0.0, 0.0, R + 1e-5), DVec3::new(0.0, 0.0, -v_in), DVec3::ZERO);
+        let p = single(
+            DVec3::new(0.0, 0.0, R + 1e-5),
+            DVec3::new(0.0, 0.0, -v_in),
+            DVec3::ZERO,
+        );
         let g = DVec3::new(0.0, 0.0, -G);
-        let mut sim = Sim::new(p, vec![plate(0.06)], table(e, 0.5, 0.0), params(2e-7, RollingModel::None, g)).unwrap();
+        let mut sim = Sim::new(
+            p,
+            vec![plate(0.06)],
+            table(e, 0.5, 0.0),
+            params(2e-7, RollingModel::None, g),
+        )
+        .unwrap();
         let mut before = None;
         let mut after = None;
         for _ in 0..200_000 {
@@ -145,10 +226,20 @@ fn restitution_of_sphere_dropped_on_plate() {
 fn sliding_sphere_ends_rolling_at_five_sevenths() {
     let v0 = 0.5;
     let z = R - rest_overlap(R, G);
-    let p = single(DVec3::new(0.0, 0.0, z), DVec3::new(v0, 0.0, 0.0), DVec3::ZERO);
+    let p = single(
+        DVec3::new(0.0, 0.0, z),
+        DVec3::new(v0, 0.0, 0.0),
+        DVec3::ZERO,
+    );
     let g = DVec3::new(0.0, 0.0, -G);
     let dt = 0.05 * t_r();
-    let mut sim = Sim::new(p, vec![plate(1.0)], table(0.5, 0.3, 0.0), params(dt, RollingModel::None, g)).unwrap();
+    let mut sim = Sim::new(
+        p,
+        vec![plate(1.0)],
+        table(0.5, 0.3, 0.0),
+        params(dt, RollingModel::None, g),
+    )
+    .unwrap();
     // slip ends after t = (2/7) v0 / (μ g) ≈ 0.049 s
     sim.run((0.15 / dt) as u64).unwrap();
     let v = sim.particles.v[0];
@@ -167,7 +258,13 @@ fn incline(deg: f64) -> (f64, f64) {
     let z = R - rest_overlap(R, G * th.cos());
     let p = single(DVec3::new(0.0, 0.0, z), DVec3::ZERO, DVec3::ZERO);
     let dt = 0.1 * t_r();
-    let mut sim = Sim::new(p, vec![plate(10.0)], table(0.5, 0.4, 1.0), params(dt, RollingModel::Epsd, g)).unwrap();
+    let mut sim = Sim::new(
+        p,
+        vec![plate(10.0)],
+        table(0.5, 0.4, 1.0),
+        params(dt, RollingModel::Epsd, g),
+    )
+    .unwrap();
     let n = (0.1 / dt) as u64;
     sim.run(n).unwrap();
     let (x1, v1) = (sim.particles.x[0].x, sim.particles.v[0].x);
@@ -194,13 +291,27 @@ fn incline_sticks_below_atan_mu_and_slides_above() {
 fn rolling_stop_distance(model: RollingModel, mu_r: f64, v0: f64) -> f64 {
     let z = R - rest_overlap(R, G);
     // rolling in +x: ω = (v0/R) ŷ (contact point velocity v + ω × (−R ẑ) = 0)
-    let p = single(DVec3::new(0.0, 0.0, z), DVec3::new(v0, 0.0, 0.0), DVec3::new(0.0, v0 / R, 0.0));
+    let p = single(
+        DVec3::new(0.0, 0.0, z),
+        DVec3::new(v0, 0.0, 0.0),
+        DVec3::new(0.0, v0 / R, 0.0),
+    );
     let g = DVec3::new(0.0, 0.0, -G);
     let dt = 0.1 * t_r();
-    let mut sim = Sim::new(p, vec![plate(1.0)], table(0.5, 0.8, mu_r), params(dt, model, g)).unwrap();
+    let mut sim = Sim::new(
+        p,
+        vec![plate(1.0)],
+        table(0.5, 0.8, mu_r),
+        params(dt, model, g),
+    )
+    .unwrap();
     let t_stop = v0 / (5.0 / 7.0 * mu_r * G);
     sim.run((2.0 * t_stop / dt) as u64).unwrap();
-    assert!(sim.particles.v[0].length() < 1e-3 * v0, "came to rest: {:?}", sim.particles.v[0]);
+    assert!(
+        sim.particles.v[0].length() < 1e-3 * v0,
+        "came to rest: {:?}",
+        sim.particles.v[0]
+    );
     sim.particles.x[0].x
 }
 
@@ -218,14 +329,19 @@ fn rolling_resistance_stops_sphere_within_predicted_distance() {
     for model in [RollingModel::Cdt, RollingModel::Epsd] {
         let s = rolling_stop_distance(model, mu_r, v0);
         eprintln!("{model:?}: stopped after {s} m, predicted {expect} m");
-        assert!(rel(s, expect) < 0.03, "{model:?}: stopped after {s} m, predicted {expect} m");
+        assert!(
+            rel(s, expect) < 0.03,
+            "{model:?}: stopped after {s} m, predicted {expect} m"
+        );
     }
 }
 
 /// Total energy: kinetic + gravitational + Hertz elastic.
 fn total_energy(sim: &Sim) -> f64 {
     let (t, r) = sim.kinetic_energy();
-    let pot: f64 = (0..sim.particles.len()).map(|k| -sim.particles.mass[k] * sim.params.gravity.dot(sim.particles.x[k])).sum();
+    let pot: f64 = (0..sim.particles.len())
+        .map(|k| -sim.particles.mass[k] * sim.params.gravity.dot(sim.particles.x[k]))
+        .sum();
     t + r + pot + sim.elastic_energy()
 }
 
@@ -238,21 +354,36 @@ fn energy_is_conserved_without_damping_and_friction() {
         for j in 0..3 {
             for l in 0..3 {
                 let x = DVec3::new(i as f64 - 1.0, j as f64 - 1.0, l as f64 + 0.6) * 2.6 * R;
-                let v = DVec3::new(((k * 7) % 5) as f64 - 2.0, ((k * 3) % 5) as f64 - 2.0, ((k * 11) % 5) as f64 - 2.0) * 0.05;
+                let v = DVec3::new(
+                    ((k * 7) % 5) as f64 - 2.0,
+                    ((k * 3) % 5) as f64 - 2.0,
+                    ((k * 11) % 5) as f64 - 2.0,
+                ) * 0.05;
                 p.push(k, 0, R, RHO, x, v, DVec3::ZERO);
                 k += 1;
             }
         }
     }
     let cyl = Wall {
-        shape: WallShape::Cylinder { center_xy: [0.0, 0.0], radius: 5.0 * R, z_min: 0.0, z_max: 0.1 },
+        shape: WallShape::Cylinder {
+            center_xy: [0.0, 0.0],
+            radius: 5.0 * R,
+            z_min: 0.0,
+            z_max: 0.1,
+        },
         material: 0,
         velocity: DVec3::ZERO,
         active: true,
     };
     let g = DVec3::new(0.0, 0.0, -G);
     let dt = 0.05 * t_r();
-    let mut sim = Sim::new(p, vec![plate(0.06), cyl], table(1.0, 0.0, 0.0), params(dt, RollingModel::None, g)).unwrap();
+    let mut sim = Sim::new(
+        p,
+        vec![plate(0.06), cyl],
+        table(1.0, 0.0, 0.0),
+        params(dt, RollingModel::None, g),
+    )
+    .unwrap();
     let e0 = total_energy(&sim);
     let mut worst: f64 = 0.0;
     let mut contacts = 0;
@@ -261,7 +392,10 @@ fn energy_is_conserved_without_damping_and_friction() {
         contacts += sim.contact_count();
         worst = worst.max((total_energy(&sim) - e0).abs() / e0);
     }
-    assert!(contacts > 10_000, "the test exercises contacts ({contacts})");
+    assert!(
+        contacts > 10_000,
+        "the test exercises contacts ({contacts})"
+    );
     eprintln!("energy: worst relative drift {worst}, contacts {contacts}");
     assert!(worst < 1e-4, "relative energy drift {worst}");
 }
@@ -281,9 +415,31 @@ fn momenta(sim: &Sim) -> (DVec3, DVec3, DVec3) {
 
 fn oblique(mu_s: f64, model: RollingModel) -> Sim {
     let mut p = Particles::default();
-    p.push(1, 0, R, RHO, DVec3::new(-0.0025, 0.0011, 0.0003), DVec3::new(0.8, 0.0, 0.05), DVec3::new(30.0, -50.0, 10.0));
-    p.push(2, 0, 1.5 * R, RHO, DVec3::new(0.0025, -0.001, 0.0), DVec3::new(-0.4, 0.1, 0.0), DVec3::new(0.0, 20.0, -40.0));
-    Sim::new(p, vec![], table(0.5, mu_s, 0.2), params(1e-6, model, DVec3::ZERO)).unwrap()
+    p.push(
+        1,
+        0,
+        R,
+        RHO,
+        DVec3::new(-0.0025, 0.0011, 0.0003),
+        DVec3::new(0.8, 0.0, 0.05),
+        DVec3::new(30.0, -50.0, 10.0),
+    );
+    p.push(
+        2,
+        0,
+        1.5 * R,
+        RHO,
+        DVec3::new(0.0025, -0.001, 0.0),
+        DVec3::new(-0.4, 0.1, 0.0),
+        DVec3::new(0.0, 20.0, -40.0),
+    );
+    Sim::new(
+        p,
+        vec![],
+        table(0.5, mu_s, 0.2),
+        params(1e-6, model, DVec3::ZERO),
+    )
+    .unwrap()
 }
 
 #[test]
@@ -298,7 +454,10 @@ fn momentum_conserved_in_oblique_collision() {
     }
     assert!(touched > 50, "they collide");
     let (l1, a1, _) = momenta(&sim);
-    assert!((l1 - l0).length() < 1e-14 * l0.length().max(1e-6), "{l0} -> {l1}");
+    assert!(
+        (l1 - l0).length() < 1e-14 * l0.length().max(1e-6),
+        "{l0} -> {l1}"
+    );
     assert!((a1 - a0).length() < 1e-12 * a0.length(), "{a0} -> {a1}");
 
     // With friction and rolling resistance: linear momentum to round-off. Angular momentum: the
@@ -315,12 +474,24 @@ fn momentum_conserved_in_oblique_collision() {
             dmax = dmax.max(p.radius[0] + p.radius[1] - (p.x[0] - p.x[1]).length());
         }
         let (l1, a1, s1) = momenta(&sim);
-        assert!((l1 - l0).length() < 1e-14 * l0.length(), "{model:?}: {l0} -> {l1}");
+        assert!(
+            (l1 - l0).length() < 1e-14 * l0.length(),
+            "{model:?}: {l0} -> {l1}"
+        );
         let exchanged = (s1 - s0).length();
         assert!(exchanged > 1e-3 * s0.length(), "friction acted");
         let bound = 1.5 * dmax / (2.5 * R) * exchanged + 1e-12 * a0.length();
-        eprintln!("{model:?}: |ΔP| = {}, |ΔL| = {} (bound {bound}), |L| = {}", (l1 - l0).length(), (a1 - a0).length(), a0.length());
-        assert!((a1 - a0).length() < bound, "{model:?}: ΔL = {} above {bound}", (a1 - a0).length());
+        eprintln!(
+            "{model:?}: |ΔP| = {}, |ΔL| = {} (bound {bound}), |L| = {}",
+            (l1 - l0).length(),
+            (a1 - a0).length(),
+            a0.length()
+        );
+        assert!(
+            (a1 - a0).length() < bound,
+            "{model:?}: ΔL = {} above {bound}",
+            (a1 - a0).length()
+        );
     }
 }
 
@@ -367,20 +538,50 @@ fn coulomb_limit_stick_and_slip() {
 #[test]
 fn grain_beyond_the_disc_rim_falls_past_and_is_removed() {
     let mut p = Particles::default();
-    p.push(1, 0, R, RHO, DVec3::new(0.065, 0.0, R), DVec3::ZERO, DVec3::ZERO);
-    p.push(2, 0, R, RHO, DVec3::new(0.03, 0.0, R - rest_overlap(R, G)), DVec3::ZERO, DVec3::ZERO);
+    p.push(
+        1,
+        0,
+        R,
+        RHO,
+        DVec3::new(0.065, 0.0, R),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    p.push(
+        2,
+        0,
+        R,
+        RHO,
+        DVec3::new(0.03, 0.0, R - rest_overlap(R, G)),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
     let g = DVec3::new(0.0, 0.0, -G);
     let dt = 0.15 * t_r();
-    let mut sim = Sim::new(p, vec![plate(0.06)], table(0.5, 0.5, 0.0), params(dt, RollingModel::Cdt, g)).unwrap();
+    let mut sim = Sim::new(
+        p,
+        vec![plate(0.06)],
+        table(0.5, 0.5, 0.0),
+        params(dt, RollingModel::Cdt, g),
+    )
+    .unwrap();
     sim.run((0.2 / dt) as u64).unwrap(); // free fall to −0.05 m takes 0.1 s
     assert_eq!(sim.removed, 1);
     assert_eq!(sim.particles.id, vec![2]);
-    assert!((sim.particles.x[0].z - (R - rest_overlap(R, G))).abs() < 1e-6, "the other rests on the plate");
+    assert!(
+        (sim.particles.x[0].z - (R - rest_overlap(R, G))).abs() < 1e-6,
+        "the other rests on the plate"
+    );
 }
 
 fn cylinder(z_min: f64, vz: f64) -> Wall {
     Wall {
-        shape: WallShape::Cylinder { center_xy: [0.0, 0.0], radius: 0.01, z_min, z_max: z_min + 0.1 },
+        shape: WallShape::Cylinder {
+            center_xy: [0.0, 0.0],
+            radius: 0.01,
+            z_min,
+            z_max: z_min + 0.1,
+        },
         material: 0,
         velocity: DVec3::new(0.0, 0.0, vz),
         active: true,
@@ -392,14 +593,24 @@ fn cup_of_grains() -> Particles {
     for k in 0..12 {
         let a = k as f64 * 2.4;
         let x = DVec3::new(0.005 * a.cos(), 0.005 * a.sin(), R + 0.0045 * k as f64);
-        p.push(k, 0, R, RHO, x, DVec3::new(0.3 * a.sin(), -0.3 * a.cos(), 0.0), DVec3::ZERO);
+        p.push(
+            k,
+            0,
+            R,
+            RHO,
+            x,
+            DVec3::new(0.3 * a.sin(), -0.3 * a.cos(), 0.0),
+            DVec3::ZERO,
+        );
     }
     p
 }
 
 fn max_rho(sim: &Sim) -> f64 {
     let p = &sim.particles;
-    (0..p.len()).map(|k| (p.x[k].x * p.x[k].x + p.x[k].y * p.x[k].y).sqrt() + p.radius[k]).fold(0.0, f64::max)
+    (0..p.len())
+        .map(|k| (p.x[k].x * p.x[k].x + p.x[k].y * p.x[k].y).sqrt() + p.radius[k])
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -407,7 +618,13 @@ fn cylinder_contains_grains_and_lifting_or_removing_it_releases_them() {
     let g = DVec3::new(0.0, 0.0, -G);
     let dt = 0.15 * t_r();
     let walls = vec![plate(0.06), cylinder(0.0, 0.0)];
-    let mut sim = Sim::new(cup_of_grains(), walls.clone(), table(0.3, 0.5, 0.1), params(dt, RollingModel::Epsd, g)).unwrap();
+    let mut sim = Sim::new(
+        cup_of_grains(),
+        walls.clone(),
+        table(0.3, 0.5, 0.1),
+        params(dt, RollingModel::Epsd, g),
+    )
+    .unwrap();
     sim.run((0.3 / dt) as u64).unwrap();
     assert_eq!(sim.particles.len(), 12);
     assert!(max_rho(&sim) < 0.01 + 2e-4, "contained: {}", max_rho(&sim));
@@ -416,15 +633,24 @@ fn cylinder_contains_grains_and_lifting_or_removing_it_releases_them() {
     let mut off = sim.clone();
     off.set_wall_active(1, false);
     off.run((0.3 / dt) as u64).unwrap();
-    assert!(max_rho(&off) > 0.012, "spread after removal: {}", max_rho(&off));
+    assert!(
+        max_rho(&off) > 0.012,
+        "spread after removal: {}",
+        max_rho(&off)
+    );
 
     // Lifted at 0.2 m/s: the wall moves by v·t exactly and the grains flow out under it.
     let mut lift = sim.clone();
     lift.set_wall_velocity(1, DVec3::new(0.0, 0.0, 0.2));
     let n = (0.3 / dt) as u64;
     lift.run(n).unwrap();
-    let WallShape::Cylinder { z_min, .. } = lift.walls[1].shape else { unreachable!() };
-    assert!((z_min - 0.2 * dt * n as f64).abs() < 1e-12, "z_min = {z_min}");
+    let WallShape::Cylinder { z_min, .. } = lift.walls[1].shape else {
+        unreachable!()
+    };
+    assert!(
+        (z_min - 0.2 * dt * n as f64).abs() < 1e-12,
+        "z_min = {z_min}"
+    );
     assert!(max_rho(&lift) > 0.012, "flowed out: {}", max_rho(&lift));
 }
 
@@ -433,7 +659,15 @@ fn blow_up_is_reported_with_step_and_particle() {
     // Two grains overlapping by half a radius with a huge time step.
     let mut p = Particles::default();
     p.push(10, 0, R, RHO, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
-    p.push(11, 0, R, RHO, DVec3::new(1.5 * R, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO);
+    p.push(
+        11,
+        0,
+        R,
+        RHO,
+        DVec3::new(1.5 * R, 0.0, 0.0),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
     let mut pr = params(5.0 * t_r(), RollingModel::None, DVec3::ZERO);
     pr.max_speed = 5.0;
     let mut sim = Sim::new(p, vec![], table(0.9, 0.5, 0.0), pr).unwrap();
@@ -452,21 +686,123 @@ fn blow_up_is_reported_with_step_and_particle() {
 fn invalid_input_names_the_problem() {
     let mut p = single(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
     p.radius[0] = -0.001;
-    let err = Sim::new(p, vec![], table(0.5, 0.5, 0.0), params(1e-6, RollingModel::None, DVec3::ZERO)).unwrap_err();
+    let err = Sim::new(
+        p,
+        vec![],
+        table(0.5, 0.5, 0.0),
+        params(1e-6, RollingModel::None, DVec3::ZERO),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("particle 1: radius"), "{err}");
 
     let mut p = single(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
     p.push(1, 0, R, RHO, DVec3::X, DVec3::ZERO, DVec3::ZERO);
-    let err = Sim::new(p, vec![], table(0.5, 0.5, 0.0), params(1e-6, RollingModel::None, DVec3::ZERO)).unwrap_err();
+    let err = Sim::new(
+        p,
+        vec![],
+        table(0.5, 0.5, 0.0),
+        params(1e-6, RollingModel::None, DVec3::ZERO),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("id 1 is used twice"), "{err}");
 
     let p = single(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
     let mut w = plate(0.06);
     w.material = 3;
-    let err = Sim::new(p, vec![w], table(0.5, 0.5, 0.0), params(1e-6, RollingModel::None, DVec3::ZERO)).unwrap_err();
+    let err = Sim::new(
+        p,
+        vec![w],
+        table(0.5, 0.5, 0.0),
+        params(1e-6, RollingModel::None, DVec3::ZERO),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("wall 0: material 3"), "{err}");
 
     let p = single(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
-    let err = Sim::new(p, vec![], table(0.5, 0.5, 0.0), params(f64::NAN, RollingModel::None, DVec3::ZERO)).unwrap_err();
+    let err = Sim::new(
+        p,
+        vec![],
+        table(0.5, 0.5, 0.0),
+        params(f64::NAN, RollingModel::None, DVec3::ZERO),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("dt"), "{err}");
+}
+
+#[test]
+fn particles_added_through_the_fields_are_picked_up() {
+    let g = DVec3::new(0.0, 0.0, -G);
+    let dt = 0.15 * t_r();
+    let z = R - rest_overlap(R, G);
+    let mut sim = Sim::new(
+        single(DVec3::new(0.0, 0.0, z), DVec3::ZERO, DVec3::ZERO),
+        vec![plate(0.06)],
+        table(0.5, 0.5, 0.0),
+        params(dt, RollingModel::None, g),
+    )
+    .unwrap();
+    sim.run(10).unwrap();
+    // drop a second grain onto the first
+    sim.particles.push(
+        2,
+        0,
+        R,
+        RHO,
+        DVec3::new(0.0, 0.0, z + 2.0 * R + 0.001),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    sim.run((0.2 / dt) as u64).unwrap();
+    let top = sim.index_of(2).unwrap();
+    let gap = sim.particles.x[top].z - sim.particles.x[1 - top].z;
+    assert!(
+        gap < 2.0 * R && gap > 1.9 * R,
+        "stacked: centre distance {gap}"
+    );
+    // a bad particle added later is refused with its id
+    sim.particles
+        .push(3, 0, -1.0, RHO, DVec3::ONE, DVec3::ZERO, DVec3::ZERO);
+    let err = sim.step().unwrap_err();
+    assert!(err.to_string().contains("particle 3: radius"), "{err}");
+}
+
+/// Issue 6: a small grain resting on a large one at size ratio `ratio`, off the apex by `deg`
+/// (tan deg < μs, so it must stick). Returns the small grain's largest speed over the last half
+/// second and how far it moved relative to the large grain.
+fn small_on_large(ratio: f64, deg: f64, rolling: RollingModel) -> (f64, f64) {
+    let (r_big, r_small) = (0.0065, 0.0065 / ratio);
+    let th = deg.to_radians();
+    let mut p = Particles::default();
+    let zb = r_big - rest_overlap(r_big, G);
+    p.push(1, 0, r_big, RHO, DVec3::new(0.0, 0.0, zb), DVec3::ZERO, DVec3::ZERO);
+    let d = r_big + r_small - 1e-7;
+    p.push(2, 0, r_small, RHO, DVec3::new(d * th.sin(), 0.0, zb + d * th.cos()), DVec3::ZERO, DVec3::ZERO);
+    let g = DVec3::new(0.0, 0.0, -G);
+    let dt = 0.15 * rayleigh_time(r_small, RHO, 5e6, 0.3);
+    let mut sim = Sim::new(p, vec![plate(0.06)], table(0.1, 0.6, 0.3), params(dt, rolling, g)).unwrap();
+    sim.run((0.5 / dt) as u64).unwrap();
+    let rel_pos = |s: &Sim| {
+        let (a, b) = (s.index_of(1).unwrap(), s.index_of(2).unwrap());
+        s.particles.x[b] - s.particles.x[a]
+    };
+    let r0 = rel_pos(&sim);
+    let mut vmax: f64 = 0.0;
+    for _ in 0..(0.5 / dt) as u64 {
+        sim.step().unwrap();
+        vmax = vmax.max(sim.particles.v[sim.index_of(2).unwrap()].length());
+    }
+    (vmax, (rel_pos(&sim) - r0).length())
+}
+
+#[test]
+fn small_grain_rests_on_large_grain_at_size_ratio_13() {
+    // epsd holds the pair still at every ratio (plain velocity Verlet, this engine's scheme).
+    // cdt is not asserted: it chatters and creeps by design (SPEC §2, "known flaw").
+    for deg in [15.0, 25.0] {
+        for ratio in [1.0, 3.0, 13.0] {
+            let (vmax, moved) = small_on_large(ratio, deg, RollingModel::Epsd);
+            eprintln!("epsd ratio {ratio}, {deg}°: v_max {vmax:.3e} m/s, moved {moved:.3e} m");
+            assert!(vmax < 1e-6 && moved < 1e-7, "ratio {ratio}, {deg}°: v_max {vmax}, moved {moved}");
+        }
+    }
 }

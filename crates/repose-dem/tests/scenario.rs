@@ -37,7 +37,10 @@ fn state_bits(s: &Scenario) -> Vec<(u64, [u64; 9])> {
     let mut v: Vec<(u64, [u64; 9])> = (0..p.len())
         .map(|k| {
             let (x, u, w) = (p.x[k], p.v[k], p.omega[k]);
-            (p.id[k], [x.x, x.y, x.z, u.x, u.y, u.z, w.x, w.y, w.z].map(f64::to_bits))
+            (
+                p.id[k],
+                [x.x, x.y, x.z, u.x, u.y, u.z, w.x, w.y, w.z].map(f64::to_bits),
+            )
         })
         .collect();
     v.sort_by_key(|e| e.0);
@@ -63,8 +66,14 @@ fn tiny_case_ends_with_a_heap_on_the_plate() {
     let r = s.report();
     assert!(r.particles_on_plate > 20, "{r:?}");
     assert_eq!(r.particles_on_plate + r.fell_off, r.particles_initial);
-    assert!(r.heap_height_mm > 5.0 && r.heap_height_mm < fill.fill_top_m * 1e3, "{r:?} {fill:?}");
-    assert!(fill.fill_height_m > 0.02 && fill.fill_height_m < 0.05, "{fill:?}");
+    assert!(
+        r.heap_height_mm > 5.0 && r.heap_height_mm < fill.fill_top_m * 1e3,
+        "{r:?} {fill:?}"
+    );
+    assert!(
+        fill.fill_height_m > 0.02 && fill.fill_height_m < 0.05,
+        "{fill:?}"
+    );
     assert!(!s.sim.walls[repose_dem::scenario::CYLINDER].active);
     assert_eq!(s.heap_atoms().len(), r.particles_on_plate);
 }
@@ -83,7 +92,11 @@ fn a_checkpoint_resumes_to_the_same_heap_bit_for_bit() {
         let out = b
             .advance(|_| {
                 chunks += 1;
-                if chunks == target { Control::Stop } else { Control::Continue }
+                if chunks == target {
+                    Control::Stop
+                } else {
+                    Control::Continue
+                }
             })
             .unwrap();
         assert_eq!(out, Outcome::Stopped);
@@ -98,7 +111,10 @@ fn a_checkpoint_resumes_to_the_same_heap_bit_for_bit() {
 #[test]
 fn the_heap_does_not_depend_on_the_thread_count() {
     let run = |threads| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| {
             let mut s = Scenario::new(tiny("")).unwrap();
             s.advance(|_| Control::Continue).unwrap();
@@ -113,13 +129,21 @@ fn with_epsd_the_settled_heap_is_static() {
     let case = tiny("[contact]\nrolling = \"epsd\"\n[friction]\nmu_s = 0.5\nmu_r = 0.3");
     let mut s = Scenario::new(case).unwrap();
     s.advance(|_| Control::Continue).unwrap();
-    assert!(s.phases.last().unwrap().reached_rest, "did not come to rest: {:?}", s.phases);
+    assert!(
+        s.phases.last().unwrap().reached_rest,
+        "did not come to rest: {:?}",
+        s.phases
+    );
     // Keep running the finished heap: it must stay still (mean speed < 1 mm/s on the plate).
     let steps = (0.2 / s.sim.params.dt) as u64;
     s.sim.run(steps).unwrap();
     let r = s.report();
     assert!(r.particles_on_plate > 20);
-    assert!(r.mean_speed_m_s < 1e-3, "mean speed {} m/s", r.mean_speed_m_s);
+    assert!(
+        r.mean_speed_m_s < 1e-3,
+        "mean speed {} m/s",
+        r.mean_speed_m_s
+    );
 }
 
 #[test]
@@ -136,11 +160,18 @@ fn a_lift_at_speed_raises_the_cylinder_until_it_clears_the_bed() {
         Control::Continue
     })
     .unwrap();
-    let lift = s.phases.iter().find(|p| p.phase == Phase::Lift).expect("a lift phase");
+    let lift = s
+        .phases
+        .iter()
+        .find(|p| p.phase == Phase::Lift)
+        .expect("a lift phase");
     let fill = s.fill.clone().unwrap();
     // The cylinder rose at 0.1 m/s until its lower edge cleared the bed top (+ 2 mm).
     let rose = 0.1 * (lift.end_s - lift.start_s);
-    assert!(rose >= fill.fill_top_m.min(s.column_top_m) - 0.01 && rose < s.column_top_m + 0.02, "rose {rose} {fill:?}");
+    assert!(
+        rose >= fill.fill_top_m.min(s.column_top_m) - 0.01 && rose < s.column_top_m + 0.02,
+        "rose {rose} {fill:?}"
+    );
     assert!(max_lift_z > 0.01);
     assert!(!s.sim.walls[1].active);
     assert!(s.report().particles_on_plate > 20);

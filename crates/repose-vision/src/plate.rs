@@ -241,7 +241,7 @@ fn plate_edges(
             "the plate slab is too thin ({band:.1} px) to find its edges"
         )));
     }
-    let sep = (0.15 * lv.contrast()).max(6.0 * lv.noise);
+    let sep = (0.08 * lv.contrast()).max(3.0 * lv.noise);
     let (mut ls, mut rs) = (Vec::new(), Vec::new());
     let half = (w / 20).max(3);
     for y in ya..=yb {

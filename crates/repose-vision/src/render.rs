@@ -237,24 +237,35 @@ fn project(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout) -> Vec<Disc> {
         .collect()
 }
 
-/// Coarse occupancy grid used for culling hidden discs.
+/// Coarse occupancy grid used for culling hidden discs. Each row keeps, for every cell, a link
+/// towards the next cell that is not yet full (union–find with path halving), so that "is this
+/// run of cells all full?" and "mark this run full" cost about one step per row.
 struct CullGrid {
     g: f64,
     nx: usize,
     ny: usize,
-    full: Vec<bool>,
+    /// per row, nx + 1 entries; `next[j][i] == i` means cell i is not full; entry nx is a sentinel
+    next: Vec<u32>,
 }
 
 impl CullGrid {
     fn new(lay: &Layout, g: f64) -> Self {
         let nx = (lay.width as f64 / g).ceil() as usize;
         let ny = (lay.height as f64 / g).ceil() as usize;
-        CullGrid {
-            g,
-            nx,
-            ny,
-            full: vec![false; nx * ny],
+        let next = (0..ny).flat_map(|_| 0..=nx as u32).collect();
+        CullGrid { g, nx, ny, next }
+    }
+
+    /// The first cell ≥ i of row j that is not full (nx if none).
+    fn first_open(&mut self, j: usize, i: usize) -> usize {
+        let row = &mut self.next[j * (self.nx + 1)..(j + 1) * (self.nx + 1)];
+        let mut i = i;
+        while row[i] as usize != i {
+            let up = row[row[i] as usize];
+            row[i] = up;
+            i = up as usize;
         }
+        i
     }
 
     /// Cell index range [lo, hi] (inclusive) touched by the coordinate interval [a, b], clipped.
@@ -278,26 +289,29 @@ impl CullGrid {
             let hw = hw2.sqrt();
             let i0 = ((d.cx - hw) / g).ceil().max(0.0) as usize;
             let i1 = (((d.cx + hw) / g).floor().max(0.0) as usize).min(self.nx);
-            for i in i0..i1 {
-                self.full[j * self.nx + i] = true;
+            let base = j * (self.nx + 1);
+            let mut i = if i0 < i1 { self.first_open(j, i0) } else { i1 };
+            while i < i1 {
+                self.next[base + i] = (i + 1) as u32;
+                i = self.first_open(j, i + 1);
             }
         }
     }
 
-    /// True when every cell touched by the disc's bounding box is full (top rows first: the
-    /// uncovered side of a surface grain is usually above it).
-    fn hides(&self, d: &Disc) -> bool {
+    /// True when every cell touched by the disc's bounding box is full.
+    fn hides(&mut self, d: &Disc) -> bool {
         let (Some((j0, j1)), Some((i0, i1))) = (
             self.span(d.cy - d.r, d.cy + d.r, self.ny),
             self.span(d.cx - d.r, d.cx + d.r, self.nx),
         ) else {
             return true; // nothing of it inside the image
         };
-        (j0..=j1).all(|j| self.full[j * self.nx + i0..=j * self.nx + i1].iter().all(|&f| f))
+        (j0..=j1).all(|j| self.first_open(j, i0) > i1)
     }
 }
 
-/// Indices of the discs that can show in the silhouette (in original order).
+/// Indices of the discs that can show in the silhouette (in original order). Discs are visited
+/// largest first (already sorted input is detected and not sorted again).
 fn visible_discs(discs: &[Disc], lay: &Layout) -> Vec<u32> {
     if discs.is_empty() {
         return Vec::new();
@@ -306,7 +320,9 @@ fn visible_discs(discs: &[Disc], lay: &Layout) -> Vec<u32> {
     let g = if mean_r >= 8.0 { 4.0 } else { 2.0 };
     let mut grid = CullGrid::new(lay, g);
     let mut order: Vec<u32> = (0..discs.len() as u32).collect();
-    order.sort_by(|&a, &b| discs[b as usize].r.total_cmp(&discs[a as usize].r).then(a.cmp(&b)));
+    if !discs.windows(2).all(|w| w[0].r >= w[1].r) {
+        order.sort_by(|&a, &b| discs[b as usize].r.total_cmp(&discs[a as usize].r).then(a.cmp(&b)));
+    }
     let mut keep = vec![false; discs.len()];
     for &i in &order {
         let d = &discs[i as usize];
@@ -483,6 +499,11 @@ pub fn render_view(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout, opts: &Re
 /// The spheres are in metres. Invalid input: see [`validate`] / [`try_render_views`].
 pub fn render_views(spheres: &[Sphere], opts: &RenderOptions) -> Vec<(String, GrayImage)> {
     let lay = layout(spheres, opts);
+    // largest first once for all views (culling visits them in that order; the picture does
+    // not depend on the order)
+    let mut sorted = spheres.to_vec();
+    sorted.sort_by(|a, b| b.radius.total_cmp(&a.radius));
+    let spheres = &sorted[..];
     (0..opts.views)
         .into_par_iter()
         .map(|k| (view_name(k), render_view(spheres, azimuth_deg(k, opts.views), &lay, opts)))

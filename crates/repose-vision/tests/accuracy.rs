@@ -1,0 +1,44 @@
+//! Accuracy of the pipeline on generated 8-view sets with every condition (rounded apex, rim
+//! step, roughness, slab + pedestal, uneven lighting, texture, blur, noise, JPEG, both
+//! polarities, stray grains and specks), drawn at random from seeds that were never used while
+//! tuning the pipeline (tuning used seeds 1..=20; these are fixed arbitrary large numbers).
+mod common;
+use common::measure_set;
+
+fn check(seeds: &[u64], ppm: f64, mean_tol: f64, flank_tol: f64, tri_tol: Option<f64>) {
+    for &seed in seeds {
+        let (e, _) = measure_set(seed, ppm);
+        assert!(e.failures.is_empty(), "seed {seed} at {ppm} px/mm: {:?}", e.failures);
+        eprintln!("seed {seed} @ {ppm} px/mm: {e:?}");
+        assert!(e.regression_mean.abs() <= mean_tol, "seed {seed}: regression mean error {:.3}°", e.regression_mean);
+        assert!(e.worst_flank <= flank_tol, "seed {seed}: worst flank error {:.3}°", e.worst_flank);
+        if let Some(t) = tri_tol {
+            assert!(e.triangle_mean.abs() <= t, "seed {seed}: triangle mean error {:.3}°", e.triangle_mean);
+        }
+    }
+}
+
+#[test]
+fn eight_px_per_mm_meets_the_targets() {
+    check(&[7_340_117, 9_120_443], 8.0, 0.1, 0.3, Some(0.2));
+}
+
+#[test]
+fn twelve_px_per_mm_meets_the_targets() {
+    check(&[5_550_021], 12.0, 0.1, 0.3, Some(0.2));
+}
+
+#[test]
+fn three_px_per_mm_meets_the_targets() {
+    check(&[3_141_593, 2_718_282, 1_618_034], 3.0, 0.3, 0.6, None);
+}
+
+#[test]
+fn base_line_and_plate_edges_are_sub_pixel() {
+    for seed in [8_675_309u64, 4_815_162] {
+        let (e, _) = measure_set(seed, 8.0);
+        assert!(e.failures.is_empty(), "{:?}", e.failures);
+        assert!(e.worst_base_row < 0.25, "seed {seed}: base row off by {:.3} px", e.worst_base_row);
+        assert!(e.worst_plate_edge < 0.25, "seed {seed}: plate edge off by {:.3} px", e.worst_plate_edge);
+    }
+}

@@ -1,0 +1,239 @@
+//! `repose calibrate --sweep DIR --target DEG [--sd DEG]`: the friction parameters whose
+//! simulated angle matches a measured one, from the table of a sweep (issue 4).
+//!
+//! One axis: the parameter values where the (piecewise-linear) angle equals the target and the
+//! intervals where it lies within target ± sd. Two axes: for every first-axis value (the grid
+//! values refined `--refine` times) the second-axis values hitting the target and the intervals
+//! within target ± sd, on the bilinear interpolation of the grid. Printed as a table (or JSON)
+//! and drawn on the heat map (`DIR/calibration_<method>.png`).
+use crate::sweep::METHODS;
+use anyhow::{anyhow, bail, Context, Result};
+use repose_dem::calibrate::{calibrate_1d, calibrate_2d, CalibrationLine, Grid2};
+use repose_dem::sweep::{read_csv, Row};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Which angle to calibrate on.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Flank regression (SPEC §5)
+    Regression,
+    /// Triangle (height and base)
+    Triangle,
+    /// Both, one after the other
+    Both,
+}
+
+impl Method {
+    /// The method names this selects.
+    fn names(self) -> Vec<&'static str> {
+        match self {
+            Method::Regression => vec!["regression"],
+            Method::Triangle => vec!["triangle"],
+            Method::Both => vec!["regression", "triangle"],
+        }
+    }
+}
+
+/// Options of `repose calibrate`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The sweep folder (reads DIR/sweep.csv, written by `repose sweep`)
+    #[arg(long, value_name = "DIR")]
+    pub sweep: PathBuf,
+    /// The measured angle to match, degrees
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub target: f64,
+    /// Its standard deviation, degrees: report the parameters within target ± sd
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub sd: f64,
+    /// Which angle
+    #[arg(long, value_enum, default_value_t = Method::Both)]
+    pub method: Method,
+    /// Sub-steps between first-axis grid values (2 axes)
+    #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub refine: u32,
+    /// Print one JSON object instead of the table
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The calibration of one method.
+#[derive(Serialize, Debug, Clone, PartialEq)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Calibration {
+    /// One axis: values hitting the target, intervals within target ± sd.
+    Line {
+        /// Parameter values where the angle equals the target.
+        hits: Vec<f64>,
+        /// Intervals where the angle lies within target ± sd.
+        consistent: Vec<(f64, f64)>,
+    },
+    /// Two axes: one entry per (refined) first-axis value.
+    Grid {
+        /// Per first-axis value, the second-axis hits and intervals.
+        lines: Vec<LineOut>,
+    },
+}
+
+/// One first-axis value of a 2-D calibration (serialisable form of [`CalibrationLine`]).
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct LineOut {
+    /// First-axis value.
+    pub x: f64,
+    /// Second-axis values hitting the target.
+    pub hits: Vec<f64>,
+    /// Second-axis intervals within target ± sd.
+    pub consistent: Vec<(f64, f64)>,
+}
+
+/// The result of one method, with the range the sweep covers and the picture drawn.
+#[derive(Serialize, Debug, Clone)]
+pub struct MethodResult {
+    /// "regression" or "triangle".
+    pub method: String,
+    /// Smallest and largest angle of the sweep, degrees.
+    pub range_deg: (f64, f64),
+    /// The answer.
+    pub calibration: Calibration,
+    /// The picture written.
+    pub picture: PathBuf,
+}
+
+/// Reads `DIR/sweep.csv`: axis labels and rows; errors name the file and the line.
+pub fn load_table(dir: &Path) -> Result<(Vec<String>, Vec<Row>)> {
+    let path = dir.join("sweep.csv");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read the sweep table (run `repose sweep --out {}` first)", path.display(), dir.display()))?;
+    let (labels, rows) = read_csv(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    if rows.is_empty() {
+        bail!("{}: no finished point in the table", path.display());
+    }
+    Ok((labels, rows))
+}
+
+/// Calibrates one method on the table and draws it into `picture`.
+pub fn calibrate_method(
+    labels: &[String],
+    rows: &[Row],
+    method: &str,
+    pick: fn(&Row) -> (f64, f64),
+    target: f64,
+    sd: f64,
+    refine: usize,
+    picture: &Path,
+) -> Result<MethodResult> {
+    let angles: Vec<f64> = rows.iter().map(|r| pick(r).0).collect();
+    let range = (angles.iter().copied().fold(f64::INFINITY, f64::min), angles.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    let calibration = match labels.len() {
+        1 => {
+            let mut sorted: Vec<&Row> = rows.iter().collect();
+            sorted.sort_by(|a, b| a.values[0].total_cmp(&b.values[0]));
+            let xs: Vec<f64> = sorted.iter().map(|r| r.values[0]).collect();
+            let ys: Vec<f64> = sorted.iter().map(|r| pick(r).0).collect();
+            let (hits, consistent) = calibrate_1d(&xs, &ys, target, sd).map_err(|e| anyhow!("{method}: {e}"))?;
+            let series = [(method, sorted.iter().map(|r| pick(r)).collect::<Vec<_>>())];
+            crate::heatmap::line_plot(&xs, &series, &labels[0], Some((target, sd)), Some((&hits, &consistent)), picture)?;
+            Calibration::Line { hits, consistent }
+        }
+        2 => {
+            let pts: Vec<(f64, f64, f64)> = rows.iter().map(|r| (r.values[0], r.values[1], pick(r).0)).collect();
+            let grid = Grid2::from_points(&pts).context("sweep.csv")?;
+            let lines = calibrate_2d(&grid, target, sd, refine).map_err(|e| anyhow!("{method}: {e}"))?;
+            let title = format!("{method}: target {target:.1} ± {sd:.1}°");
+            crate::heatmap::heat_map(&grid, (&labels[0], &labels[1]), &title, Some((&lines, target)), picture)?;
+            Calibration::Grid { lines: lines.into_iter().map(line_out).collect() }
+        }
+        n => bail!("the sweep has {n} axes; calibrate works on 1 or 2"),
+    };
+    Ok(MethodResult { method: method.into(), range_deg: range, calibration, picture: picture.to_path_buf() })
+}
+
+fn line_out(l: CalibrationLine) -> LineOut {
+    LineOut { x: l.x, hits: l.hits, consistent: l.consistent }
+}
+
+/// Numbers joined for the table ("—" for none).
+fn list(v: &[f64]) -> String {
+    if v.is_empty() {
+        "—".into()
+    } else {
+        v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// Intervals joined for the table ("—" for none).
+fn intervals(v: &[(f64, f64)]) -> String {
+    if v.is_empty() {
+        "—".into()
+    } else {
+        v.iter().map(|(a, b)| format!("{a:.4}–{b:.4}")).collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// The human-readable report of one method.
+pub fn format_result(labels: &[String], r: &MethodResult, target: f64, sd: f64) -> String {
+    let mut s = format!(
+        "{} (swept angles {:.2}…{:.2}°), target {target:.2} ± {sd:.2}°:\n",
+        r.method, r.range_deg.0, r.range_deg.1
+    );
+    match &r.calibration {
+        Calibration::Line { hits, consistent } => {
+            s += &format!("  {} at target: {}\n", labels[0], list(hits));
+            s += &format!("  {} within target ± sd: {}\n", labels[0], intervals(consistent));
+        }
+        Calibration::Grid { lines } => {
+            let (a, b) = (&labels[0], &labels[1]);
+            s += &format!("  {a:>8}  {:<24}  {b} within target ± sd\n", format!("{b} at target"));
+            for l in lines {
+                s += &format!("  {:>8.4}  {:<24}  {}\n", l.x, list(&l.hits), intervals(&l.consistent));
+            }
+        }
+    }
+    s += &format!("  picture: {}\n", r.picture.display());
+    s
+}
+
+/// Runs `repose calibrate`.
+pub fn run(args: Args) -> Result<ExitCode> {
+    if !args.target.is_finite() || !args.sd.is_finite() || args.sd < 0.0 {
+        bail!("--target must be a finite angle and --sd a finite number ≥ 0 (got {} and {})", args.target, args.sd);
+    }
+    let (labels, rows) = load_table(&args.sweep)?;
+    let mut results = Vec::new();
+    for name in args.method.names() {
+        let (_, pick) = METHODS.iter().find(|(n, _)| *n == name).expect("known method");
+        let picture = args.sweep.join(format!("calibration_{name}.png"));
+        results.push(calibrate_method(&labels, &rows, name, *pick, args.target, args.sd, args.refine as usize, &picture)?);
+    }
+    if args.json {
+        let j = serde_json::json!({
+            "sweep": args.sweep.join("sweep.csv"),
+            "target_deg": args.target,
+            "sd_deg": args.sd,
+            "axes": labels,
+            "points": rows.len(),
+            "methods": results,
+        });
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        println!("calibration from {} ({} points over {})", args.sweep.join("sweep.csv").display(), rows.len(), labels.join(" × "));
+        for r in &results {
+            print!("{}", format_result(&labels, r, args.target, args.sd));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_read_friendly() {
+        assert_eq!(list(&[]), "—");
+        assert_eq!(list(&[0.25, 0.5]), "0.2500, 0.5000");
+        assert_eq!(intervals(&[(0.1, 0.2)]), "0.1000–0.2000");
+    }
+}

@@ -1,0 +1,617 @@
+//! `repose sweep`: one simulated test per point of a parameter grid (issue 4).
+//!
+//! Every point runs as a child process of this very binary (`repose simulate ... --out
+//! DIR/points/<point>/`), so points are isolated from each other, a sweep resumes for free
+//! (finished points are kept, interrupted ones continue from their checkpoint) and a cluster job
+//! runs exactly the same thing. After each finished point `DIR/sweep.csv` is rewritten from all
+//! finished point folders (whichever process or shard ran them); at the end the heat maps (2
+//! axes) or the angle-versus-parameter plot (1 axis) are drawn.
+//!
+//! The per-point steps are public ([`Sweep::new`], [`point_status`], [`Sweep::run_point`],
+//! [`read_row`], [`Sweep::collect_rows`], [`Sweep::write_table`], [`Sweep::write_plots`]) so that
+//! other commands (e.g. `repose demo`) can reuse them.
+use anyhow::{anyhow, bail, Context, Result};
+use repose_dem::calibrate::{calibrate_2d, CalibrationLine, Grid2};
+use repose_dem::case::Case;
+use repose_dem::checkpoint;
+use repose_dem::sweep::{self as grid, Axis, Point, Row, Shard};
+use repose_vision::result::HeapMeasurement;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode, Stdio};
+use std::sync::{mpsc, Mutex};
+use std::time::Instant;
+
+/// Options of `repose sweep`.
+#[derive(clap::Args, Debug)]
+#[command(after_long_help = SWEEP_HELP)]
+pub struct Args {
+    /// The case file every point starts from (TOML, as for `repose simulate`)
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    /// A grid axis: KEY=START:STOP:STEP or KEY=V1,V2,...; KEY1,KEY2=... sets several keys to the
+    /// same value (e.g. mu_s,mu_r=0.3:0.8:0.1). Keys are dotted case keys; mu_s, mu_r, e, eta_r
+    /// are short for friction.mu_s, friction.mu_r, contact.restitution, contact.eta_r.
+    /// Repeat for more axes (the last one varies fastest)
+    #[arg(long = "grid", value_name = "KEY=SPEC", required = true)]
+    pub grid: Vec<String>,
+    /// The sweep folder (created; a folder holding the same sweep is resumed, a different one refused)
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Override a case value at every point, e.g. --set particles.count=5000 (repeatable)
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Points run at a time (default: the number of cores); each gets cores/jobs threads
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub jobs: Option<u32>,
+    /// Run only shard I of N (0 <= I < N): the points whose index is I modulo N
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
+    /// Target angle, degrees: draw its contour on the heat maps
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub target: Option<f64>,
+    /// Standard deviation of the target, degrees: draw the band target ± sd as well
+    #[arg(long, value_name = "DEG", requires = "target", default_value_t = 0.0)]
+    pub sd: f64,
+    /// Accept a time step above 0.5 T_R (passed to every `repose simulate`)
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Extra help: layout of the sweep folder and cluster use.
+const SWEEP_HELP: &str = "\
+Layout of the sweep folder:
+  DIR/sweep.toml              the grid and the resolved base case (identifies the sweep)
+  DIR/points/<point>/         one `repose simulate` run folder per point (run.json, measurement.json, ...)
+  DIR/points/<point>.log      that run's messages
+  DIR/sweep.csv               one row per finished point (rewritten after each)
+  DIR/heatmap_regression.png, DIR/heatmap_triangle.png   (2 axes)  or  DIR/sweep.png (1 axis)
+
+Rerunning the same command resumes: finished points are skipped, interrupted ones continue from
+their last checkpoint. Exit code 0: every point of this shard finished; 1: some failed (the
+others still ran); 2: bad arguments or case (nothing ran).
+
+On a cluster (SLURM job array), each task runs one shard into the same shared folder:
+  #SBATCH --array=0-15
+  #SBATCH --cpus-per-task=4
+  repose sweep --config case.toml --grid mu_s=0.1:1.0:0.1 --grid mu_r=0.1:1.0:0.1 \\
+               --out /shared/sweep --shard ${SLURM_ARRAY_TASK_ID}/16 --jobs 1
+Every task rewrites sweep.csv from all finished points, so the last one to finish leaves it
+complete; `repose calibrate --sweep /shared/sweep --target 38.9 --sd 1.9` then reads it.";
+
+/// What a grid point's folder holds.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PointStatus {
+    /// No usable run yet: start one.
+    Fresh,
+    /// An interrupted run with a checkpoint: resume it.
+    Interrupted,
+    /// A finished, measured run (run.json and measurement.json).
+    Finished,
+    /// A finished run that cannot be used; the message says why.
+    Unusable(String),
+}
+
+/// The state of the run folder `dir` of one grid point.
+pub fn point_status(dir: &Path) -> PointStatus {
+    let (run, measured) = (dir.join("run.json").exists(), dir.join("measurement.json").exists());
+    if run && measured {
+        PointStatus::Finished
+    } else if run {
+        PointStatus::Unusable(format!(
+            "{}: the run finished but wrote no measurement.json (the heap could not be measured?); remove the folder to run the point again",
+            dir.display()
+        ))
+    } else if checkpoint::path_in(&dir.join(".partial")).exists() {
+        PointStatus::Interrupted
+    } else {
+        PointStatus::Fresh
+    }
+}
+
+/// Reads a finished point's row of sweep.csv from its run folder (measurement.json, run.json).
+pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
+    let m_path = dir.join("measurement.json");
+    let text = std::fs::read_to_string(&m_path).with_context(|| format!("{}: cannot read", m_path.display()))?;
+    let m: HeapMeasurement =
+        serde_json::from_str(&text).with_context(|| format!("{}: not a repose measurement", m_path.display()))?;
+    let s = m.summary.ok_or_else(|| anyhow!("{}: no view of the heap could be measured", m_path.display()))?;
+    let r_path = dir.join("run.json");
+    let text = std::fs::read_to_string(&r_path).with_context(|| format!("{}: cannot read", r_path.display()))?;
+    let run: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not valid JSON", r_path.display()))?;
+    let field = |k: &str| run[k].as_f64().ok_or_else(|| anyhow!("{}: no number `{k}`", r_path.display()));
+    let row = Row {
+        index: point.index,
+        values: point.values.clone(),
+        regression: (s.regression_deg.mean, s.regression_deg.std),
+        triangle: (s.triangle_deg.mean, s.triangle_deg.std),
+        height_mm: s.height_mm.mean,
+        particles_on_plate: field("particles_on_plate")? as u64,
+        wall_s: field("wall_s")?,
+    };
+    let finite = [row.regression.0, row.regression.1, row.triangle.0, row.triangle.1, row.height_mm, row.wall_s];
+    if finite.iter().any(|v| !v.is_finite()) {
+        bail!("{}: the summary holds a non-finite angle or height", m_path.display());
+    }
+    Ok(row)
+}
+
+/// What `sweep.toml` records: the grid and the case it starts from.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+struct SweepFile {
+    /// The case file as given (for information).
+    config: String,
+    /// The `--set` overrides applied at every point.
+    set: Vec<String>,
+    /// The grid axes.
+    axis: Vec<AxisFile>,
+    /// The resolved base case (config + overrides): what identifies the sweep with the grid.
+    base: Case,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+struct AxisFile {
+    keys: Vec<String>,
+    values: Vec<f64>,
+}
+
+/// A validated sweep: case, grid and folder.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    /// The case file.
+    pub config: PathBuf,
+    /// The grid axes (in `--grid` order).
+    pub axes: Vec<Axis>,
+    /// Overrides applied at every point (after the point's own).
+    pub set: Vec<String>,
+    /// Pass `--force` to the runs.
+    pub force: bool,
+    /// The sweep folder.
+    pub out: PathBuf,
+    base: Case,
+}
+
+impl Sweep {
+    /// Parses the grid and checks every point's case (a bad key or value fails here, naming it,
+    /// before anything runs). Writes nothing.
+    pub fn new(config: &Path, grid_args: &[String], set: &[String], force: bool, out: &Path) -> Result<Sweep> {
+        let axes = grid_args.iter().map(|a| grid::parse_axis(a)).collect::<Result<Vec<_>, _>>()?;
+        check_axes(grid_args, &axes, set)?;
+        let base = Case::load(config, set, force)?;
+        let sweep = Sweep { config: config.to_path_buf(), axes, set: set.to_vec(), force, out: out.to_path_buf(), base };
+        for p in sweep.points() {
+            Case::load(config, &sweep.overrides(&p), force)
+                .with_context(|| format!("grid point {} ({})", p.dir_name(&sweep.axes), sweep.grid_arg_of_error()))?;
+        }
+        Ok(sweep)
+    }
+
+    /// A short reminder of the grid for error messages.
+    fn grid_arg_of_error(&self) -> String {
+        let labels: Vec<String> = self.axes.iter().map(|a| a.keys.join(",")).collect();
+        format!("--grid {}", labels.join(" --grid "))
+    }
+
+    /// All grid points in order.
+    pub fn points(&self) -> Vec<Point> {
+        grid::points(&self.axes)
+    }
+
+    /// The `--set` overrides of a point: its grid values, then the user's.
+    pub fn overrides(&self, p: &Point) -> Vec<String> {
+        let mut o = p.overrides(&self.axes);
+        o.extend(self.set.iter().cloned());
+        o
+    }
+
+    /// The run folder of a point.
+    pub fn point_dir(&self, p: &Point) -> PathBuf {
+        self.out.join("points").join(p.dir_name(&self.axes))
+    }
+
+    /// The log file of a point (beside its folder, so it never looks like an earlier run).
+    pub fn log_path(&self, p: &Point) -> PathBuf {
+        self.out.join("points").join(format!("{}.log", p.dir_name(&self.axes)))
+    }
+
+    /// Creates the folder and writes `sweep.toml`, or checks that the folder holds this very sweep.
+    pub fn prepare(&self) -> Result<()> {
+        let file = SweepFile {
+            config: self.config.display().to_string(),
+            set: self.set.clone(),
+            axis: self.axes.iter().map(|a| AxisFile { keys: a.keys.clone(), values: a.values.clone() }).collect(),
+            base: self.base.clone(),
+        };
+        if self.out.exists() && !self.out.is_dir() {
+            bail!("{}: exists and is not a folder", self.out.display());
+        }
+        let path = self.out.join("sweep.toml");
+        if path.exists() {
+            let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+            let old: SweepFile = toml::from_str(&text)
+                .with_context(|| format!("{}: not a repose sweep description (remove it or use another --out)", path.display()))?;
+            if old.axis != file.axis {
+                bail!(
+                    "{}: this folder holds a different sweep (grid {}); use another --out, or the same grid to resume it",
+                    self.out.display(),
+                    describe_axes(&old.axis)
+                );
+            }
+            if old.base != file.base {
+                bail!(
+                    "{}: this folder holds a sweep of a different case (started from {} with {} override(s)); use another --out",
+                    self.out.display(),
+                    old.config,
+                    old.set.len()
+                );
+            }
+            return Ok(());
+        }
+        std::fs::create_dir_all(self.out.join("points"))
+            .with_context(|| format!("{}: cannot create the sweep folder", self.out.display()))?;
+        let text = format!(
+            "# repose sweep: the grid of this folder and the case every point starts from.\n# Rerun the same sweep into this folder to resume it.\n{}",
+            toml::to_string(&file).context("cannot describe the sweep as TOML")?
+        );
+        write_atomic(&path, text.as_bytes())
+    }
+
+    /// Runs one point to the end as a child `repose simulate` (fresh or resumed, per its folder)
+    /// with `threads` threads, its messages going to [`Sweep::log_path`], and reads its row.
+    pub fn run_point(&self, exe: &Path, p: &Point, threads: usize) -> Result<Row> {
+        let dir = self.point_dir(p);
+        let status = point_status(&dir);
+        let mut cmd = Command::new(exe);
+        cmd.arg("simulate");
+        match &status {
+            PointStatus::Finished => return read_row(&dir, p),
+            PointStatus::Unusable(why) => bail!("{why}"),
+            PointStatus::Interrupted => {
+                cmd.arg("--resume").arg(&dir);
+            }
+            PointStatus::Fresh => {
+                cmd.arg("--config").arg(&self.config);
+                for o in self.overrides(p) {
+                    cmd.arg("--set").arg(o);
+                }
+                // Nothing finished is in the folder (else it would not be Fresh): replacing is safe.
+                cmd.arg("--out").arg(&dir).arg("--overwrite");
+                if self.force {
+                    cmd.arg("--force");
+                }
+            }
+        }
+        cmd.arg("--threads").arg(threads.to_string());
+        let log_path = self.log_path(p);
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .with_context(|| format!("{}: cannot open the log", log_path.display()))?;
+        let exit = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log)
+            .status()
+            .with_context(|| format!("cannot start {}", exe.display()))?;
+        if !exit.success() {
+            bail!("`repose simulate` failed ({exit}); last messages ({}):\n{}", log_path.display(), tail(&log_path, 6));
+        }
+        match point_status(&dir) {
+            PointStatus::Finished => read_row(&dir, p),
+            PointStatus::Unusable(why) => bail!("{why}"),
+            _ => bail!("{}: `repose simulate` ended without writing run.json", dir.display()),
+        }
+    }
+
+    /// The rows of every finished point found in the folder (whichever shard ran it), reusing
+    /// `cache` for points already read; points whose results cannot be read are left out.
+    pub fn collect_rows(&self, cache: &mut BTreeMap<usize, Row>) -> Vec<Row> {
+        for p in self.points() {
+            if cache.contains_key(&p.index) {
+                continue;
+            }
+            let dir = self.point_dir(&p);
+            if point_status(&dir) == PointStatus::Finished {
+                if let Ok(row) = read_row(&dir, &p) {
+                    cache.insert(p.index, row);
+                }
+            }
+        }
+        cache.values().cloned().collect()
+    }
+
+    /// Rewrites `sweep.csv` atomically (a temporary file private to this process, then a rename).
+    pub fn write_table(&self, rows: &[Row]) -> Result<PathBuf> {
+        let path = self.out.join("sweep.csv");
+        write_atomic(&path, grid::write_csv(&self.axes, rows).as_bytes())?;
+        Ok(path)
+    }
+
+    /// Draws the sweep: a heat map per method over a complete 2-axis grid (with the target's
+    /// contour when given), the angles against the parameter for 1 axis. Returns the pictures
+    /// written and notes on what could not be drawn.
+    pub fn write_plots(&self, rows: &[Row], target: Option<(f64, f64)>) -> Result<(Vec<PathBuf>, Vec<String>)> {
+        let (mut written, mut notes) = (Vec::new(), Vec::new());
+        let total = self.points().len();
+        match self.axes.len() {
+            1 => {
+                if rows.is_empty() {
+                    notes.push("no finished point: no plot".into());
+                    return Ok((written, notes));
+                }
+                let mut sorted: Vec<&Row> = rows.iter().collect();
+                sorted.sort_by(|a, b| a.values[0].total_cmp(&b.values[0]));
+                let xs: Vec<f64> = sorted.iter().map(|r| r.values[0]).collect();
+                let series = [
+                    ("regression", sorted.iter().map(|r| r.regression).collect::<Vec<_>>()),
+                    ("triangle", sorted.iter().map(|r| r.triangle).collect::<Vec<_>>()),
+                ];
+                let path = self.out.join("sweep.png");
+                crate::heatmap::line_plot(&xs, &series, &self.axes[0].label(), target, None, &path)?;
+                written.push(path);
+            }
+            2 => {
+                if rows.len() < total {
+                    notes.push(format!("heat maps wait for the whole grid ({} of {total} points finished)", rows.len()));
+                    return Ok((written, notes));
+                }
+                for (method, pick) in METHODS {
+                    let pts: Vec<(f64, f64, f64)> = rows.iter().map(|r| (r.values[0], r.values[1], pick(r).0)).collect();
+                    let g = Grid2::from_points(&pts)?;
+                    let calib: Option<(Vec<CalibrationLine>, f64)> = match target {
+                        Some((t, sd)) => match calibrate_2d(&g, t, sd, 4) {
+                            Ok(lines) => Some((lines, t)),
+                            Err(e) => {
+                                notes.push(format!("{method}: {e}"));
+                                None
+                            }
+                        },
+                        None => None,
+                    };
+                    let path = self.out.join(format!("heatmap_{method}.png"));
+                    let labels = (self.axes[0].label(), self.axes[1].label());
+                    let title = format!("angle of repose, {method} method (°)");
+                    crate::heatmap::heat_map(
+                        &g,
+                        (&labels.0, &labels.1),
+                        &title,
+                        calib.as_ref().map(|(l, t)| (l.as_slice(), *t)),
+                        &path,
+                    )?;
+                    written.push(path);
+                }
+            }
+            n => notes.push(format!("{n} axes: no picture (heat maps need 2 axes, line plots 1)")),
+        }
+        Ok((written, notes))
+    }
+}
+
+/// The two measurement methods and how to pick each from a row (mean, std).
+pub const METHODS: [(&str, fn(&Row) -> (f64, f64)); 2] = [("regression", |r| r.regression), ("triangle", |r| r.triangle)];
+
+/// Rejects grids that would be ambiguous: a key on two axes or also in --set, repeated values.
+fn check_axes(args: &[String], axes: &[Axis], set: &[String]) -> Result<()> {
+    let set_keys: Vec<String> =
+        set.iter().filter_map(|s| s.split_once('=')).map(|(k, _)| grid::resolve_alias(k.trim())).collect();
+    let mut seen: Vec<&str> = Vec::new();
+    for (arg, axis) in args.iter().zip(axes) {
+        for k in &axis.keys {
+            if seen.contains(&k.as_str()) {
+                bail!("--grid {arg}: `{k}` is already set by another axis");
+            }
+            if set_keys.contains(k) {
+                bail!("--grid {arg}: `{k}` is also given with --set; drop one of them");
+            }
+            seen.push(k);
+        }
+        for (i, v) in axis.values.iter().enumerate() {
+            if axis.values[..i].contains(v) {
+                bail!("--grid {arg}: the value {v} appears twice");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The grid of a sweep.toml, as `--grid` arguments.
+fn describe_axes(axes: &[AxisFile]) -> String {
+    axes.iter()
+        .map(|a| {
+            let v: Vec<String> = a.values.iter().map(|x| x.to_string()).collect();
+            format!("{}={}", a.keys.join(","), v.join(","))
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// The last `n` lines of a text file (empty if unreadable).
+fn tail(path: &Path, n: usize) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(n)..].iter().map(|l| format!("    {l}")).collect::<Vec<_>>().join("\n")
+}
+
+/// Writes a file via a temporary sibling private to this process, then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// Seconds as h:mm:ss (or m:ss).
+pub fn clock(s: f64) -> String {
+    let t = s.max(0.0).round() as u64;
+    if t >= 3600 {
+        format!("{}:{:02}:{:02}", t / 3600, t / 60 % 60, t % 60)
+    } else {
+        format!("{}:{:02}", t / 60, t % 60)
+    }
+}
+
+/// One progress line for a finished point.
+fn row_line(name: &str, r: &Row) -> String {
+    format!(
+        "{name}: regression {:.2} ± {:.2}°, triangle {:.2} ± {:.2}°, {} grains, wall {:.1} s",
+        r.regression.0, r.regression.1, r.triangle.0, r.triangle.1, r.particles_on_plate, r.wall_s
+    )
+}
+
+/// Runs `repose sweep`.
+pub fn run(args: Args) -> Result<ExitCode> {
+    for v in [args.target, Some(args.sd)].into_iter().flatten() {
+        if !v.is_finite() {
+            bail!("--target/--sd must be finite numbers");
+        }
+    }
+    if args.sd < 0.0 {
+        bail!("--sd {} must be ≥ 0", args.sd);
+    }
+    let sweep = Sweep::new(&args.config, &args.grid, &args.set, args.force, &args.out)?;
+    sweep.prepare()?;
+    let exe = std::env::current_exe().context("cannot find the repose executable to run the points")?;
+    let shard = args.shard.unwrap_or(Shard { i: 0, n: 1 });
+    let mine: Vec<Point> = sweep.points().into_iter().filter(|p| shard.owns(p)).collect();
+    let total = mine.len();
+    let mut cache = BTreeMap::new();
+    let mut done = 0usize;
+    let mut todo = Vec::new();
+    for p in &mine {
+        let dir = sweep.point_dir(p);
+        let name = p.dir_name(&sweep.axes);
+        match point_status(&dir) {
+            PointStatus::Finished => match read_row(&dir, p) {
+                Ok(row) => {
+                    done += 1;
+                    eprintln!("[{done}/{total}] skipped (finished earlier) {}", row_line(&name, &row));
+                    cache.insert(p.index, row);
+                }
+                Err(e) => {
+                    eprintln!("[-/{total}] {name}: FAILED: {e:#}");
+                }
+            },
+            PointStatus::Unusable(why) => eprintln!("[-/{total}] {name}: FAILED: {why}"),
+            PointStatus::Interrupted | PointStatus::Fresh => todo.push(p.clone()),
+        }
+    }
+    let mut failed = total - done - todo.len();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = (args.jobs.map_or(cores, |j| j as usize)).min(todo.len()).max(1);
+    let threads = (cores / jobs).max(1);
+    if !todo.is_empty() {
+        eprintln!(
+            "repose sweep: {} point(s) to run{} of {total}, {jobs} at a time with {threads} thread(s) each, into {}",
+            todo.len(),
+            if shard.n > 1 { format!(" (shard {}/{})", shard.i, shard.n) } else { String::new() },
+            sweep.out.display()
+        );
+    }
+    let started = Instant::now();
+    let ran = todo.len();
+    let queue = Mutex::new(todo.into_iter());
+    let (tx, rx) = mpsc::channel::<(Point, Result<Row>)>();
+    let mut table_error: Option<anyhow::Error> = None;
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            let tx = tx.clone();
+            let (queue, sweep, exe) = (&queue, &sweep, &exe);
+            scope.spawn(move || loop {
+                let next = queue.lock().map(|mut q| q.next()).unwrap_or(None);
+                let Some(p) = next else { break };
+                let result = sweep.run_point(exe, &p, threads);
+                if tx.send((p, result)).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        let mut finished_here = 0usize;
+        for (p, result) in rx {
+            let name = p.dir_name(&sweep.axes);
+            finished_here += 1;
+            let left = ran - finished_here;
+            let eta = started.elapsed().as_secs_f64() / finished_here as f64 * left as f64;
+            match result {
+                Ok(row) => {
+                    done += 1;
+                    eprintln!("[{done}/{total}] {}, ETA {}", row_line(&name, &row), clock(eta));
+                    cache.insert(p.index, row);
+                    let rows = sweep.collect_rows(&mut cache);
+                    if let Err(e) = sweep.write_table(&rows) {
+                        table_error.get_or_insert(e);
+                    }
+                }
+                Err(e) => {
+                    failed += 1;
+                    eprintln!("[-/{total}] {name}: FAILED: {e:#}");
+                }
+            }
+        }
+    });
+    if let Some(e) = table_error {
+        return Err(e);
+    }
+    let rows = sweep.collect_rows(&mut cache);
+    let table = sweep.write_table(&rows)?;
+    let (pictures, notes) = sweep.write_plots(&rows, args.target.map(|t| (t, args.sd)))?;
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+    eprintln!(
+        "repose sweep: {done} of {total} point(s) finished{}, {failed} failed; {} of {} grid points in {}",
+        if shard.n > 1 { format!(" in shard {}/{}", shard.i, shard.n) } else { String::new() },
+        rows.len(),
+        sweep.points().len(),
+        table.display()
+    );
+    println!("{}", table.display());
+    for p in pictures {
+        println!("{}", p.display());
+    }
+    Ok(if failed > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clock_formats() {
+        assert_eq!(clock(0.4), "0:00");
+        assert_eq!(clock(75.0), "1:15");
+        assert_eq!(clock(3725.0), "1:02:05");
+    }
+
+    #[test]
+    fn ambiguous_grids_are_refused() {
+        let a = |s: &str| grid::parse_axis(s).unwrap();
+        let args = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let e = check_axes(&args(&["mu_s=0.1,0.2", "friction.mu_s=0.3"]), &[a("mu_s=0.1,0.2"), a("friction.mu_s=0.3")], &[]);
+        assert!(e.unwrap_err().to_string().contains("already set by another axis"));
+        let e = check_axes(&args(&["mu_s=0.1,0.2"]), &[a("mu_s=0.1,0.2")], &["mu_s=0.4".into()]);
+        assert!(e.unwrap_err().to_string().contains("also given with --set"));
+        let e = check_axes(&args(&["mu_s=0.1,0.1"]), &[a("mu_s=0.1,0.1")], &[]);
+        assert!(e.unwrap_err().to_string().contains("appears twice"));
+        assert!(check_axes(&args(&["mu_s=0.1,0.2"]), &[a("mu_s=0.1,0.2")], &["mu_r=0.4".into()]).is_ok());
+    }
+
+    #[test]
+    fn point_status_follows_the_folder() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("p");
+        assert_eq!(point_status(&p), PointStatus::Fresh);
+        std::fs::create_dir_all(p.join(".partial")).unwrap();
+        assert_eq!(point_status(&p), PointStatus::Fresh);
+        std::fs::write(p.join(".partial").join(checkpoint::FILE_NAME), b"x").unwrap();
+        assert_eq!(point_status(&p), PointStatus::Interrupted);
+        std::fs::write(p.join("run.json"), b"{}").unwrap();
+        assert!(matches!(point_status(&p), PointStatus::Unusable(_)));
+        std::fs::write(p.join("measurement.json"), b"{}").unwrap();
+        assert_eq!(point_status(&p), PointStatus::Finished);
+    }
+}
