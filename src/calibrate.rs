@@ -6,7 +6,7 @@
 //! values refined `--refine` times) the second-axis values hitting the target and the intervals
 //! within target ± sd, on the bilinear interpolation of the grid. Printed as a table (or JSON)
 //! and drawn on the heat map (`DIR/calibration_<method>.png`).
-use crate::sweep::METHODS;
+use crate::sweep::{Pick, METHODS};
 use anyhow::{anyhow, bail, Context, Result};
 use repose_dem::calibrate::{calibrate_1d, calibrate_2d, CalibrationLine, Grid2};
 use repose_dem::sweep::{read_csv, Row};
@@ -104,8 +104,13 @@ pub struct MethodResult {
 /// Reads `DIR/sweep.csv`: axis labels and rows; errors name the file and the line.
 pub fn load_table(dir: &Path) -> Result<(Vec<String>, Vec<Row>)> {
     let path = dir.join("sweep.csv");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("{}: cannot read the sweep table (run `repose sweep --out {}` first)", path.display(), dir.display()))?;
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "{}: cannot read the sweep table (run `repose sweep --out {}` first)",
+            path.display(),
+            dir.display()
+        )
+    })?;
     let (labels, rows) = read_csv(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
     if rows.is_empty() {
         bail!("{}: no finished point in the table", path.display());
@@ -113,45 +118,87 @@ pub fn load_table(dir: &Path) -> Result<(Vec<String>, Vec<Row>)> {
     Ok((labels, rows))
 }
 
-/// Calibrates one method on the table and draws it into `picture`.
+/// What to calibrate for: the target angle, its standard deviation (degrees) and the number of
+/// sub-steps between first-axis grid values (2 axes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Goal {
+    /// Target angle, degrees.
+    pub target: f64,
+    /// Its standard deviation, degrees.
+    pub sd: f64,
+    /// Sub-steps between first-axis grid values.
+    pub refine: usize,
+}
+
+/// Calibrates one method (name, how to pick its angle) on the table and draws it into `picture`.
 pub fn calibrate_method(
     labels: &[String],
     rows: &[Row],
-    method: &str,
-    pick: fn(&Row) -> (f64, f64),
-    target: f64,
-    sd: f64,
-    refine: usize,
+    (method, pick): (&str, Pick),
+    goal: Goal,
     picture: &Path,
 ) -> Result<MethodResult> {
+    let Goal { target, sd, refine } = goal;
     let angles: Vec<f64> = rows.iter().map(|r| pick(r).0).collect();
-    let range = (angles.iter().copied().fold(f64::INFINITY, f64::min), angles.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    let range = (
+        angles.iter().copied().fold(f64::INFINITY, f64::min),
+        angles.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
     let calibration = match labels.len() {
         1 => {
             let mut sorted: Vec<&Row> = rows.iter().collect();
             sorted.sort_by(|a, b| a.values[0].total_cmp(&b.values[0]));
             let xs: Vec<f64> = sorted.iter().map(|r| r.values[0]).collect();
             let ys: Vec<f64> = sorted.iter().map(|r| pick(r).0).collect();
-            let (hits, consistent) = calibrate_1d(&xs, &ys, target, sd).map_err(|e| anyhow!("{method}: {e}"))?;
+            let (hits, consistent) =
+                calibrate_1d(&xs, &ys, target, sd).map_err(|e| anyhow!("{method}: {e}"))?;
             let series = [(method, sorted.iter().map(|r| pick(r)).collect::<Vec<_>>())];
-            crate::heatmap::line_plot(&xs, &series, &labels[0], Some((target, sd)), Some((&hits, &consistent)), picture)?;
+            crate::heatmap::line_plot(
+                &xs,
+                &series,
+                &labels[0],
+                Some((target, sd)),
+                Some((&hits, &consistent)),
+                picture,
+            )?;
             Calibration::Line { hits, consistent }
         }
         2 => {
-            let pts: Vec<(f64, f64, f64)> = rows.iter().map(|r| (r.values[0], r.values[1], pick(r).0)).collect();
+            let pts: Vec<(f64, f64, f64)> = rows
+                .iter()
+                .map(|r| (r.values[0], r.values[1], pick(r).0))
+                .collect();
             let grid = Grid2::from_points(&pts).context("sweep.csv")?;
-            let lines = calibrate_2d(&grid, target, sd, refine).map_err(|e| anyhow!("{method}: {e}"))?;
+            let lines =
+                calibrate_2d(&grid, target, sd, refine).map_err(|e| anyhow!("{method}: {e}"))?;
             let title = format!("{method}: target {target:.1} ± {sd:.1}°");
-            crate::heatmap::heat_map(&grid, (&labels[0], &labels[1]), &title, Some((&lines, target)), picture)?;
-            Calibration::Grid { lines: lines.into_iter().map(line_out).collect() }
+            crate::heatmap::heat_map(
+                &grid,
+                (&labels[0], &labels[1]),
+                &title,
+                Some((&lines, target)),
+                picture,
+            )?;
+            Calibration::Grid {
+                lines: lines.into_iter().map(line_out).collect(),
+            }
         }
         n => bail!("the sweep has {n} axes; calibrate works on 1 or 2"),
     };
-    Ok(MethodResult { method: method.into(), range_deg: range, calibration, picture: picture.to_path_buf() })
+    Ok(MethodResult {
+        method: method.into(),
+        range_deg: range,
+        calibration,
+        picture: picture.to_path_buf(),
+    })
 }
 
 fn line_out(l: CalibrationLine) -> LineOut {
-    LineOut { x: l.x, hits: l.hits, consistent: l.consistent }
+    LineOut {
+        x: l.x,
+        hits: l.hits,
+        consistent: l.consistent,
+    }
 }
 
 /// Numbers joined for the table ("—" for none).
@@ -159,7 +206,10 @@ fn list(v: &[f64]) -> String {
     if v.is_empty() {
         "—".into()
     } else {
-        v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", ")
+        v.iter()
+            .map(|x| format!("{x:.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
@@ -168,7 +218,10 @@ fn intervals(v: &[(f64, f64)]) -> String {
     if v.is_empty() {
         "—".into()
     } else {
-        v.iter().map(|(a, b)| format!("{a:.4}–{b:.4}")).collect::<Vec<_>>().join(", ")
+        v.iter()
+            .map(|(a, b)| format!("{a:.4}–{b:.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
@@ -181,13 +234,25 @@ pub fn format_result(labels: &[String], r: &MethodResult, target: f64, sd: f64) 
     match &r.calibration {
         Calibration::Line { hits, consistent } => {
             s += &format!("  {} at target: {}\n", labels[0], list(hits));
-            s += &format!("  {} within target ± sd: {}\n", labels[0], intervals(consistent));
+            s += &format!(
+                "  {} within target ± sd: {}\n",
+                labels[0],
+                intervals(consistent)
+            );
         }
         Calibration::Grid { lines } => {
             let (a, b) = (&labels[0], &labels[1]);
-            s += &format!("  {a:>8}  {:<24}  {b} within target ± sd\n", format!("{b} at target"));
+            s += &format!(
+                "  {a:>8}  {:<24}  {b} within target ± sd\n",
+                format!("{b} at target")
+            );
             for l in lines {
-                s += &format!("  {:>8.4}  {:<24}  {}\n", l.x, list(&l.hits), intervals(&l.consistent));
+                s += &format!(
+                    "  {:>8.4}  {:<24}  {}\n",
+                    l.x,
+                    list(&l.hits),
+                    intervals(&l.consistent)
+                );
             }
         }
     }
@@ -198,14 +263,32 @@ pub fn format_result(labels: &[String], r: &MethodResult, target: f64, sd: f64) 
 /// Runs `repose calibrate`.
 pub fn run(args: Args) -> Result<ExitCode> {
     if !args.target.is_finite() || !args.sd.is_finite() || args.sd < 0.0 {
-        bail!("--target must be a finite angle and --sd a finite number ≥ 0 (got {} and {})", args.target, args.sd);
+        bail!(
+            "--target must be a finite angle and --sd a finite number ≥ 0 (got {} and {})",
+            args.target,
+            args.sd
+        );
     }
     let (labels, rows) = load_table(&args.sweep)?;
     let mut results = Vec::new();
     for name in args.method.names() {
-        let (_, pick) = METHODS.iter().find(|(n, _)| *n == name).expect("known method");
+        let (_, pick) = METHODS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .expect("known method");
         let picture = args.sweep.join(format!("calibration_{name}.png"));
-        results.push(calibrate_method(&labels, &rows, name, *pick, args.target, args.sd, args.refine as usize, &picture)?);
+        let goal = Goal {
+            target: args.target,
+            sd: args.sd,
+            refine: args.refine as usize,
+        };
+        results.push(calibrate_method(
+            &labels,
+            &rows,
+            (name, *pick),
+            goal,
+            &picture,
+        )?);
     }
     if args.json {
         let j = serde_json::json!({
@@ -218,7 +301,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
-        println!("calibration from {} ({} points over {})", args.sweep.join("sweep.csv").display(), rows.len(), labels.join(" × "));
+        println!(
+            "calibration from {} ({} points over {})",
+            args.sweep.join("sweep.csv").display(),
+            rows.len(),
+            labels.join(" × ")
+        );
         for r in &results {
             print!("{}", format_result(&labels, r, args.target, args.sd));
         }

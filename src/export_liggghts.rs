@@ -65,7 +65,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if let Some(np) = a.cross_check {
         return cross_check(&case, packing, &a, np);
     }
-    let opts = ExportOptions { discretise: a.discretise, packing: packing.take() };
+    let opts = ExportOptions {
+        discretise: a.discretise,
+        packing: packing.take(),
+    };
     let deck = liggghts::export_deck(&case, &opts)?;
     liggghts::write_deck(&deck, &a.out, a.overwrite)?;
     for f in &deck.files {
@@ -84,7 +87,11 @@ fn load_packing(path: &Path) -> anyhow::Result<Packing> {
         let names = ["settled.dump", "packing.dump"];
         match names.iter().map(|n| path.join(n)).find(|p| p.is_file()) {
             Some(f) => f,
-            None => bail!("{}: a folder without a packing (looked for {})", path.display(), names.join(", ")),
+            None => bail!(
+                "{}: a folder without a packing (looked for {})",
+                path.display(),
+                names.join(", ")
+            ),
         }
     } else {
         path.to_path_buf()
@@ -137,22 +144,59 @@ struct CrossCheck {
 }
 
 /// Renders and measures a heap (metres) on the case's plate.
-fn measure(atoms: &[DumpAtom], plate_diameter_m: f64) -> anyhow::Result<(f64, f64, f64, f64, f64, usize)> {
-    let spheres: Vec<Sphere> = atoms.iter().map(|a| Sphere { center: a.x, radius: a.radius }).collect();
-    let ropts = RenderOptions { plate_diameter_mm: plate_diameter_m * 1e3, ..RenderOptions::default() };
-    let views: Vec<(String, image::DynamicImage)> =
-        render_views(&spheres, &ropts).into_iter().map(|(n, g)| (n, image::DynamicImage::ImageLuma8(g))).collect();
-    let m = measure_views(&views, &MeasureOptions { plate_diameter_mm: plate_diameter_m * 1e3, ..MeasureOptions::default() });
+fn measure(
+    atoms: &[DumpAtom],
+    plate_diameter_m: f64,
+) -> anyhow::Result<(f64, f64, f64, f64, f64, usize)> {
+    let spheres: Vec<Sphere> = atoms
+        .iter()
+        .map(|a| Sphere {
+            center: a.x,
+            radius: a.radius,
+        })
+        .collect();
+    let ropts = RenderOptions {
+        plate_diameter_mm: plate_diameter_m * 1e3,
+        ..RenderOptions::default()
+    };
+    let views: Vec<(String, image::DynamicImage)> = render_views(&spheres, &ropts)
+        .into_iter()
+        .map(|(n, g)| (n, image::DynamicImage::ImageLuma8(g)))
+        .collect();
+    let m = measure_views(
+        &views,
+        &MeasureOptions {
+            plate_diameter_mm: plate_diameter_m * 1e3,
+            ..MeasureOptions::default()
+        },
+    );
     let s = m.summary.with_context(|| {
         format!(
             "no view of the heap could be measured: {}",
-            m.failures.iter().map(|f| format!("{}: {}", f.image, f.error)).collect::<Vec<_>>().join("; ")
+            m.failures
+                .iter()
+                .map(|f| format!("{}: {}", f.image, f.error))
+                .collect::<Vec<_>>()
+                .join("; ")
         )
     })?;
-    Ok((s.regression_deg.mean, s.regression_deg.std, s.triangle_deg.mean, s.triangle_deg.std, s.height_mm.mean, s.views))
+    Ok((
+        s.regression_deg.mean,
+        s.regression_deg.std,
+        s.triangle_deg.mean,
+        s.triangle_deg.std,
+        s.height_mm.mean,
+        s.views,
+    ))
 }
 
-fn figures(atoms: &[DumpAtom], plate: f64, simulated_s: f64, wall_s: f64, psteps: f64) -> anyhow::Result<HeapFigures> {
+fn figures(
+    atoms: &[DumpAtom],
+    plate: f64,
+    simulated_s: f64,
+    wall_s: f64,
+    psteps: f64,
+) -> anyhow::Result<HeapFigures> {
     let (r, rs, t, ts, h, v) = measure(atoms, plate)?;
     Ok(HeapFigures {
         on_plate: atoms.len(),
@@ -184,10 +228,19 @@ fn all_atoms(s: &Scenario) -> Vec<DumpAtom> {
     atoms
 }
 
-fn cross_check(case: &Case, packing: Option<Packing>, a: &Args, np: usize) -> anyhow::Result<ExitCode> {
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+fn cross_check(
+    case: &Case,
+    packing: Option<Packing>,
+    a: &Args,
+    np: usize,
+) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     if a.out.join("crosscheck.json").exists() && !a.overwrite {
-        bail!("{}: a cross-check is already there; choose another folder or pass --overwrite", a.out.display());
+        bail!(
+            "{}: a cross-check is already there; choose another folder or pass --overwrite",
+            a.out.display()
+        );
     }
     // 1. the settled bed
     let packing = match packing {
@@ -195,18 +248,37 @@ fn cross_check(case: &Case, packing: Option<Packing>, a: &Args, np: usize) -> an
         None => {
             let t0 = Instant::now();
             let mut s = Scenario::new(case.clone())?;
-            s.advance(|s| if s.phase == Phase::Settle { Control::Continue } else { Control::Stop })?;
+            s.advance(|s| {
+                if s.phase == Phase::Settle {
+                    Control::Continue
+                } else {
+                    Control::Stop
+                }
+            })?;
             let atoms = all_atoms(&s);
             let path = a.out.join("packing.dump");
             write_atoms(&path, s.sim.step_count, &atoms)?;
-            eprintln!("repose settled {} grains in {:.1} s -> {}", atoms.len(), t0.elapsed().as_secs_f64(), path.display());
-            let dump = DumpData { timestep: s.sim.step_count, box_bounds: [[0.0; 2]; 3], columns: vec![], atoms };
+            eprintln!(
+                "repose settled {} grains in {:.1} s -> {}",
+                atoms.len(),
+                t0.elapsed().as_secs_f64(),
+                path.display()
+            );
+            let dump = DumpData {
+                timestep: s.sim.step_count,
+                box_bounds: [[0.0; 2]; 3],
+                columns: vec![],
+                atoms,
+            };
             Packing { dump, source: path }
         }
     };
     let grains = packing.dump.atoms.len();
     // 2. LIGGGHTS from that bed
-    let opts = ExportOptions { discretise: a.discretise, packing: Some(packing.clone()) };
+    let opts = ExportOptions {
+        discretise: a.discretise,
+        packing: Some(packing.clone()),
+    };
     let deck = liggghts::export_deck(case, &opts)?;
     liggghts::write_deck(&deck, &a.out, true)?;
     let log = liggghts::run_deck(&a.out, np)?;
@@ -224,9 +296,24 @@ fn cross_check(case: &Case, packing: Option<Packing>, a: &Args, np: usize) -> an
     // 4. the same pipeline for both
     let plate = case.geometry.plate_diameter;
     // particle-steps of repose: steps × grains at the start (an upper bound as grains fall off)
-    let rp = figures(&rp_heap, plate, s.sim.time, repose_wall, steps * grains as f64)?;
-    let lg_t: f64 = log.get("rest", "t").and_then(|t| t.parse().ok()).unwrap_or(f64::NAN);
-    let lg = figures(&lg_heap.atoms, plate, lg_t, log.loop_seconds, log.particle_steps)?;
+    let rp = figures(
+        &rp_heap,
+        plate,
+        s.sim.time,
+        repose_wall,
+        steps * grains as f64,
+    )?;
+    let lg_t: f64 = log
+        .get("rest", "t")
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(f64::NAN);
+    let lg = figures(
+        &lg_heap.atoms,
+        plate,
+        lg_t,
+        log.loop_seconds,
+        log.particle_steps,
+    )?;
     let cc = CrossCheck {
         case: a.config.display().to_string(),
         rolling: format!("{:?}", case.contact.rolling).to_lowercase(),
@@ -239,7 +326,8 @@ fn cross_check(case: &Case, packing: Option<Packing>, a: &Args, np: usize) -> an
         liggghts: lg,
     };
     let json = a.out.join("crosscheck.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&cc)?).with_context(|| format!("{}: cannot write", json.display()))?;
+    std::fs::write(&json, serde_json::to_string_pretty(&cc)?)
+        .with_context(|| format!("{}: cannot write", json.display()))?;
     println!(
         "cross-check ({} grains, rolling {}):\n  {:<9} {:>9} {:>14} {:>12} {:>10} {:>8} {:>14}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>8.3} {:>14.2}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>8.3} {:>14.2}\n  difference: regression {:+.2}°, triangle {:+.2}°, on plate {:+.2} %",
         cc.grains,

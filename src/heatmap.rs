@@ -13,15 +13,31 @@ fn colour(t: f64) -> RGBColor {
 }
 
 /// Heat map of `grid` (title names the method), with the calibration lines drawn when given.
-pub fn heat_map(grid: &Grid2, labels: (&str, &str), title: &str, calib: Option<(&[CalibrationLine], f64)>, path: &Path) -> Result<()> {
+pub fn heat_map(
+    grid: &Grid2,
+    labels: (&str, &str),
+    title: &str,
+    calib: Option<(&[CalibrationLine], f64)>,
+    path: &Path,
+) -> Result<()> {
     register_font();
-    let root = BitMapBackend::new(path, (900, 700)).into_drawing_area();
+    let root = BitMapBackend::new(path, (900, 730)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    // The legend goes into a strip below the chart, where it hides no cell.
+    let (main, foot) = root.split_vertically(700);
     let (zmin, zmax) = grid.range();
     let span = (zmax - zmin).max(1e-9);
     let half = |axis: &[f64], k: usize| -> (f64, f64) {
-        let lo = if k == 0 { axis[0] - (axis.get(1).unwrap_or(&(axis[0] + 1.0)) - axis[0]) / 2.0 } else { (axis[k - 1] + axis[k]) / 2.0 };
-        let hi = if k + 1 == axis.len() { axis[k] + (axis[k] - axis[k.saturating_sub(1)]).max(1e-9) / 2.0 } else { (axis[k] + axis[k + 1]) / 2.0 };
+        let lo = if k == 0 {
+            axis[0] - (axis.get(1).unwrap_or(&(axis[0] + 1.0)) - axis[0]) / 2.0
+        } else {
+            (axis[k - 1] + axis[k]) / 2.0
+        };
+        let hi = if k + 1 == axis.len() {
+            axis[k] + (axis[k] - axis[k.saturating_sub(1)]).max(1e-9) / 2.0
+        } else {
+            (axis[k] + axis[k + 1]) / 2.0
+        };
         if axis.len() == 1 {
             (axis[0] - 0.05, axis[0] + 0.05)
         } else {
@@ -30,7 +46,7 @@ pub fn heat_map(grid: &Grid2, labels: (&str, &str), title: &str, calib: Option<(
     };
     let (x0, x1) = (half(&grid.x, 0).0, half(&grid.x, grid.x.len() - 1).1);
     let (y0, y1) = (half(&grid.y, 0).0, half(&grid.y, grid.y.len() - 1).1);
-    let (plot_area, bar_area) = root.split_horizontally(780);
+    let (plot_area, bar_area) = main.split_horizontally(780);
     let mut chart = ChartBuilder::on(&plot_area)
         .caption(title, (FONT_FAMILY, 24))
         .margin(15)
@@ -52,13 +68,23 @@ pub fn heat_map(grid: &Grid2, labels: (&str, &str), title: &str, calib: Option<(
             let (c, d) = half(&grid.y, j);
             let z = grid.z[i][j];
             chart
-                .draw_series(std::iter::once(Rectangle::new([(a, c), (b, d)], colour((z - zmin) / span).filled())))
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(a, c), (b, d)],
+                    colour((z - zmin) / span).filled(),
+                )))
                 .map_err(|e| anyhow!("{e}"))?;
-            let text_colour = if (z - zmin) / span > 0.6 { BLACK } else { WHITE };
+            let text_colour = if (z - zmin) / span > 0.6 {
+                BLACK
+            } else {
+                WHITE
+            };
             chart
                 .draw_series(std::iter::once(Text::new(
                     format!("{z:.1}"),
-                    ((a + b) / 2.0 - (b - a) * 0.22, (c + d) / 2.0 + (d - c) * 0.12),
+                    (
+                        (a + b) / 2.0 - (b - a) * 0.22,
+                        (c + d) / 2.0 + (d - c) * 0.12,
+                    ),
                     (FONT_FAMILY, 13).into_font().color(&text_colour),
                 )))
                 .map_err(|e| anyhow!("{e}"))?;
@@ -66,22 +92,41 @@ pub fn heat_map(grid: &Grid2, labels: (&str, &str), title: &str, calib: Option<(
     }
     if let Some((lines, target)) = calib {
         // The band consistent with target ± sd: a white bar along each calibration line.
-        let band: Vec<(f64, f64, f64)> = lines.iter().flat_map(|l| l.consistent.iter().map(move |&(a, b)| (l.x, a, b))).collect();
+        let band: Vec<(f64, f64, f64)> = lines
+            .iter()
+            .flat_map(|l| l.consistent.iter().map(move |&(a, b)| (l.x, a, b)))
+            .collect();
         chart
-            .draw_series(band.iter().map(|&(x, a, b)| PathElement::new([(x, a), (x, b)], WHITE.mix(0.7).stroke_width(3))))
+            .draw_series(band.iter().map(|&(x, a, b)| {
+                PathElement::new([(x, a), (x, b)], WHITE.mix(0.7).stroke_width(3))
+            }))
             .map_err(|e| anyhow!("{e}"))?;
-        let hits: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.hits.iter().map(move |&y| (l.x, y))).collect();
+        let hits: Vec<(f64, f64)> = lines
+            .iter()
+            .flat_map(|l| l.hits.iter().map(move |&y| (l.x, y)))
+            .collect();
         chart
             .draw_series(hits.iter().map(|&p| Circle::new(p, 3, RED.filled())))
-            .map_err(|e| anyhow!("{e}"))?
-            .label(format!("target {target:.1}° (red), ± sd (white)"))
-            .legend(|(x, y)| Circle::new((x, y), 4, RED.filled()));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .label_font((FONT_FAMILY, 15))
-            .draw()
             .map_err(|e| anyhow!("{e}"))?;
+        foot.draw(&Circle::new((80, 12), 4, RED.filled()))
+            .map_err(|e| anyhow!("{e}"))?;
+        foot.draw(&Text::new(
+            format!("{} at {target:.2}° (interpolated)", labels.1),
+            (90, 4),
+            (FONT_FAMILY, 15),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
+        foot.draw(&PathElement::new(
+            [(430, 5), (430, 19)],
+            RGBColor(150, 150, 150).stroke_width(3),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
+        foot.draw(&Text::new(
+            "(white bars) within target ± sd",
+            (440, 4),
+            (FONT_FAMILY, 15),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
     }
     // colour bar
     let mut bar = ChartBuilder::on(&bar_area)
@@ -100,16 +145,25 @@ pub fn heat_map(grid: &Grid2, labels: (&str, &str), title: &str, calib: Option<(
         .map_err(|e| anyhow!("{e}"))?;
     let n = 100;
     bar.draw_series((0..n).map(|k| {
-        let (a, b) = (zmin + span * k as f64 / n as f64, zmin + span * (k + 1) as f64 / n as f64);
+        let (a, b) = (
+            zmin + span * k as f64 / n as f64,
+            zmin + span * (k + 1) as f64 / n as f64,
+        );
         Rectangle::new([(0.0, a), (1.0, b)], colour(k as f64 / n as f64).filled())
     }))
     .map_err(|e| anyhow!("{e}"))?;
-    root.present().with_context(|| format!("cannot write {}", path.display()))?;
+    root.present()
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
 
 /// Colours of the plotted series (the target is red).
-const SERIES_COLOURS: [RGBColor; 4] = [RGBColor(31, 119, 180), RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(140, 86, 75)];
+const SERIES_COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
 
 /// The calibration drawn on a 1-D plot: parameter values hitting the target and the intervals
 /// within target ± sd.
@@ -131,7 +185,11 @@ pub fn line_plot(
     register_font();
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let all: Vec<f64> = series.iter().flat_map(|(_, v)| v.iter().flat_map(|&(m, s)| [m - s, m + s])).chain(target.map(|(t, s)| [t - s, t + s]).into_iter().flatten()).collect();
+    let all: Vec<f64> = series
+        .iter()
+        .flat_map(|(_, v)| v.iter().flat_map(|&(m, s)| [m - s, m + s]))
+        .chain(target.map(|(t, s)| [t - s, t + s]).into_iter().flatten())
+        .collect();
     let lo = all.iter().copied().fold(f64::INFINITY, f64::min) - 1.0;
     let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max) + 1.0;
     let (x0, x1) = (xs[0], *xs.last().unwrap());
@@ -152,24 +210,36 @@ pub fn line_plot(
         .map_err(|e| anyhow!("{e}"))?;
     if let Some((t, s)) = target {
         chart
-            .draw_series(std::iter::once(Rectangle::new([(x0 - pad, t - s), (x1 + pad, t + s)], RGBColor(255, 200, 200).mix(0.5).filled())))
+            .draw_series(std::iter::once(Rectangle::new(
+                [(x0 - pad, t - s), (x1 + pad, t + s)],
+                RGBColor(255, 200, 200).mix(0.5).filled(),
+            )))
             .map_err(|e| anyhow!("{e}"))?;
         chart
-            .draw_series(LineSeries::new([(x0 - pad, t), (x1 + pad, t)], RED.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                [(x0 - pad, t), (x1 + pad, t)],
+                RED.stroke_width(2),
+            ))
             .map_err(|e| anyhow!("{e}"))?
             .label(format!("target {t:.1} ± {s:.1}°"))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
     }
     if let Some((hits, consistent)) = calib {
         chart
-            .draw_series(consistent.iter().map(|&(a, b)| Rectangle::new([(a, lo), (b, hi)], RGBColor(120, 120, 120).mix(0.2).filled())))
+            .draw_series(consistent.iter().map(|&(a, b)| {
+                Rectangle::new(
+                    [(a, lo), (b, hi)],
+                    RGBColor(120, 120, 120).mix(0.2).filled(),
+                )
+            }))
             .map_err(|e| anyhow!("{e}"))?;
         for (k, &h) in hits.iter().enumerate() {
             let s = chart
                 .draw_series(LineSeries::new([(h, lo), (h, hi)], BLACK.stroke_width(1)))
                 .map_err(|e| anyhow!("{e}"))?;
             if k == 0 {
-                s.label("parameter at target (grey: within ± sd)").legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+                s.label("parameter at target (grey: within ± sd)")
+                    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
             }
         }
     }
@@ -182,7 +252,11 @@ pub fn line_plot(
             .label(*name)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
         chart
-            .draw_series(xs.iter().zip(pts).map(|(&x, &(m, s))| ErrorBar::new_vertical(x, m - s, m, m + s, c.filled(), 8)))
+            .draw_series(
+                xs.iter()
+                    .zip(pts)
+                    .map(|(&x, &(m, s))| ErrorBar::new_vertical(x, m - s, m, m + s, c.filled(), 8)),
+            )
             .map_err(|e| anyhow!("{e}"))?;
     }
     chart
@@ -192,6 +266,7 @@ pub fn line_plot(
         .label_font((FONT_FAMILY, 15))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    root.present().with_context(|| format!("cannot write {}", path.display()))?;
+    root.present()
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

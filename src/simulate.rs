@@ -392,10 +392,12 @@ fn prepare_out_dir(out: &Path, overwrite: bool) -> Result<()> {
 }
 
 /// Moves the finished results from `work` into `out`: each file replaces its predecessor by an
-/// atomic rename, the vtk folder is swapped, run.json goes last; then `work` is removed.
+/// atomic rename, the vtk folder is swapped, then run.json, then the checkpoint; then `work` is
+/// removed. Until the checkpoint has moved, an interrupted publish is redone by `--resume`.
 fn publish(work: &Path, out: &Path) -> Result<()> {
     let ctx = |p: &Path| format!("{}: cannot move the result into place", p.display());
-    for name in RESULTS.iter().filter(|n| **n != "run.json") {
+    let last = ["run.json", checkpoint::FILE_NAME];
+    for name in RESULTS.iter().filter(|n| !last.contains(n)) {
         let (src, dst) = (work.join(name), out.join(name));
         if src.is_dir() {
             let old = out.join(format!(".old-{name}"));
@@ -417,8 +419,10 @@ fn publish(work: &Path, out: &Path) -> Result<()> {
             std::fs::remove_file(&dst).with_context(|| ctx(&dst))?;
         }
     }
-    let dst = out.join("run.json");
-    std::fs::rename(work.join("run.json"), &dst).with_context(|| ctx(&dst))?;
+    for name in last {
+        let dst = out.join(name);
+        std::fs::rename(work.join(name), &dst).with_context(|| ctx(&dst))?;
+    }
     std::fs::remove_dir_all(work)
         .with_context(|| format!("{}: cannot remove the work folder", work.display()))?;
     Ok(())
@@ -498,7 +502,8 @@ impl Progress {
                 bar.set_message(self.message(s));
             }
             None => {
-                if phase_changed || now.duration_since(self.last_line).as_secs_f64() > 5.0 {
+                let every = s.case.output.progress_interval_s;
+                if phase_changed || now.duration_since(self.last_line).as_secs_f64() >= every {
                     self.last_line = now;
                     eprintln!(
                         "{} (wall {:.1} s)",

@@ -78,7 +78,9 @@ On a cluster (SLURM job array), each task runs one shard into the same shared fo
   repose sweep --config case.toml --grid mu_s=0.1:1.0:0.1 --grid mu_r=0.1:1.0:0.1 \\
                --out /shared/sweep --shard ${SLURM_ARRAY_TASK_ID}/16 --jobs 1
 Every task rewrites sweep.csv from all finished points, so the last one to finish leaves it
-complete; `repose calibrate --sweep /shared/sweep --target 38.9 --sd 1.9` then reads it.";
+complete (to be sure, or to redraw the heat maps, rerun the command without --shard once all
+tasks are done: every point is skipped); `repose calibrate --sweep /shared/sweep --target 38.9
+--sd 1.9` then reads it.";
 
 /// What a grid point's folder holds.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -95,16 +97,21 @@ pub enum PointStatus {
 
 /// The state of the run folder `dir` of one grid point.
 pub fn point_status(dir: &Path) -> PointStatus {
-    let (run, measured) = (dir.join("run.json").exists(), dir.join("measurement.json").exists());
-    if run && measured {
+    let (run, measured) = (
+        dir.join("run.json").exists(),
+        dir.join("measurement.json").exists(),
+    );
+    // A checkpoint in the work folder means the run (or the publishing of its results, which
+    // moves the checkpoint last) was interrupted: `repose simulate --resume` completes it.
+    if checkpoint::path_in(&dir.join(".partial")).exists() {
+        PointStatus::Interrupted
+    } else if run && measured {
         PointStatus::Finished
     } else if run {
         PointStatus::Unusable(format!(
             "{}: the run finished but wrote no measurement.json (the heap could not be measured?); remove the folder to run the point again",
             dir.display()
         ))
-    } else if checkpoint::path_in(&dir.join(".partial")).exists() {
-        PointStatus::Interrupted
     } else {
         PointStatus::Fresh
     }
@@ -113,15 +120,26 @@ pub fn point_status(dir: &Path) -> PointStatus {
 /// Reads a finished point's row of sweep.csv from its run folder (measurement.json, run.json).
 pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
     let m_path = dir.join("measurement.json");
-    let text = std::fs::read_to_string(&m_path).with_context(|| format!("{}: cannot read", m_path.display()))?;
-    let m: HeapMeasurement =
-        serde_json::from_str(&text).with_context(|| format!("{}: not a repose measurement", m_path.display()))?;
-    let s = m.summary.ok_or_else(|| anyhow!("{}: no view of the heap could be measured", m_path.display()))?;
+    let text = std::fs::read_to_string(&m_path)
+        .with_context(|| format!("{}: cannot read", m_path.display()))?;
+    let m: HeapMeasurement = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a repose measurement", m_path.display()))?;
+    let s = m.summary.ok_or_else(|| {
+        anyhow!(
+            "{}: no view of the heap could be measured",
+            m_path.display()
+        )
+    })?;
     let r_path = dir.join("run.json");
-    let text = std::fs::read_to_string(&r_path).with_context(|| format!("{}: cannot read", r_path.display()))?;
-    let run: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not valid JSON", r_path.display()))?;
-    let field = |k: &str| run[k].as_f64().ok_or_else(|| anyhow!("{}: no number `{k}`", r_path.display()));
+    let text = std::fs::read_to_string(&r_path)
+        .with_context(|| format!("{}: cannot read", r_path.display()))?;
+    let run: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not valid JSON", r_path.display()))?;
+    let field = |k: &str| {
+        run[k]
+            .as_f64()
+            .ok_or_else(|| anyhow!("{}: no number `{k}`", r_path.display()))
+    };
     let row = Row {
         index: point.index,
         values: point.values.clone(),
@@ -131,9 +149,19 @@ pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
         particles_on_plate: field("particles_on_plate")? as u64,
         wall_s: field("wall_s")?,
     };
-    let finite = [row.regression.0, row.regression.1, row.triangle.0, row.triangle.1, row.height_mm, row.wall_s];
+    let finite = [
+        row.regression.0,
+        row.regression.1,
+        row.triangle.0,
+        row.triangle.1,
+        row.height_mm,
+        row.wall_s,
+    ];
     if finite.iter().any(|v| !v.is_finite()) {
-        bail!("{}: the summary holds a non-finite angle or height", m_path.display());
+        bail!(
+            "{}: the summary holds a non-finite angle or height",
+            m_path.display()
+        );
     }
     Ok(row)
 }
@@ -176,14 +204,35 @@ pub struct Sweep {
 impl Sweep {
     /// Parses the grid and checks every point's case (a bad key or value fails here, naming it,
     /// before anything runs). Writes nothing.
-    pub fn new(config: &Path, grid_args: &[String], set: &[String], force: bool, out: &Path) -> Result<Sweep> {
-        let axes = grid_args.iter().map(|a| grid::parse_axis(a)).collect::<Result<Vec<_>, _>>()?;
+    pub fn new(
+        config: &Path,
+        grid_args: &[String],
+        set: &[String],
+        force: bool,
+        out: &Path,
+    ) -> Result<Sweep> {
+        let axes = grid_args
+            .iter()
+            .map(|a| grid::parse_axis(a))
+            .collect::<Result<Vec<_>, _>>()?;
         check_axes(grid_args, &axes, set)?;
         let base = Case::load(config, set, force)?;
-        let sweep = Sweep { config: config.to_path_buf(), axes, set: set.to_vec(), force, out: out.to_path_buf(), base };
+        let sweep = Sweep {
+            config: config.to_path_buf(),
+            axes,
+            set: set.to_vec(),
+            force,
+            out: out.to_path_buf(),
+            base,
+        };
         for p in sweep.points() {
-            Case::load(config, &sweep.overrides(&p), force)
-                .with_context(|| format!("grid point {} ({})", p.dir_name(&sweep.axes), sweep.grid_arg_of_error()))?;
+            Case::load(config, &sweep.overrides(&p), force).with_context(|| {
+                format!(
+                    "grid point {} ({})",
+                    p.dir_name(&sweep.axes),
+                    sweep.grid_arg_of_error()
+                )
+            })?;
         }
         Ok(sweep)
     }
@@ -213,7 +262,9 @@ impl Sweep {
 
     /// The log file of a point (beside its folder, so it never looks like an earlier run).
     pub fn log_path(&self, p: &Point) -> PathBuf {
-        self.out.join("points").join(format!("{}.log", p.dir_name(&self.axes)))
+        self.out
+            .join("points")
+            .join(format!("{}.log", p.dir_name(&self.axes)))
     }
 
     /// Creates the folder and writes `sweep.toml`, or checks that the folder holds this very sweep.
@@ -221,7 +272,14 @@ impl Sweep {
         let file = SweepFile {
             config: self.config.display().to_string(),
             set: self.set.clone(),
-            axis: self.axes.iter().map(|a| AxisFile { keys: a.keys.clone(), values: a.values.clone() }).collect(),
+            axis: self
+                .axes
+                .iter()
+                .map(|a| AxisFile {
+                    keys: a.keys.clone(),
+                    values: a.values.clone(),
+                })
+                .collect(),
             base: self.base.clone(),
         };
         if self.out.exists() && !self.out.is_dir() {
@@ -229,9 +287,14 @@ impl Sweep {
         }
         let path = self.out.join("sweep.toml");
         if path.exists() {
-            let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
-            let old: SweepFile = toml::from_str(&text)
-                .with_context(|| format!("{}: not a repose sweep description (remove it or use another --out)", path.display()))?;
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("{}: cannot read", path.display()))?;
+            let old: SweepFile = toml::from_str(&text).with_context(|| {
+                format!(
+                    "{}: not a repose sweep description (remove it or use another --out)",
+                    path.display()
+                )
+            })?;
             if old.axis != file.axis {
                 bail!(
                     "{}: this folder holds a different sweep (grid {}); use another --out, or the same grid to resume it",
@@ -297,12 +360,19 @@ impl Sweep {
             .status()
             .with_context(|| format!("cannot start {}", exe.display()))?;
         if !exit.success() {
-            bail!("`repose simulate` failed ({exit}); last messages ({}):\n{}", log_path.display(), tail(&log_path, 6));
+            bail!(
+                "`repose simulate` failed ({exit}); last messages ({}):\n{}",
+                log_path.display(),
+                tail(&log_path, 6)
+            );
         }
         match point_status(&dir) {
             PointStatus::Finished => read_row(&dir, p),
             PointStatus::Unusable(why) => bail!("{why}"),
-            _ => bail!("{}: `repose simulate` ended without writing run.json", dir.display()),
+            _ => bail!(
+                "{}: `repose simulate` ended without writing run.json",
+                dir.display()
+            ),
         }
     }
 
@@ -333,7 +403,11 @@ impl Sweep {
     /// Draws the sweep: a heat map per method over a complete 2-axis grid (with the target's
     /// contour when given), the angles against the parameter for 1 axis. Returns the pictures
     /// written and notes on what could not be drawn.
-    pub fn write_plots(&self, rows: &[Row], target: Option<(f64, f64)>) -> Result<(Vec<PathBuf>, Vec<String>)> {
+    pub fn write_plots(
+        &self,
+        rows: &[Row],
+        target: Option<(f64, f64)>,
+    ) -> Result<(Vec<PathBuf>, Vec<String>)> {
         let (mut written, mut notes) = (Vec::new(), Vec::new());
         let total = self.points().len();
         match self.axes.len() {
@@ -346,20 +420,39 @@ impl Sweep {
                 sorted.sort_by(|a, b| a.values[0].total_cmp(&b.values[0]));
                 let xs: Vec<f64> = sorted.iter().map(|r| r.values[0]).collect();
                 let series = [
-                    ("regression", sorted.iter().map(|r| r.regression).collect::<Vec<_>>()),
-                    ("triangle", sorted.iter().map(|r| r.triangle).collect::<Vec<_>>()),
+                    (
+                        "regression",
+                        sorted.iter().map(|r| r.regression).collect::<Vec<_>>(),
+                    ),
+                    (
+                        "triangle",
+                        sorted.iter().map(|r| r.triangle).collect::<Vec<_>>(),
+                    ),
                 ];
                 let path = self.out.join("sweep.png");
-                crate::heatmap::line_plot(&xs, &series, &self.axes[0].label(), target, None, &path)?;
+                crate::heatmap::line_plot(
+                    &xs,
+                    &series,
+                    &self.axes[0].label(),
+                    target,
+                    None,
+                    &path,
+                )?;
                 written.push(path);
             }
             2 => {
                 if rows.len() < total {
-                    notes.push(format!("heat maps wait for the whole grid ({} of {total} points finished)", rows.len()));
+                    notes.push(format!(
+                        "heat maps wait for the whole grid ({} of {total} points finished)",
+                        rows.len()
+                    ));
                     return Ok((written, notes));
                 }
                 for (method, pick) in METHODS {
-                    let pts: Vec<(f64, f64, f64)> = rows.iter().map(|r| (r.values[0], r.values[1], pick(r).0)).collect();
+                    let pts: Vec<(f64, f64, f64)> = rows
+                        .iter()
+                        .map(|r| (r.values[0], r.values[1], pick(r).0))
+                        .collect();
                     let g = Grid2::from_points(&pts)?;
                     let calib: Option<(Vec<CalibrationLine>, f64)> = match target {
                         Some((t, sd)) => match calibrate_2d(&g, t, sd, 4) {
@@ -384,19 +477,30 @@ impl Sweep {
                     written.push(path);
                 }
             }
-            n => notes.push(format!("{n} axes: no picture (heat maps need 2 axes, line plots 1)")),
+            n => notes.push(format!(
+                "{n} axes: no picture (heat maps need 2 axes, line plots 1)"
+            )),
         }
         Ok((written, notes))
     }
 }
 
+/// How a method's angle (mean, std) is taken from a row.
+pub type Pick = fn(&Row) -> (f64, f64);
+
 /// The two measurement methods and how to pick each from a row (mean, std).
-pub const METHODS: [(&str, fn(&Row) -> (f64, f64)); 2] = [("regression", |r| r.regression), ("triangle", |r| r.triangle)];
+pub const METHODS: [(&str, Pick); 2] = [
+    ("regression", |r| r.regression),
+    ("triangle", |r| r.triangle),
+];
 
 /// Rejects grids that would be ambiguous: a key on two axes or also in --set, repeated values.
 fn check_axes(args: &[String], axes: &[Axis], set: &[String]) -> Result<()> {
-    let set_keys: Vec<String> =
-        set.iter().filter_map(|s| s.split_once('=')).map(|(k, _)| grid::resolve_alias(k.trim())).collect();
+    let set_keys: Vec<String> = set
+        .iter()
+        .filter_map(|s| s.split_once('='))
+        .map(|(k, _)| grid::resolve_alias(k.trim()))
+        .collect();
     let mut seen: Vec<&str> = Vec::new();
     for (arg, axis) in args.iter().zip(axes) {
         for k in &axis.keys {
@@ -432,12 +536,19 @@ fn describe_axes(axes: &[AxisFile]) -> String {
 fn tail(path: &Path, n: usize) -> String {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(n)..].iter().map(|l| format!("    {l}")).collect::<Vec<_>>().join("\n")
+    lines[lines.len().saturating_sub(n)..]
+        .iter()
+        .map(|l| format!("    {l}"))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// Writes a file via a temporary sibling private to this process, then a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     std::fs::write(&tmp, bytes)
         .and_then(|_| std::fs::rename(&tmp, path))
@@ -474,9 +585,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let sweep = Sweep::new(&args.config, &args.grid, &args.set, args.force, &args.out)?;
     sweep.prepare()?;
-    let exe = std::env::current_exe().context("cannot find the repose executable to run the points")?;
+    let exe =
+        std::env::current_exe().context("cannot find the repose executable to run the points")?;
     let shard = args.shard.unwrap_or(Shard { i: 0, n: 1 });
-    let mine: Vec<Point> = sweep.points().into_iter().filter(|p| shard.owns(p)).collect();
+    let mine: Vec<Point> = sweep
+        .points()
+        .into_iter()
+        .filter(|p| shard.owns(p))
+        .collect();
     let total = mine.len();
     let mut cache = BTreeMap::new();
     let mut done = 0usize;
@@ -488,7 +604,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
             PointStatus::Finished => match read_row(&dir, p) {
                 Ok(row) => {
                     done += 1;
-                    eprintln!("[{done}/{total}] skipped (finished earlier) {}", row_line(&name, &row));
+                    eprintln!(
+                        "[{done}/{total}] skipped (finished earlier) {}",
+                        row_line(&name, &row)
+                    );
                     cache.insert(p.index, row);
                 }
                 Err(e) => {
@@ -501,7 +620,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let mut failed = total - done - todo.len();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let jobs = (args.jobs.map_or(cores, |j| j as usize)).min(todo.len()).max(1);
+    let jobs = (args.jobs.map_or(cores, |j| j as usize))
+        .min(todo.len())
+        .max(1);
     let threads = (cores / jobs).max(1);
     if !todo.is_empty() {
         eprintln!(
@@ -539,7 +660,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
             match result {
                 Ok(row) => {
                     done += 1;
-                    eprintln!("[{done}/{total}] {}, ETA {}", row_line(&name, &row), clock(eta));
+                    eprintln!(
+                        "[{done}/{total}] {}, ETA {}",
+                        row_line(&name, &row),
+                        clock(eta)
+                    );
                     cache.insert(p.index, row);
                     let rows = sweep.collect_rows(&mut cache);
                     if let Err(e) = sweep.write_table(&rows) {
@@ -573,7 +698,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     for p in pictures {
         println!("{}", p.display());
     }
-    Ok(if failed > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS })
+    Ok(if failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 #[cfg(test)]
@@ -591,13 +720,29 @@ mod tests {
     fn ambiguous_grids_are_refused() {
         let a = |s: &str| grid::parse_axis(s).unwrap();
         let args = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-        let e = check_axes(&args(&["mu_s=0.1,0.2", "friction.mu_s=0.3"]), &[a("mu_s=0.1,0.2"), a("friction.mu_s=0.3")], &[]);
-        assert!(e.unwrap_err().to_string().contains("already set by another axis"));
-        let e = check_axes(&args(&["mu_s=0.1,0.2"]), &[a("mu_s=0.1,0.2")], &["mu_s=0.4".into()]);
+        let e = check_axes(
+            &args(&["mu_s=0.1,0.2", "friction.mu_s=0.3"]),
+            &[a("mu_s=0.1,0.2"), a("friction.mu_s=0.3")],
+            &[],
+        );
+        assert!(e
+            .unwrap_err()
+            .to_string()
+            .contains("already set by another axis"));
+        let e = check_axes(
+            &args(&["mu_s=0.1,0.2"]),
+            &[a("mu_s=0.1,0.2")],
+            &["mu_s=0.4".into()],
+        );
         assert!(e.unwrap_err().to_string().contains("also given with --set"));
         let e = check_axes(&args(&["mu_s=0.1,0.1"]), &[a("mu_s=0.1,0.1")], &[]);
         assert!(e.unwrap_err().to_string().contains("appears twice"));
-        assert!(check_axes(&args(&["mu_s=0.1,0.2"]), &[a("mu_s=0.1,0.2")], &["mu_r=0.4".into()]).is_ok());
+        assert!(check_axes(
+            &args(&["mu_s=0.1,0.2"]),
+            &[a("mu_s=0.1,0.2")],
+            &["mu_r=0.4".into()]
+        )
+        .is_ok());
     }
 
     #[test]
@@ -610,8 +755,12 @@ mod tests {
         std::fs::write(p.join(".partial").join(checkpoint::FILE_NAME), b"x").unwrap();
         assert_eq!(point_status(&p), PointStatus::Interrupted);
         std::fs::write(p.join("run.json"), b"{}").unwrap();
-        assert!(matches!(point_status(&p), PointStatus::Unusable(_)));
         std::fs::write(p.join("measurement.json"), b"{}").unwrap();
+        // Results moved but not the checkpoint: the publishing was interrupted.
+        assert_eq!(point_status(&p), PointStatus::Interrupted);
+        std::fs::remove_dir_all(p.join(".partial")).unwrap();
         assert_eq!(point_status(&p), PointStatus::Finished);
+        std::fs::remove_file(p.join("measurement.json")).unwrap();
+        assert!(matches!(point_status(&p), PointStatus::Unusable(_)));
     }
 }

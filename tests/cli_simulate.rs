@@ -182,6 +182,12 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_same_heap_bit_for_bit() {
         std::fs::read(b.join("heap.dump")).unwrap(),
     );
     assert!(da == db, "resumed heap differs from the uninterrupted one");
+    // The ParaView series continues seamlessly too.
+    let pvd = |d: &Path| std::fs::read_to_string(d.join("vtk/heap.pvd")).unwrap();
+    assert_eq!(pvd(&a), pvd(&b));
+    let n = pvd(&a).matches("<DataSet").count();
+    let last = format!("vtk/heap_{:06}.vtu", n - 1);
+    assert!(std::fs::read(a.join(&last)).unwrap() == std::fs::read(b.join(&last)).unwrap());
     let o = simulate(&["--resume", s(&b)]);
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("complete"),

@@ -93,6 +93,10 @@ fn bench_step(c: &mut Criterion) {
         sim.mean_speed(),
         rayon::current_num_threads()
     );
+    if std::env::var_os("REPOSE_BENCH_SETTLE_ONLY").is_some() {
+        // fixed workload for `perf stat` comparisons on a busy machine
+        return;
+    }
     let mut g = c.benchmark_group("step");
     g.sample_size(10);
     g.throughput(Throughput::Elements(sim.particles.len() as u64));

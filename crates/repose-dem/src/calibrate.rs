@@ -108,7 +108,10 @@ impl Grid2 {
         }
         for (i, row) in z.iter().enumerate() {
             if let Some(j) = row.iter().position(|v| !v.is_finite()) {
-                return Err(CalibrateError::NotAGrid(format!("no finished point at ({}, {})", x[i], y[j])));
+                return Err(CalibrateError::NotAGrid(format!(
+                    "no finished point at ({}, {})",
+                    x[i], y[j]
+                )));
             }
         }
         Ok(Grid2 { x, y, z })
@@ -120,13 +123,17 @@ impl Grid2 {
         let (j, ty) = locate(&self.y, py);
         let z = |a: usize, b: usize| self.z[a][b];
         let (i1, j1) = ((i + 1).min(self.x.len() - 1), (j + 1).min(self.y.len() - 1));
-        (1.0 - tx) * ((1.0 - ty) * z(i, j) + ty * z(i, j1)) + tx * ((1.0 - ty) * z(i1, j) + ty * z(i1, j1))
+        (1.0 - tx) * ((1.0 - ty) * z(i, j) + ty * z(i, j1))
+            + tx * ((1.0 - ty) * z(i1, j) + ty * z(i1, j1))
     }
 
     /// Smallest and largest angle.
     pub fn range(&self) -> (f64, f64) {
         let all = self.z.iter().flatten();
-        (all.clone().copied().fold(f64::INFINITY, f64::min), all.copied().fold(f64::NEG_INFINITY, f64::max))
+        (
+            all.clone().copied().fold(f64::INFINITY, f64::min),
+            all.copied().fold(f64::NEG_INFINITY, f64::max),
+        )
     }
 }
 
@@ -135,7 +142,10 @@ fn locate(axis: &[f64], v: f64) -> (usize, f64) {
     if axis.len() < 2 {
         return (0, 0.0);
     }
-    let k = axis.windows(2).position(|w| v <= w[1]).unwrap_or(axis.len() - 2);
+    let k = axis
+        .windows(2)
+        .position(|w| v <= w[1])
+        .unwrap_or(axis.len() - 2);
     let t = ((v - axis[k]) / (axis[k + 1] - axis[k])).clamp(0.0, 1.0);
     (k, t)
 }
@@ -153,7 +163,12 @@ pub struct CalibrationLine {
 }
 
 /// Calibrates on a 2-D grid: lines at `refine` sub-steps between first-axis grid values.
-pub fn calibrate_2d(grid: &Grid2, target: f64, sd: f64, refine: usize) -> Result<Vec<CalibrationLine>, CalibrateError> {
+pub fn calibrate_2d(
+    grid: &Grid2,
+    target: f64,
+    sd: f64,
+    refine: usize,
+) -> Result<Vec<CalibrationLine>, CalibrateError> {
     let (min, max) = grid.range();
     if target < min || target > max {
         return Err(CalibrateError::OutOfRange { target, min, max });
@@ -163,19 +178,34 @@ pub fn calibrate_2d(grid: &Grid2, target: f64, sd: f64, refine: usize) -> Result
         .into_iter()
         .map(|x| {
             let zs: Vec<f64> = ys.iter().map(|&y| grid.at(x, y)).collect();
-            CalibrationLine { x, hits: crossings(&ys, &zs, target), consistent: band(&ys, &zs, target - sd, target + sd) }
+            CalibrationLine {
+                x,
+                hits: crossings(&ys, &zs, target),
+                consistent: band(&ys, &zs, target - sd, target + sd),
+            }
         })
         .collect())
 }
 
+/// A 1-D calibration: the values hitting the target and the intervals within target ± sd.
+pub type Calibration1d = (Vec<f64>, Vec<(f64, f64)>);
+
 /// Calibrates on one axis: the values hitting the target and the intervals within target ± sd.
-pub fn calibrate_1d(xs: &[f64], angles: &[f64], target: f64, sd: f64) -> Result<(Vec<f64>, Vec<(f64, f64)>), CalibrateError> {
+pub fn calibrate_1d(
+    xs: &[f64],
+    angles: &[f64],
+    target: f64,
+    sd: f64,
+) -> Result<Calibration1d, CalibrateError> {
     let min = angles.iter().copied().fold(f64::INFINITY, f64::min);
     let max = angles.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if !(min..=max).contains(&target) {
         return Err(CalibrateError::OutOfRange { target, min, max });
     }
-    Ok((crossings(xs, angles, target), band(xs, angles, target - sd, target + sd)))
+    Ok((
+        crossings(xs, angles, target),
+        band(xs, angles, target - sd, target + sd),
+    ))
 }
 
 /// The axis values with `refine` equal sub-steps in each interval.
@@ -234,10 +264,16 @@ mod tests {
                 assert_eq!(l.hits.len(), 1);
                 assert!((l.hits[0] - want).abs() < 1e-9, "{l:?}");
                 let (a, b) = l.consistent[0];
-                assert!((a - (want - 0.05).max(0.0)).abs() < 1e-9 && (b - (want + 0.05).min(1.0)).abs() < 1e-9);
+                assert!(
+                    (a - (want - 0.05).max(0.0)).abs() < 1e-9
+                        && (b - (want + 0.05).min(1.0)).abs() < 1e-9
+                );
             }
         }
-        assert!(matches!(calibrate_2d(&g, 60.0, 1.0, 4), Err(CalibrateError::OutOfRange { .. })));
+        assert!(matches!(
+            calibrate_2d(&g, 60.0, 1.0, 4),
+            Err(CalibrateError::OutOfRange { .. })
+        ));
         assert!(Grid2::from_points(&pts[1..]).is_err());
     }
 

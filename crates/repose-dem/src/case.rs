@@ -246,7 +246,7 @@ impl Default for Numerics {
     }
 }
 
-/// A kinetic-energy rest criterion: the mean kinetic energy per grain (translation + rotation)
+/// A kinetic-energy rest criterion: the mean translational kinetic energy per grain
 /// must stay below `ke` for `hold_s`, after at least `min_s`, within at most `max_s`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RestCriterion {
@@ -266,7 +266,8 @@ macro_rules! criterion_section {
         #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
         #[serde(deny_unknown_fields, default)]
         pub struct $name {
-            /// Kinetic-energy threshold per grain (translation + rotation), J. Range > 0.
+            /// Threshold of the mean translational kinetic energy per grain, J (while settling:
+            /// all grains; after the lift: the grains on the plate). Range > 0.
             pub ke: f64,
             /// Minimum duration of the phase, s. Range ≥ 0.
             pub min_s: f64,
@@ -329,6 +330,9 @@ pub struct OutputCase {
     pub vtk_interval_s: f64,
     /// Checkpoint interval, s. Default 0.1. Range ≥ 0.
     pub checkpoint_interval_s: f64,
+    /// Wall-clock seconds between plain progress lines when stderr is not a terminal (the
+    /// progress bar on a terminal updates continuously). Default 5. Range ≥ 0.
+    pub progress_interval_s: f64,
 }
 
 impl Default for OutputCase {
@@ -336,6 +340,7 @@ impl Default for OutputCase {
         OutputCase {
             vtk_interval_s: 0.05,
             checkpoint_interval_s: 0.1,
+            progress_interval_s: 5.0,
         }
     }
 }
@@ -682,6 +687,12 @@ impl Case {
             o.checkpoint_interval_s,
             o.checkpoint_interval_s >= 0.0,
             "must be ≥ 0 s (0 = off)",
+        )?;
+        v.check(
+            "output.progress_interval_s",
+            o.progress_interval_s,
+            o.progress_interval_s >= 0.0,
+            "must be ≥ 0 s",
         )?;
         Ok(())
     }

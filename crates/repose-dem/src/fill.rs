@@ -65,7 +65,8 @@ pub struct Placed {
     pub r: f64,
 }
 
-/// Uniform cell grid over the column cross-section, growing upward.
+/// Uniform cell grid over the column cross-section, growing upward. Every grain is registered in
+/// all the cells its bounding box touches, so small cells work with wide size distributions.
 struct Grid {
     cell: f64,
     origin: [f64; 2],
@@ -88,29 +89,48 @@ impl Grid {
         }
     }
 
-    fn coords(&self, x: DVec3) -> (usize, usize, usize) {
-        let ix = (((x.x - self.origin[0]) / self.cell).floor().max(0.0) as usize).min(self.nx - 1);
-        let iy = (((x.y - self.origin[1]) / self.cell).floor().max(0.0) as usize).min(self.ny - 1);
-        let iz = ((x.z - self.z0) / self.cell).floor().max(0.0) as usize;
-        (ix, iy, iz)
+    /// Index range (inclusive) of the cells covering [lo, hi] along one axis.
+    fn span(&self, lo: f64, hi: f64, origin: f64, n: usize) -> (usize, usize) {
+        let a = ((lo - origin) / self.cell).floor().max(0.0) as usize;
+        let b = ((hi - origin) / self.cell).floor().max(0.0) as usize;
+        (a.min(n - 1), b.min(n - 1))
     }
 
-    fn insert(&mut self, x: DVec3, k: u32) {
-        let (ix, iy, iz) = self.coords(x);
-        let need = (iz + 1) * self.nx * self.ny;
+    /// The (x, y, z) cell ranges touched by the box of half-width `h` around `x`.
+    fn boxed(&self, x: DVec3, h: f64) -> [(usize, usize); 3] {
+        let layers = usize::MAX / 2;
+        [
+            self.span(x.x - h, x.x + h, self.origin[0], self.nx),
+            self.span(x.y - h, x.y + h, self.origin[1], self.ny),
+            self.span(x.z - h, x.z + h, self.z0, layers),
+        ]
+    }
+
+    fn insert(&mut self, x: DVec3, r: f64, k: u32) {
+        let [(x0, x1), (y0, y1), (z0, z1)] = self.boxed(x, r);
+        let need = (z1 + 1) * self.nx * self.ny;
         if self.cells.len() < need {
             self.cells.resize_with(need, Vec::new);
         }
-        self.cells[(iz * self.ny + iy) * self.nx + ix].push(k);
+        for z in z0..=z1 {
+            for y in y0..=y1 {
+                for xx in x0..=x1 {
+                    self.cells[(z * self.ny + y) * self.nx + xx].push(k);
+                }
+            }
+        }
     }
 
     /// True when a sphere (x, r) keeps `gap` from every placed grain.
     fn is_free(&self, x: DVec3, r: f64, gap: f64, placed: &[Placed]) -> bool {
-        let (ix, iy, iz) = self.coords(x);
+        let [(x0, x1), (y0, y1), (z0, z1)] = self.boxed(x, r + gap);
         let layers = self.cells.len() / (self.nx * self.ny);
-        for z in iz.saturating_sub(1)..(iz + 2).min(layers) {
-            for y in iy.saturating_sub(1)..(iy + 2).min(self.ny) {
-                for xx in ix.saturating_sub(1)..(ix + 2).min(self.nx) {
+        for z in z0..=z1.min(layers.saturating_sub(1)) {
+            if z >= layers {
+                break;
+            }
+            for y in y0..=y1 {
+                for xx in x0..=x1 {
                     for &k in &self.cells[(z * self.ny + y) * self.nx + xx] {
                         let p = &placed[k as usize];
                         let min = p.r + r + gap;
@@ -134,14 +154,14 @@ pub fn place<R: Rng + ?Sized>(diameters: &[f64], column: &Column, rng: &mut R) -
     let mut order: Vec<usize> = (0..diameters.len()).collect();
     order.sort_by(|&a, &b| diameters[b].total_cmp(&diameters[a]));
     let r_max = 0.5 * diameters[order[0]];
-    let gap_max = column.gap * r_max;
+    let r_min = 0.5 * diameters[order[order.len() - 1]];
     let volume: f64 = diameters
         .iter()
         .map(|d| std::f64::consts::PI / 6.0 * d * d * d)
         .sum();
     let area = std::f64::consts::PI * column.radius * column.radius;
     let mut height = (volume / (column.solid_fraction * area)).max(2.0 * r_max);
-    let mut grid = Grid::new(column.radius, column.z0, 2.0 * r_max + gap_max);
+    let mut grid = Grid::new(column.radius, column.z0, (4.0 * r_min).max(0.5 * r_max));
     let mut placed: Vec<Placed> = Vec::with_capacity(diameters.len());
     const ATTEMPTS: usize = 200;
     for &i in &order {
@@ -162,7 +182,7 @@ pub fn place<R: Rng + ?Sized>(diameters: &[f64], column: &Column, rng: &mut R) -
             }
             match found {
                 Some(c) => {
-                    grid.insert(c, placed.len() as u32);
+                    grid.insert(c, r, placed.len() as u32);
                     placed.push(Placed { x: c, r });
                     break;
                 }
@@ -236,6 +256,21 @@ mod tests {
         let p = place(&d, &column(), &mut rng);
         assert_eq!(p.len(), 1500);
         assert_no_overlap_and_inside(&p, &column());
+    }
+
+    #[test]
+    fn wide_size_ratio_sieve_placement_is_non_overlapping() {
+        let psd = SizeDistribution::Sieve {
+            basis: crate::psd::Basis::Number,
+            sizes: vec![0.001, 0.002, 0.008, 0.013],
+            fractions: vec![0.8, 0.15, 0.05],
+        };
+        let col = Column { radius: 0.05, ..column() };
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let d = draw_diameters(&psd, Amount::Count(3000), &mut rng);
+        let p = place(&d, &col, &mut rng);
+        assert_eq!(p.len(), 3000);
+        assert_no_overlap_and_inside(&p, &col);
     }
 
     #[test]

@@ -92,7 +92,10 @@ pub struct Deck {
 impl Deck {
     /// The contents of the file called `name`.
     pub fn file(&self, name: &str) -> Option<&str> {
-        self.files.iter().find(|f| f.name == name).map(|f| f.contents.as_str())
+        self.files
+            .iter()
+            .find(|f| f.name == name)
+            .map(|f| f.contents.as_str())
     }
 }
 
@@ -144,18 +147,28 @@ pub struct SizeTemplate {
 
 /// The particle templates for a size distribution; uniform and sieve distributions need
 /// `discretise = Some(K)` (K ≥ 1 sizes per class), else they are refused.
-pub fn size_templates(psd: &SizeDistribution, discretise: Option<usize>) -> Result<Vec<SizeTemplate>, ExportError> {
-    let refuse = |kind: &str| ExportError::Unsupported {
+pub fn size_templates(
+    psd: &SizeDistribution,
+    discretise: Option<usize>,
+) -> Result<Vec<SizeTemplate>, ExportError> {
+    let refuse = |kind: &str| {
+        ExportError::Unsupported {
         setting: "particles.size".into(),
         message: format!(
             "kind = \"{kind}\" draws diameters continuously, but LIGGGHTS 3.8's particletemplate/sphere only has \
              `radius constant`; pass --discretise K to represent each size class by K discrete sizes \
              (equal number fractions, volume-mean size of each quantile)"
         ),
+    }
     };
     // (class edges, number fraction, mass basis?)
     let classes: Vec<(f64, f64, f64, bool)> = match psd {
-        SizeDistribution::Constant { d } => return Ok(vec![SizeTemplate { diameter: *d, number_fraction: 1.0 }]),
+        SizeDistribution::Constant { d } => {
+            return Ok(vec![SizeTemplate {
+                diameter: *d,
+                number_fraction: 1.0,
+            }])
+        }
         SizeDistribution::Uniform { d_min, d_max } => {
             if discretise.is_none() {
                 return Err(refuse("uniform"));
@@ -167,7 +180,11 @@ pub fn size_templates(psd: &SizeDistribution, discretise: Option<usize>) -> Resu
                 return Err(refuse("sieve"));
             }
             let fr = psd.number_fractions();
-            sizes.windows(2).zip(fr).map(|(w, f)| (w[0], w[1], f, *basis == Basis::Mass)).collect()
+            sizes
+                .windows(2)
+                .zip(fr)
+                .map(|(w, f)| (w[0], w[1], f, *basis == Basis::Mass))
+                .collect()
         }
     };
     let k = discretise.unwrap_or(1);
@@ -185,12 +202,22 @@ pub fn size_templates(psd: &SizeDistribution, discretise: Option<usize>) -> Resu
         for j in 0..k {
             let (u0, u1) = (j as f64 / k as f64, (j + 1) as f64 / k as f64);
             let (lo, hi) = if mass_basis {
-                (inverse_cube_quantile(a, b, u0), inverse_cube_quantile(a, b, u1))
+                (
+                    inverse_cube_quantile(a, b, u0),
+                    inverse_cube_quantile(a, b, u1),
+                )
             } else {
                 (a + (b - a) * u0, a + (b - a) * u1)
             };
-            let mean_cube = if mass_basis { mean_cube_inverse_cube(lo, hi) } else { mean_cube_uniform(lo, hi) };
-            out.push(SizeTemplate { diameter: mean_cube.cbrt(), number_fraction: f / k as f64 });
+            let mean_cube = if mass_basis {
+                mean_cube_inverse_cube(lo, hi)
+            } else {
+                mean_cube_uniform(lo, hi)
+            };
+            out.push(SizeTemplate {
+                diameter: mean_cube.cbrt(),
+                number_fraction: f / k as f64,
+            });
         }
     }
     Ok(out)
@@ -235,7 +262,9 @@ fn is_prime(n: u64) -> bool {
 
 /// The `i`-th LIGGGHTS random seed for a case seed: a prime > 10000, as LIGGGHTS requires.
 pub fn liggghts_seed(case_seed: u64, i: u64) -> u64 {
-    let mix = case_seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i.wrapping_mul(0xBF58_476D_1CE4_E5B9));
+    let mix = case_seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(i.wrapping_mul(0xBF58_476D_1CE4_E5B9));
     let mut n = 100_003 + (mix >> 11) % 90_000_000;
     while !is_prime(n) {
         n += 1;
@@ -291,7 +320,8 @@ pub fn plate_stl(radius: f64, rings: usize) -> String {
     }
     let mut s = String::from("solid plate\n");
     for mut t in tris {
-        let cross = (t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[1][1] - t[0][1]) * (t[2][0] - t[0][0]);
+        let cross =
+            (t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[1][1] - t[0][1]) * (t[2][0] - t[0][0]);
         if cross < 0.0 {
             t.swap(1, 2);
         }
@@ -312,7 +342,11 @@ pub fn tube_stl(radius: f64, z0: f64, z1: f64, segments: usize) -> String {
     let nz = ((z1 - z0) / width).ceil().max(1.0) as usize;
     let p = |i: usize, k: usize| -> [f64; 3] {
         let a = std::f64::consts::TAU * (i % n) as f64 / n as f64;
-        [rv * a.cos(), rv * a.sin(), z0 + (z1 - z0) * k as f64 / nz as f64]
+        [
+            rv * a.cos(),
+            rv * a.sin(),
+            z0 + (z1 - z0) * k as f64 / nz as f64,
+        ]
     };
     let mut s = String::from("solid cylinder\n");
     for i in 0..n {
@@ -330,7 +364,13 @@ pub fn tube_stl(radius: f64, z0: f64, z1: f64, segments: usize) -> String {
 
 /// Appends one STL facet.
 fn facet(s: &mut String, normal: [f64; 3], v: &[[f64; 3]]) {
-    let _ = writeln!(s, " facet normal {} {} {}\n  outer loop", num(normal[0]), num(normal[1]), num(normal[2]));
+    let _ = writeln!(
+        s,
+        " facet normal {} {} {}\n  outer loop",
+        num(normal[0]),
+        num(normal[1]),
+        num(normal[2])
+    );
     for p in v {
         let _ = writeln!(s, "   vertex {} {} {}", num(p[0]), num(p[1]), num(p[2]));
     }
@@ -365,7 +405,14 @@ pub fn data_file(atoms: &[DumpAtom], density: f64, sim_box: &SimBox, title: &str
         s.push_str("\nVelocities\n\n");
         for a in atoms {
             let v = a.v.unwrap_or([0.0; 3]);
-            let _ = writeln!(s, "{} {} {} {} 0 0 0", a.id, num(v[0]), num(v[1]), num(v[2]));
+            let _ = writeln!(
+                s,
+                "{} {} {} {} 0 0 0",
+                a.id,
+                num(v[0]),
+                num(v[1]),
+                num(v[2])
+            );
         }
     }
     s
@@ -409,7 +456,12 @@ fn plan(case: &Case, opts: &ExportOptions) -> Result<Plan, ExportError> {
     let r_cyl = 0.5 * case.geometry.cylinder_diameter;
     let (n, bed_top) = match &opts.packing {
         Some(p) => {
-            let top = p.dump.atoms.iter().map(|a| a.x[2] + a.radius).fold(0.0, f64::max);
+            let top = p
+                .dump
+                .atoms
+                .iter()
+                .map(|a| a.x[2] + a.radius)
+                .fold(0.0, f64::max);
             (p.dump.atoms.len(), top)
         }
         None => (particle_count(case), 0.0),
@@ -418,26 +470,47 @@ fn plan(case: &Case, opts: &ExportOptions) -> Result<Plan, ExportError> {
     let fill_top = if opts.packing.is_some() {
         bed_top + d_max
     } else {
-        0.5 * d_max + n as f64 * mean_vol / (std::f64::consts::PI * fill_r * fill_r * FILL_SOLID_FRACTION)
+        0.5 * d_max
+            + n as f64 * mean_vol / (std::f64::consts::PI * fill_r * fill_r * FILL_SOLID_FRACTION)
     };
-    let column_top = if opts.packing.is_some() { bed_top } else { fill_top };
+    let column_top = if opts.packing.is_some() {
+        bed_top
+    } else {
+        fill_top
+    };
     let tube_top = fill_top.max(case.geometry.cylinder_height);
     let half = 0.5 * case.geometry.plate_diameter + 2.0 * d_max.max(0.005);
     let zhi = match case.lift.mode {
         LiftMode::Instant => tube_top + 2.0 * d_max,
         LiftMode::Speed => 2.0 * tube_top + case.lift.clearance + 2.0 * d_max,
     };
-    let sim_box = [[-half, half], [-half, half], [case.numerics.remove_below_z, zhi]];
+    let sim_box = [
+        [-half, half],
+        [-half, half],
+        [case.numerics.remove_below_z, zhi],
+    ];
     if let Some(p) = &opts.packing {
         check_packing(p, case, &sim_box)?;
     }
     let dt = case.dt();
-    Ok(Plan { templates, n, d_max, dt, column_top, fill_top, tube_top, sim_box })
+    Ok(Plan {
+        templates,
+        n,
+        d_max,
+        dt,
+        column_top,
+        fill_top,
+        tube_top,
+        sim_box,
+    })
 }
 
 /// Refuses a packing LIGGGHTS could not start from, naming the file and the grain.
 fn check_packing(p: &Packing, case: &Case, sim_box: &SimBox) -> Result<(), ExportError> {
-    let err = |message: String| ExportError::Packing { file: p.source.clone(), message };
+    let err = |message: String| ExportError::Packing {
+        file: p.source.clone(),
+        message,
+    };
     if p.dump.atoms.is_empty() {
         return Err(err("has no grains to start from".into()));
     }
@@ -445,7 +518,10 @@ fn check_packing(p: &Packing, case: &Case, sim_box: &SimBox) -> Result<(), Expor
     let mut ids = HashSet::new();
     for a in &p.dump.atoms {
         if a.id == 0 || !ids.insert(a.id) {
-            return Err(err(format!("atom id {} is zero or repeated; LIGGGHTS needs unique ids ≥ 1", a.id)));
+            return Err(err(format!(
+                "atom id {} is zero or repeated; LIGGGHTS needs unique ids ≥ 1",
+                a.id
+            )));
         }
         if a.kind != GRAIN_TYPE {
             return Err(err(format!(
@@ -453,8 +529,16 @@ fn check_packing(p: &Packing, case: &Case, sim_box: &SimBox) -> Result<(), Expor
                 a.id, a.kind
             )));
         }
-        if !(a.radius.is_finite() && a.radius > 0.0) || a.x.iter().chain(a.v.iter().flatten()).any(|c| !c.is_finite()) {
-            return Err(err(format!("atom {} has a non-finite position, velocity or radius", a.id)));
+        if !(a.radius.is_finite() && a.radius > 0.0)
+            || a.x
+                .iter()
+                .chain(a.v.iter().flatten())
+                .any(|c| !c.is_finite())
+        {
+            return Err(err(format!(
+                "atom {} has a non-finite position, velocity or radius",
+                a.id
+            )));
         }
         let inside_box = (0..3).all(|k| a.x[k] > sim_box[k][0] && a.x[k] < sim_box[k][1]);
         let rxy = (a.x[0] * a.x[0] + a.x[1] * a.x[1]).sqrt();
@@ -494,19 +578,39 @@ fn model_settings(case: &Case) -> &'static str {
 /// The material commands: per-type moduli, per-type-pair restitution, friction, rolling values.
 pub fn material_commands(case: &Case) -> String {
     let m = &case.material;
-    let pair = |gg: f64, gw: f64| format!("peratomtypepair 2 {} {} {} {}", num(gg), num(gw), num(gw), num(gw));
+    let pair = |gg: f64, gw: f64| {
+        format!(
+            "peratomtypepair 2 {} {} {} {}",
+            num(gg),
+            num(gw),
+            num(gw),
+            num(gw)
+        )
+    };
     let mut s = String::new();
     if m.youngs_modulus < LIGGGHTS_MIN_MODULUS {
         s.push_str("# youngsModulus below 5e6 Pa: LIGGGHTS needs soft_particles yes\nsoft_particles  yes\n");
     }
-    let _ = writeln!(s, "fix m1 all property/global youngsModulus peratomtype {0} {0}", num(m.youngs_modulus));
-    let _ = writeln!(s, "fix m2 all property/global poissonsRatio peratomtype {0} {0}", num(m.poisson_ratio));
+    let _ = writeln!(
+        s,
+        "fix m1 all property/global youngsModulus peratomtype {0} {0}",
+        num(m.youngs_modulus)
+    );
+    let _ = writeln!(
+        s,
+        "fix m2 all property/global poissonsRatio peratomtype {0} {0}",
+        num(m.poisson_ratio)
+    );
     let _ = writeln!(
         s,
         "fix m3 all property/global coefficientRestitution {}",
         pair(case.contact.restitution, case.wall_restitution())
     );
-    let _ = writeln!(s, "fix m4 all property/global coefficientFriction {}", pair(case.friction.mu_s, case.wall_mu_s()));
+    let _ = writeln!(
+        s,
+        "fix m4 all property/global coefficientFriction {}",
+        pair(case.friction.mu_s, case.wall_mu_s())
+    );
     if case.contact.rolling != Rolling::None {
         let _ = writeln!(
             s,
@@ -612,7 +716,11 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
             num(b[2][1])
         );
     }
-    let _ = write!(s, "neighbor        {} bin\nneigh_modify    delay 0\n\n", num(skin));
+    let _ = write!(
+        s,
+        "neighbor        {} bin\nneigh_modify    delay 0\n\n",
+        num(skin)
+    );
     s.push_str(&material_commands(case));
     let _ = write!(
         s,
@@ -620,7 +728,11 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
          fix gravi all gravity 9.81 vector 0.0 0.0 -1.0\n\n\
          # plate (top face z = 0); the cylinder{tube}\n\
          fix plate all mesh/surface file plate.stl type {WALL_TYPE}\n",
-        tube = if lift { " is a mesh tube sharing the one mesh wall fix" } else { " is a primitive wall" },
+        tube = if lift {
+            " is a mesh tube sharing the one mesh wall fix"
+        } else {
+            " is a primitive wall"
+        },
     );
     if lift {
         let _ = write!(
@@ -631,7 +743,12 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
             model_settings(case)
         );
     } else {
-        let _ = writeln!(s, "fix walls all wall/gran {} mesh n_meshes 1 meshes plate{}", model_words(case), model_settings(case));
+        let _ = writeln!(
+            s,
+            "fix walls all wall/gran {} mesh n_meshes 1 meshes plate{}",
+            model_words(case),
+            model_settings(case)
+        );
         let _ = writeln!(
             s,
             "fix wcyl all wall/gran {} primitive type {WALL_TYPE} zcylinder {} 0. 0.{}",
@@ -658,7 +775,8 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
          fix integr all nve/sphere\n\n",
         k_rad = num(3.0 / (4.0 * std::f64::consts::PI * case.material.density)),
     );
-    let dump_fmt = "dump_modify {ID} sort id format \"%d %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g\"\n";
+    let dump_fmt =
+        "dump_modify {ID} sort id format \"%d %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g\"\n";
     if opts.packing.is_none() {
         let _ = write!(
             s,
@@ -742,11 +860,20 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
     s.push_str("run 0\nundump heap\n");
 
     let mut files = vec![
-        DeckFile { name: "in.heap".into(), contents: s },
-        DeckFile { name: "plate.stl".into(), contents: plate_stl(r_plate, 12) },
+        DeckFile {
+            name: "in.heap".into(),
+            contents: s,
+        },
+        DeckFile {
+            name: "plate.stl".into(),
+            contents: plate_stl(r_plate, 12),
+        },
     ];
     if lift {
-        files.push(DeckFile { name: "cylinder.stl".into(), contents: tube_stl(r_cyl, 0.0, plan.tube_top, 96) });
+        files.push(DeckFile {
+            name: "cylinder.stl".into(),
+            contents: tube_stl(r_cyl, 0.0, plan.tube_top, 96),
+        });
     }
     if let Some(p) = &opts.packing {
         let title = format!("packing from {}", p.source.display());
@@ -761,7 +888,10 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
 /// Writes the deck files into `dir` (created if needed). Refuses to overwrite an existing `in.heap`
 /// unless `overwrite`, so an earlier deck and its results are not destroyed by accident.
 pub fn write_deck(deck: &Deck, dir: &Path, overwrite: bool) -> Result<(), ExportError> {
-    std::fs::create_dir_all(dir).map_err(|source| ExportError::Io { path: dir.to_path_buf(), source })?;
+    std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let main = dir.join("in.heap");
     if main.exists() && !overwrite {
         return Err(ExportError::Io {
@@ -782,22 +912,47 @@ pub fn write_deck(deck: &Deck, dir: &Path, overwrite: bool) -> Result<(), Export
 /// The grains of a dump as repose particles: type k becomes material k − 1 of `materials` (so a
 /// LIGGGHTS grain of type 1 is material 0), density from that material, velocities from the dump
 /// when it has them (else zero), angular velocities zero, ids kept. The error names the atom.
-pub fn particles_from_dump(dump: &DumpData, materials: &MaterialTable) -> Result<Particles, String> {
+pub fn particles_from_dump(
+    dump: &DumpData,
+    materials: &MaterialTable,
+) -> Result<Particles, String> {
     let mut p = Particles::default();
     let mut ids = HashSet::new();
     for a in &dump.atoms {
-        let m = a.kind.checked_sub(1).filter(|&m| (m as usize) < materials.materials.len()).ok_or_else(|| {
-            format!("atom {} has type {}; types 1..={} are known", a.id, a.kind, materials.materials.len())
-        })?;
+        let m = a
+            .kind
+            .checked_sub(1)
+            .filter(|&m| (m as usize) < materials.materials.len())
+            .ok_or_else(|| {
+                format!(
+                    "atom {} has type {}; types 1..={} are known",
+                    a.id,
+                    a.kind,
+                    materials.materials.len()
+                )
+            })?;
         if !ids.insert(a.id) {
             return Err(format!("atom id {} appears twice", a.id));
         }
         let v = a.v.unwrap_or([0.0; 3]);
-        if !(a.radius.is_finite() && a.radius > 0.0) || a.x.iter().chain(v.iter()).any(|c| !c.is_finite()) {
-            return Err(format!("atom {} has a non-finite position or velocity, or a radius ≤ 0", a.id));
+        if !(a.radius.is_finite() && a.radius > 0.0)
+            || a.x.iter().chain(v.iter()).any(|c| !c.is_finite())
+        {
+            return Err(format!(
+                "atom {} has a non-finite position or velocity, or a radius ≤ 0",
+                a.id
+            ));
         }
         let density = materials.materials[m as usize].density;
-        p.push(a.id, m as u16, a.radius, density, DVec3::from_array(a.x), DVec3::from_array(v), DVec3::ZERO);
+        p.push(
+            a.id,
+            m as u16,
+            a.radius,
+            density,
+            DVec3::from_array(a.x),
+            DVec3::from_array(v),
+            DVec3::ZERO,
+        );
     }
     Ok(p)
 }
@@ -814,12 +969,17 @@ pub fn scenario_from_packing(case: Case, dump: &DumpData) -> Result<Scenario, St
     if particles.is_empty() {
         return Err("the packing has no grains".into());
     }
-    let top = (0..particles.len()).map(|k| particles.x[k].z + particles.radius[k]).fold(0.0, f64::max);
+    let top = (0..particles.len())
+        .map(|k| particles.x[k].z + particles.radius[k])
+        .fold(0.0, f64::max);
     let d_max = 2.0 * particles.radius.iter().cloned().fold(0.0, f64::max);
     let g = &case.geometry;
     let walls = vec![
         Wall {
-            shape: WallShape::Disc { center: DVec3::ZERO, radius: 0.5 * g.plate_diameter },
+            shape: WallShape::Disc {
+                center: DVec3::ZERO,
+                radius: 0.5 * g.plate_diameter,
+            },
             material: 1,
             velocity: DVec3::ZERO,
             active: true,
@@ -837,7 +997,8 @@ pub fn scenario_from_packing(case: Case, dump: &DumpData) -> Result<Scenario, St
         },
     ];
     let n = particles.len();
-    let mut sim = Sim::new(particles, walls, mats, scenario::sim_params(&case)).map_err(|e| e.to_string())?;
+    let mut sim =
+        Sim::new(particles, walls, mats, scenario::sim_params(&case)).map_err(|e| e.to_string())?;
     let phase = match case.lift.mode {
         LiftMode::Instant => {
             sim.set_wall_active(scenario::CYLINDER, false);
@@ -854,7 +1015,14 @@ pub fn scenario_from_packing(case: Case, dump: &DumpData) -> Result<Scenario, St
         phase,
         particles_initial: n,
         calm_checks: 0,
-        phases: vec![PhaseRecord { phase, start_s: 0.0, end_s: 0.0, steps: 0, wall_s: 0.0, reached_rest: false }],
+        phases: vec![PhaseRecord {
+            phase,
+            start_s: 0.0,
+            end_s: 0.0,
+            steps: 0,
+            wall_s: 0.0,
+            reached_rest: false,
+        }],
         fill: None,
         column_top_m: top,
     };
@@ -880,7 +1048,11 @@ pub struct LogSummary {
 impl LogSummary {
     /// The value of `key` on the last `REPOSE tag` line.
     pub fn get(&self, tag: &str, key: &str) -> Option<&str> {
-        self.values.iter().rev().find(|(t, k, _)| t == tag && k == key).map(|(_, _, v)| v.as_str())
+        self.values
+            .iter()
+            .rev()
+            .find(|(t, k, _)| t == tag && k == key)
+            .map(|(_, _, v)| v.as_str())
     }
 
     /// Particle-steps per second of wall time over all runs.
@@ -901,12 +1073,18 @@ pub fn parse_log(text: &str) -> LogSummary {
         if w.len() >= 2 && w[0] == "REPOSE" {
             for kv in &w[2..] {
                 if let Some((k, v)) = kv.split_once('=') {
-                    out.values.push((w[1].to_string(), k.to_string(), v.to_string()));
+                    out.values
+                        .push((w[1].to_string(), k.to_string(), v.to_string()));
                 }
             }
         } else if line.starts_with("Loop time of ") && w.len() >= 11 {
             // Loop time of T on P procs for S steps with A atoms
-            let (t, p, st, a) = (w[3].parse::<f64>(), w[5].parse::<usize>(), w[8].parse::<u64>(), w[11].parse::<f64>());
+            let (t, p, st, a) = (
+                w[3].parse::<f64>(),
+                w[5].parse::<usize>(),
+                w[8].parse::<u64>(),
+                w[11].parse::<f64>(),
+            );
             if let (Ok(t), Ok(p), Ok(st), Ok(a)) = (t, p, st, a) {
                 out.loop_seconds += t;
                 out.procs = p;
@@ -936,15 +1114,24 @@ pub fn run_deck(dir: &Path, np: usize) -> Result<LogSummary, ExportError> {
         std::process::Command::new("liggghts")
     } else {
         let mut c = std::process::Command::new("mpirun");
-        c.args(["--allow-run-as-root", "--oversubscribe", "-np", &np.to_string(), "liggghts"]);
+        c.args([
+            "--allow-run-as-root",
+            "--oversubscribe",
+            "-np",
+            &np.to_string(),
+            "liggghts",
+        ]);
         c
     };
-    cmd.args(["-in", "in.heap", "-log", "log.liggghts"]).current_dir(dir).stdin(std::process::Stdio::null());
+    cmd.args(["-in", "in.heap", "-log", "log.liggghts"])
+        .current_dir(dir)
+        .stdin(std::process::Stdio::null());
     let out = cmd.output().map_err(|e| ExportError::Run {
         dir: dir.to_path_buf(),
         message: format!("cannot start LIGGGHTS ({e}); install it with `apt-get install -y liggghts openmpi-bin`"),
     })?;
-    let text = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     let path = dir.join("liggghts.out");
     std::fs::write(&path, &text).map_err(|source| ExportError::Io { path, source })?;
     let failed = !out.status.success() || text.lines().any(|l| l.starts_with("ERROR"));
@@ -953,7 +1140,11 @@ pub fn run_deck(dir: &Path, np: usize) -> Result<LogSummary, ExportError> {
         let tail: Vec<&str> = tail.into_iter().rev().collect();
         return Err(ExportError::Run {
             dir: dir.to_path_buf(),
-            message: format!("exit status {}; last lines:\n{}", out.status, tail.join("\n")),
+            message: format!(
+                "exit status {}; last lines:\n{}",
+                out.status,
+                tail.join("\n")
+            ),
         });
     }
     Ok(parse_log(&text))
@@ -994,14 +1185,21 @@ mod tests {
         assert_eq!(v.len() / 3, 6 * 12 * 12);
         let mut area = 0.0;
         for t in v.chunks(3) {
-            let a = 0.5 * ((t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[1][1] - t[0][1]) * (t[2][0] - t[0][0]));
+            let a = 0.5
+                * ((t[1][0] - t[0][0]) * (t[2][1] - t[0][1])
+                    - (t[1][1] - t[0][1]) * (t[2][0] - t[0][0]));
             assert!(a > 0.0);
             area += a;
-            assert!(t.iter().all(|p| p[2] == 0.0 && (p[0].hypot(p[1]) <= 0.06 + 1e-12)));
+            assert!(t
+                .iter()
+                .all(|p| p[2] == 0.0 && (p[0].hypot(p[1]) <= 0.06 + 1e-12)));
         }
         // the 72-gon inscribed in the circle: area = ½ n r² sin(2π/n)
         let poly = 0.5 * 72.0 * 0.06f64.powi(2) * (std::f64::consts::TAU / 72.0).sin();
-        assert!((area - poly).abs() < 1e-12 * poly.max(1.0) + 1e-15, "{area} vs {poly}");
+        assert!(
+            (area - poly).abs() < 1e-12 * poly.max(1.0) + 1e-15,
+            "{area} vs {poly}"
+        );
     }
 
     #[test]
@@ -1029,11 +1227,19 @@ mod tests {
     #[test]
     fn continuous_sizes_are_refused_unless_discretised() {
         let c = case("[particles.size]\nkind = \"uniform\"\nd_min = 0.003\nd_max = 0.005\n");
-        let e = size_templates(&c.particles.size, None).unwrap_err().to_string();
-        assert!(e.contains("particles.size") && e.contains("--discretise"), "{e}");
+        let e = size_templates(&c.particles.size, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("particles.size") && e.contains("--discretise"),
+            "{e}"
+        );
         let t = size_templates(&c.particles.size, Some(4)).unwrap();
         assert_eq!(t.len(), 4);
-        let mean_cube: f64 = t.iter().map(|t| t.number_fraction * t.diameter.powi(3)).sum();
+        let mean_cube: f64 = t
+            .iter()
+            .map(|t| t.number_fraction * t.diameter.powi(3))
+            .sum();
         assert!((mean_cube / c.particles.size.mean_cube() - 1.0).abs() < 1e-12);
         assert!(t.windows(2).all(|w| w[1].diameter > w[0].diameter));
         assert!(t.iter().all(|t| (0.003..=0.005).contains(&t.diameter)));
@@ -1050,11 +1256,21 @@ mod tests {
         assert_eq!(t.len(), 9);
         let total: f64 = t.iter().map(|t| t.number_fraction).sum();
         assert!((total - 1.0).abs() < 1e-12);
-        let mean_cube: f64 = t.iter().map(|t| t.number_fraction * t.diameter.powi(3)).sum();
-        assert!((mean_cube / psd.mean_cube() - 1.0).abs() < 1e-9, "{mean_cube} vs {}", psd.mean_cube());
+        let mean_cube: f64 = t
+            .iter()
+            .map(|t| t.number_fraction * t.diameter.powi(3))
+            .sum();
+        assert!(
+            (mean_cube / psd.mean_cube() - 1.0).abs() < 1e-9,
+            "{mean_cube} vs {}",
+            psd.mean_cube()
+        );
         // mass fractions of the classes are kept
         let class_mass = |lo: f64, hi: f64| -> f64 {
-            t.iter().filter(|t| t.diameter > lo && t.diameter < hi).map(|t| t.number_fraction * t.diameter.powi(3)).sum::<f64>()
+            t.iter()
+                .filter(|t| t.diameter > lo && t.diameter < hi)
+                .map(|t| t.number_fraction * t.diameter.powi(3))
+                .sum::<f64>()
                 / mean_cube
         };
         assert!((class_mass(0.001, 0.002) - 0.2).abs() < 1e-9);
@@ -1067,7 +1283,9 @@ mod tests {
         let deck = export_deck(&c, &ExportOptions::default()).unwrap();
         let d = deck.file("in.heap").unwrap();
         assert!(d.contains("pair_style gran model hertz tangential history rolling_friction epsd limitForce on\n"), "{d}");
-        assert!(d.contains("coefficientRollingViscousDamping peratomtypepair 2 2.5e-1 2.5e-1 2.5e-1 2.5e-1"));
+        assert!(d.contains(
+            "coefficientRollingViscousDamping peratomtypepair 2 2.5e-1 2.5e-1 2.5e-1 2.5e-1"
+        ));
         assert!(d.contains("coefficientFriction peratomtypepair 2 6e-1 4e-1 4e-1 4e-1"));
         assert!(d.contains("youngsModulus peratomtype 5e6 5e6"));
         assert!(!d.contains("soft_particles"));
@@ -1075,11 +1293,15 @@ mod tests {
         assert!(d.contains("dump heap onplate custom 1 heap.dump id type x y z vx vy vz radius"));
         assert!(deck.file("cylinder.stl").is_none());
         let none = case("[contact]\nrolling = \"none\"\n");
-        let d = export_deck(&none, &ExportOptions::default()).unwrap().files[0].contents.clone();
+        let d = export_deck(&none, &ExportOptions::default()).unwrap().files[0]
+            .contents
+            .clone();
         assert!(d.contains("pair_style gran model hertz tangential history\n"));
         assert!(!d.contains("coefficientRollingFriction"));
         let soft = case("[material]\nyoungs_modulus = 1e6\n");
-        let d = export_deck(&soft, &ExportOptions::default()).unwrap().files[0].contents.clone();
+        let d = export_deck(&soft, &ExportOptions::default()).unwrap().files[0]
+            .contents
+            .clone();
         assert!(d.contains("soft_particles  yes"));
     }
 
@@ -1097,7 +1319,10 @@ mod tests {
     #[test]
     fn deck_is_deterministic_and_depends_on_the_seed() {
         let a = export_deck(&case(""), &ExportOptions::default()).unwrap();
-        assert_eq!(a, export_deck(&case(""), &ExportOptions::default()).unwrap());
+        assert_eq!(
+            a,
+            export_deck(&case(""), &ExportOptions::default()).unwrap()
+        );
         let b = export_deck(&case("[numerics]\nseed = 9\n"), &ExportOptions::default()).unwrap();
         assert_ne!(a.files[0], b.files[0]);
     }
@@ -1105,14 +1330,26 @@ mod tests {
     #[test]
     fn packing_outside_the_cylinder_is_refused_with_the_file_name() {
         let c = case("");
-        let atom = |id, x: f64| DumpAtom { id, kind: 1, x: [x, 0.0, 0.01], v: None, radius: 0.002 };
+        let atom = |id, x: f64| DumpAtom {
+            id,
+            kind: 1,
+            x: [x, 0.0, 0.01],
+            v: None,
+            radius: 0.002,
+        };
         let dump = DumpData {
             timestep: 0,
             box_bounds: [[-0.1, 0.1], [-0.1, 0.1], [0.0, 0.2]],
             columns: vec![],
             atoms: vec![atom(1, 0.0), atom(2, 0.049)],
         };
-        let opts = ExportOptions { discretise: None, packing: Some(Packing { dump, source: "bed.dump".into() }) };
+        let opts = ExportOptions {
+            discretise: None,
+            packing: Some(Packing {
+                dump,
+                source: "bed.dump".into(),
+            }),
+        };
         let e = export_deck(&c, &opts).unwrap_err().to_string();
         assert!(e.starts_with("bed.dump:") && e.contains("atom 2"), "{e}");
     }
@@ -1121,18 +1358,47 @@ mod tests {
     fn packing_becomes_a_data_file() {
         let c = case("");
         let atoms = vec![
-            DumpAtom { id: 4, kind: 1, x: [0.01, -0.02, 0.002], v: Some([0.0, 0.0, -0.1]), radius: 0.002 },
-            DumpAtom { id: 9, kind: 1, x: [-0.013, 0.0, 0.006], v: None, radius: 0.002 },
+            DumpAtom {
+                id: 4,
+                kind: 1,
+                x: [0.01, -0.02, 0.002],
+                v: Some([0.0, 0.0, -0.1]),
+                radius: 0.002,
+            },
+            DumpAtom {
+                id: 9,
+                kind: 1,
+                x: [-0.013, 0.0, 0.006],
+                v: None,
+                radius: 0.002,
+            },
         ];
-        let dump = DumpData { timestep: 0, box_bounds: [[0.0; 2]; 3], columns: vec![], atoms };
-        let opts = ExportOptions { discretise: None, packing: Some(Packing { dump, source: "bed.dump".into() }) };
+        let dump = DumpData {
+            timestep: 0,
+            box_bounds: [[0.0; 2]; 3],
+            columns: vec![],
+            atoms,
+        };
+        let opts = ExportOptions {
+            discretise: None,
+            packing: Some(Packing {
+                dump,
+                source: "bed.dump".into(),
+            }),
+        };
         let deck = export_deck(&c, &opts).unwrap();
         let d = deck.file("in.heap").unwrap();
         assert!(d.contains("read_data       packing.data") && !d.contains("insert/pack"));
         let data = deck.file("packing.data").unwrap();
         assert!(data.contains("2 atoms\n2 atom types"));
-        assert!(data.contains("\n4 1 4e-3 2.12e3 1e-2 -2e-2 2e-3\n"), "{data}");
-        assert!(data.contains("Velocities\n\n4 0e0 0e0 -1e-1 0 0 0\n9 0e0 0e0 0e0 0 0 0\n"), "{data}");
+        assert!(
+            data.contains("\n4 1 4e-3 2.12e3 1e-2 -2e-2 2e-3\n"),
+            "{data}"
+        );
+        assert!(
+            data.contains("Velocities\n\n4 0e0 0e0 -1e-1 0 0 0\n9 0e0 0e0 0e0 0 0 0\n"),
+            "{data}"
+        );
     }
 
     #[test]

@@ -134,7 +134,7 @@ pub struct HeapReport {
     pub heap_height_mm: f64,
     /// Mean grain speed on the plate at the end, m/s.
     pub mean_speed_m_s: f64,
-    /// Kinetic energy per grain at the end, J.
+    /// Translational kinetic energy per grain on the plate at the end, J.
     pub ke_per_particle_j: f64,
 }
 
@@ -331,14 +331,28 @@ impl Scenario {
         ((self.case.numerics.check_interval_s / self.sim.params.dt).round() as u64).max(1)
     }
 
-    /// Kinetic energy (translation + rotation) per grain, J (0 without grains).
+    /// Translational kinetic energy per grain, J (as LIGGGHTS `compute ke`: spin about a contact
+    /// normal is not resisted by the rolling models and would hold up the criterion forever), of
+    /// the grains the current phase's
+    /// rest criterion looks at: all grains while settling and lifting; the grains on the plate
+    /// (the heap) from the run to rest on, so that grains falling past the rim do not hold it up.
+    /// 0 without such grains.
     pub fn ke_per_particle(&self) -> f64 {
-        let n = self.sim.particles.len();
-        if n == 0 {
-            return 0.0;
+        let p = &self.sim.particles;
+        let heap_only = matches!(self.phase, Phase::RunToRest | Phase::Done);
+        let (mut sum, mut n) = (0.0, 0usize);
+        for k in 0..p.len() {
+            if heap_only && !self.on_plate(k) {
+                continue;
+            }
+            sum += 0.5 * p.mass[k] * p.v[k].length_squared();
+            n += 1;
         }
-        let (t, r) = self.sim.kinetic_energy();
-        (t + r) / n as f64
+        if n == 0 {
+            0.0
+        } else {
+            sum / n as f64
+        }
     }
 
     /// Upper bound of the simulated time at which the test ends, s (for an ETA).
@@ -538,6 +552,16 @@ impl Scenario {
             mean_speed_m_s: mean_speed,
             ke_per_particle_j: self.ke_per_particle(),
         }
+    }
+
+    /// The grains on the plate as (centre, radius), in particle order (for rendering the heap
+    /// during or after the run).
+    pub fn heap_spheres(&self) -> Vec<(DVec3, f64)> {
+        let p = &self.sim.particles;
+        (0..p.len())
+            .filter(|&k| self.on_plate(k))
+            .map(|k| (p.x[k], p.radius[k]))
+            .collect()
     }
 
     /// The grains on the plate as dump atoms (type = material + 1), sorted by id.

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::contact::{friction_torque, hertz_energy, hertz_mindlin, ContactHistory, ContactInput};
 use crate::error::SimError;
-use crate::integrator::{drift, kick, MIN_LEN};
+use crate::integrator::kick_drift;
 use crate::material::{ContactModel, MaterialTable, PairCoeff, RollingModel};
 use crate::neighbor::{cell_starts, half_list, spatial_order, Grid, Incidence};
 use crate::particles::Particles;
@@ -119,8 +119,6 @@ const PAIR_CHUNK: usize = 2048;
 /// Read-only view of what the force kernels need.
 struct Ctx<'a> {
     x: &'a [DVec3],
-    v: &'a [DVec3],
-    omega: &'a [DVec3],
     radius: &'a [f64],
     mass: &'a [f64],
     inertia: &'a [f64],
@@ -134,7 +132,14 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// Forces of pair (i, j); resets the history when apart.
     #[inline(always)]
-    fn pair(&self, i: usize, j: usize, h: &mut ContactHistory) -> PairForce {
+    fn pair(
+        &self,
+        v: &[DVec3],
+        omega: &[DVec3],
+        i: usize,
+        j: usize,
+        h: &mut ContactHistory,
+    ) -> PairForce {
         let d = self.x[i] - self.x[j];
         let (ri, rj) = (self.radius[i], self.radius[j]);
         let rs = ri + rj;
@@ -148,8 +153,8 @@ impl Ctx<'_> {
         let dist = dist2.sqrt();
         let n = d / dist;
         let delta = rs - dist;
-        let (wi, wj) = (self.omega[i], self.omega[j]);
-        let v_rel = self.v[i] - self.v[j] - (ri * wi + rj * wj).cross(n);
+        let (wi, wj) = (omega[i], omega[j]);
+        let v_rel = v[i] - v[j] - (ri * wi + rj * wj).cross(n);
         let c = &self.coeffs[self.material[i] as usize * self.n_mat + self.material[j] as usize];
         let (mi, mj) = (self.mass[i], self.mass[j]);
         let r_eff = ri * rj / rs;
@@ -191,9 +196,17 @@ impl Ctx<'_> {
         }
     }
 
-    /// Force and torque of wall `w` on particle `p`; resets the history when apart.
+    /// Force and torque of wall `w` on particle `p` (velocity `vp`, spin `om`); resets the
+    /// history when apart.
     #[inline]
-    fn wall(&self, p: usize, w: &Wall, h: &mut ContactHistory) -> (DVec3, DVec3) {
+    fn wall(
+        &self,
+        p: usize,
+        vp: DVec3,
+        om: DVec3,
+        w: &Wall,
+        h: &mut ContactHistory,
+    ) -> (DVec3, DVec3) {
         let r = self.radius[p];
         let Some((n, delta)) = w.shape.contact(self.x[p], r) else {
             if h.touching {
@@ -201,8 +214,7 @@ impl Ctx<'_> {
             }
             return (DVec3::ZERO, DVec3::ZERO);
         };
-        let om = self.omega[p];
-        let v_rel = self.v[p] - w.velocity - (r * om).cross(n);
+        let v_rel = vp - w.velocity - (r * om).cross(n);
         let c = &self.coeffs[w.material as usize * self.n_mat + self.material[p] as usize];
         let m_p = self.mass[p];
         let inp = ContactInput {
@@ -296,7 +308,7 @@ impl Sim {
             scratch: Scratch::default(),
         };
         sim.rebuild(false);
-        sim.compute_forces(0.0);
+        sim.compute_forces(0.0, None);
         Ok(sim)
     }
 
@@ -373,8 +385,10 @@ impl Sim {
     }
 
     /// Evaluate all forces and torques at the current state into `particles.force/torque`,
-    /// advancing contact histories by `dt` (0 for the initial evaluation).
-    fn compute_forces(&mut self, dt: f64) {
+    /// advancing contact histories by `dt` (0 for the initial evaluation). With `kick = Some(h)`
+    /// the closing half kick (v += F/m·h, ω += T/I·h) is fused in, and the index of the first
+    /// particle that is non-finite or faster than `max_speed` afterwards is returned.
+    fn compute_forces(&mut self, dt: f64, kick: Option<f64>) -> Option<usize> {
         let stride = self.stride();
         let Particles {
             x,
@@ -390,8 +404,6 @@ impl Sim {
         } = &mut self.particles;
         let ctx = Ctx {
             x,
-            v,
-            omega,
             radius,
             mass,
             inertia,
@@ -402,29 +414,35 @@ impl Sim {
             dt,
         };
         let pairs = &self.pairs;
-        self.scratch
-            .out
-            .par_chunks_mut(PAIR_CHUNK)
-            .zip(self.pair_hist.par_chunks_mut(PAIR_CHUNK))
-            .enumerate()
-            .for_each(|(c, (out, hist))| {
-                let base = c * PAIR_CHUNK;
-                for (k, (o, h)) in out.iter_mut().zip(hist.iter_mut()).enumerate() {
-                    let [i, j] = pairs[base + k];
-                    *o = ctx.pair(i as usize, j as usize, h);
-                }
-            });
+        {
+            let (v, omega): (&[DVec3], &[DVec3]) = (v, omega);
+            self.scratch
+                .out
+                .par_chunks_mut(PAIR_CHUNK)
+                .zip(self.pair_hist.par_chunks_mut(PAIR_CHUNK))
+                .enumerate()
+                .for_each(|(c, (out, hist))| {
+                    let base = c * PAIR_CHUNK;
+                    for (k, (o, h)) in out.iter_mut().zip(hist.iter_mut()).enumerate() {
+                        let [i, j] = pairs[base + k];
+                        *o = ctx.pair(v, omega, i as usize, j as usize, h);
+                    }
+                });
+        }
         let out = &self.scratch.out;
         let inc = &self.scratch.inc;
         let walls = &self.walls;
         let g = self.params.gravity;
+        let vmax2 = self.params.max_speed * self.params.max_speed;
         force
             .par_iter_mut()
             .zip(torque.par_iter_mut())
+            .zip(v.par_iter_mut())
+            .zip(omega.par_iter_mut())
             .zip(self.wall_hist.par_chunks_mut(stride))
             .enumerate()
             .with_min_len(256)
-            .for_each(|(p, ((f_out, t_out), wh))| {
+            .filter_map(|(p, ((((f_out, t_out), vp), wp), wh))| {
                 let mut f = g * ctx.mass[p];
                 let mut t = DVec3::ZERO;
                 for &e in &inc.entries[inc.start[p] as usize..inc.start[p + 1] as usize] {
@@ -439,19 +457,28 @@ impl Sim {
                 }
                 for (w, h) in walls.iter().zip(wh.iter_mut()) {
                     if w.active {
-                        let (fw, tw) = ctx.wall(p, w, h);
+                        let (fw, tw) = ctx.wall(p, *vp, *wp, w, h);
                         f += fw;
                         t += tw;
                     }
                 }
                 *f_out = f;
                 *t_out = t;
-            });
+                let h = kick?;
+                *vp += f * (h / ctx.mass[p]);
+                *wp += t * (h / ctx.inertia[p]);
+                let ok = ctx.x[p].is_finite()
+                    && vp.is_finite()
+                    && wp.is_finite()
+                    && vp.length_squared() <= vmax2;
+                (!ok).then_some(p)
+            })
+            .min()
     }
 
-    /// One velocity-Verlet step (SPEC §3): half kick, drift (walls move too), neighbour rebuild if
-    /// a particle moved more than skin/2 or one fell below `remove_below_z` (it is removed), forces,
-    /// half kick, blow-up check.
+    /// One velocity-Verlet step (SPEC §3): half kick and drift (walls move too), neighbour rebuild
+    /// if a particle moved more than skin/2 or one fell below `remove_below_z` (it is removed),
+    /// forces, half kick, blow-up check.
     pub fn step(&mut self) -> Result<(), SimError> {
         let n = self.particles.len();
         if self.x_ref.len() != n || self.wall_hist.len() != n * self.stride() {
@@ -462,19 +489,21 @@ impl Sim {
         }
         let dt = self.params.dt;
         let h = 0.5 * dt;
-        {
-            let p = &mut self.particles;
-            kick(
-                &mut p.v,
-                &mut p.omega,
-                &p.force,
-                &p.torque,
-                &p.mass,
-                &p.inertia,
-                h,
-            );
-        }
-        let max_d2 = drift(&mut self.particles.x, &self.particles.v, &self.x_ref, dt);
+        let z_remove = self.params.remove_below_z.unwrap_or(f64::NEG_INFINITY);
+        let p = &mut self.particles;
+        let (max_d2, fell) = kick_drift(
+            &mut p.x,
+            &mut p.v,
+            &mut p.omega,
+            &p.force,
+            &p.torque,
+            &p.mass,
+            &p.inertia,
+            &self.x_ref,
+            h,
+            dt,
+            z_remove,
+        );
         for w in &mut self.walls {
             if w.velocity != DVec3::ZERO {
                 w.shape.translate(w.velocity * dt);
@@ -482,33 +511,14 @@ impl Sim {
         }
         self.step_count += 1;
         self.time += dt;
-        let fell = match self.params.remove_below_z {
-            Some(z) => self
-                .particles
-                .x
-                .par_iter()
-                .with_min_len(MIN_LEN)
-                .any(|x| x.z < z),
-            None => false,
-        };
         let half_skin = 0.5 * self.params.skin;
         if fell || max_d2 > half_skin * half_skin {
             self.rebuild(fell);
         }
-        self.compute_forces(dt);
-        {
-            let p = &mut self.particles;
-            kick(
-                &mut p.v,
-                &mut p.omega,
-                &p.force,
-                &p.torque,
-                &p.mass,
-                &p.inertia,
-                h,
-            );
+        match self.compute_forces(dt, Some(h)) {
+            None => Ok(()),
+            Some(k) => Err(self.blowup(k)),
         }
-        self.check_blowup()
     }
 
     /// Re-validate and rebuild everything derived after particles or walls were added or removed
@@ -538,7 +548,7 @@ impl Sim {
             self.wall_hist = vec![ContactHistory::default(); n * self.stride()];
         }
         self.rebuild(false);
-        self.compute_forces(0.0);
+        self.compute_forces(0.0, None);
         Ok(())
     }
 
@@ -550,36 +560,24 @@ impl Sim {
         Ok(())
     }
 
-    fn check_blowup(&self) -> Result<(), SimError> {
+    /// The error for particle index `k` that failed the blow-up check.
+    fn blowup(&self, k: usize) -> SimError {
         let p = &self.particles;
-        let vmax2 = self.params.max_speed * self.params.max_speed;
-        let bad = (0..p.len())
-            .into_par_iter()
-            .with_min_len(MIN_LEN)
-            .find_first(|&k| {
-                !(p.x[k].is_finite() && p.v[k].is_finite() && p.omega[k].is_finite())
-                    || p.v[k].length_squared() > vmax2
-            });
-        match bad {
-            None => Ok(()),
-            Some(k) => {
-                let what = if !p.x[k].is_finite() {
-                    "has a non-finite position".to_string()
-                } else if !(p.v[k].is_finite() && p.omega[k].is_finite()) {
-                    "has a non-finite velocity or spin".to_string()
-                } else {
-                    format!(
-                        "has speed {:.3} m/s, above the bound max_speed = {} m/s (time step too large or overlaps too deep?)",
-                        p.v[k].length(),
-                        self.params.max_speed
-                    )
-                };
-                Err(SimError::BlewUp {
-                    step: self.step_count,
-                    id: p.id[k],
-                    what,
-                })
-            }
+        let what = if !p.x[k].is_finite() {
+            "has a non-finite position".to_string()
+        } else if !(p.v[k].is_finite() && p.omega[k].is_finite()) {
+            "has a non-finite velocity or spin".to_string()
+        } else {
+            format!(
+                "has speed {:.3} m/s, above the bound max_speed = {} m/s (time step too large or overlaps too deep?)",
+                p.v[k].length(),
+                self.params.max_speed
+            )
+        };
+        SimError::BlewUp {
+            step: self.step_count,
+            id: p.id[k],
+            what,
         }
     }
 

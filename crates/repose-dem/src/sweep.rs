@@ -28,7 +28,11 @@ pub struct Axis {
 impl Axis {
     /// The axis label used in tables and file names (the keys' short names joined by `=`).
     pub fn label(&self) -> String {
-        self.keys.iter().map(|k| short_name(k)).collect::<Vec<_>>().join("=")
+        self.keys
+            .iter()
+            .map(|k| short_name(k))
+            .collect::<Vec<_>>()
+            .join("=")
     }
 }
 
@@ -50,16 +54,25 @@ pub fn short_name(key: &str) -> &str {
 
 /// Parses one `--grid` argument.
 pub fn parse_axis(arg: &str) -> Result<Axis, GridError> {
-    let err = |message: String| GridError { arg: arg.to_string(), message };
-    let (keys, spec) = arg
-        .split_once('=')
-        .ok_or_else(|| err("expected KEY=START:STOP:STEP or KEY=V1,V2,... (e.g. mu_s=0.1:1.0:0.1)".into()))?;
+    let err = |message: String| GridError {
+        arg: arg.to_string(),
+        message,
+    };
+    let (keys, spec) = arg.split_once('=').ok_or_else(|| {
+        err("expected KEY=START:STOP:STEP or KEY=V1,V2,... (e.g. mu_s=0.1:1.0:0.1)".into())
+    })?;
     let keys: Vec<String> = keys.split(',').map(|k| resolve_alias(k.trim())).collect();
-    if keys.iter().any(|k| k.is_empty() || k.split('.').any(str::is_empty)) {
+    if keys
+        .iter()
+        .any(|k| k.is_empty() || k.split('.').any(str::is_empty))
+    {
         return Err(err("empty key".into()));
     }
     let number = |s: &str| -> Result<f64, GridError> {
-        let v: f64 = s.trim().parse().map_err(|_| err(format!("`{}` is not a number", s.trim())))?;
+        let v: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| err(format!("`{}` is not a number", s.trim())))?;
         if v.is_finite() {
             Ok(v)
         } else {
@@ -69,7 +82,9 @@ pub fn parse_axis(arg: &str) -> Result<Axis, GridError> {
     let values = if spec.contains(':') {
         let parts: Vec<&str> = spec.split(':').collect();
         if parts.len() != 3 {
-            return Err(err(format!("`{spec}`: a range is START:STOP:STEP (three numbers)")));
+            return Err(err(format!(
+                "`{spec}`: a range is START:STOP:STEP (three numbers)"
+            )));
         }
         let (start, stop, step) = (number(parts[0])?, number(parts[1])?, number(parts[2])?);
         if step <= 0.0 {
@@ -80,7 +95,9 @@ pub fn parse_axis(arg: &str) -> Result<Axis, GridError> {
         }
         let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
         if n > 10_000 {
-            return Err(err(format!("{n} values: too many (at most 10000 per axis)")));
+            return Err(err(format!(
+                "{n} values: too many (at most 10000 per axis)"
+            )));
         }
         // Values are computed from the index (no accumulated round-off) and rounded to 12 digits
         // so that 0.1:1.0:0.1 gives 0.3, not 0.30000000000000004.
@@ -159,11 +176,21 @@ pub struct Shard {
 impl std::str::FromStr for Shard {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let (i, n) = s.split_once('/').ok_or_else(|| format!("--shard {s}: expected I/N, e.g. 0/4"))?;
-        let i: usize = i.trim().parse().map_err(|_| format!("--shard {s}: `{i}` is not a whole number"))?;
-        let n: usize = n.trim().parse().map_err(|_| format!("--shard {s}: `{n}` is not a whole number"))?;
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("--shard {s}: expected I/N, e.g. 0/4"))?;
+        let i: usize = i
+            .trim()
+            .parse()
+            .map_err(|_| format!("--shard {s}: `{i}` is not a whole number"))?;
+        let n: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("--shard {s}: `{n}` is not a whole number"))?;
         if n == 0 || i >= n {
-            return Err(format!("--shard {s}: need 0 <= I < N (shards count from 0)"));
+            return Err(format!(
+                "--shard {s}: need 0 <= I < N (shards count from 0)"
+            ));
         }
         Ok(Shard { i, n })
     }
@@ -219,7 +246,13 @@ pub fn write_csv(axes: &[Axis], rows: &[Row]) -> String {
         let _ = writeln!(
             s,
             ",{:.4},{:.4},{:.4},{:.4},{:.3},{},{:.1}",
-            r.regression.0, r.regression.1, r.triangle.0, r.triangle.1, r.height_mm, r.particles_on_plate, r.wall_s
+            r.regression.0,
+            r.regression.1,
+            r.triangle.0,
+            r.triangle.1,
+            r.height_mm,
+            r.particles_on_plate,
+            r.wall_s
         );
     }
     s
@@ -228,29 +261,51 @@ pub fn write_csv(axes: &[Axis], rows: &[Row]) -> String {
 /// Reads a `sweep.csv` back: the axis labels and the rows. Errors name the line.
 pub fn read_csv(text: &str) -> Result<(Vec<String>, Vec<Row>), String> {
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header: Vec<&str> = lines.next().ok_or("empty file")?.split(',').map(str::trim).collect();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or("empty file")?
+        .split(',')
+        .map(str::trim)
+        .collect();
     let fixed = 7;
-    if header.len() < fixed + 2 || header[0] != "index" || header[header.len() - fixed] != "regression_deg" {
-        return Err("line 1: not a repose sweep.csv header (index,<axes...>,regression_deg,...)".into());
+    if header.len() < fixed + 2
+        || header[0] != "index"
+        || header[header.len() - fixed] != "regression_deg"
+    {
+        return Err(
+            "line 1: not a repose sweep.csv header (index,<axes...>,regression_deg,...)".into(),
+        );
     }
     let n_axes = header.len() - 1 - fixed;
-    let labels = header[1..1 + n_axes].iter().map(|s| s.to_string()).collect();
+    let labels = header[1..1 + n_axes]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     let mut rows = Vec::new();
     for (k, line) in lines.enumerate() {
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         let lno = k + 2;
         if f.len() != header.len() {
-            return Err(format!("line {lno}: {} fields, expected {}", f.len(), header.len()));
+            return Err(format!(
+                "line {lno}: {} fields, expected {}",
+                f.len(),
+                header.len()
+            ));
         }
         let num = |i: usize| -> Result<f64, String> {
             match f[i].parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(format!("line {lno}: `{}` (column {}) is not a finite number", f[i], header[i])),
+                _ => Err(format!(
+                    "line {lno}: `{}` (column {}) is not a finite number",
+                    f[i], header[i]
+                )),
             }
         };
         let values = (1..=n_axes).map(num).collect::<Result<Vec<_>, _>>()?;
         let b = 1 + n_axes;
-        let index: usize = f[0].parse().map_err(|_| format!("line {lno}: bad index `{}`", f[0]))?;
+        let index: usize = f[0]
+            .parse()
+            .map_err(|_| format!("line {lno}: bad index `{}`", f[0]))?;
         if rows.iter().any(|r: &Row| r.index == index) {
             return Err(format!("line {lno}: grid point {index} appears twice"));
         }
@@ -290,7 +345,14 @@ mod tests {
 
     #[test]
     fn typos_are_clear_errors() {
-        for bad in ["mu_s0.1:1.0:0.1", "mu_s=0.1:1.0", "mu_s=0.1:1.o:0.1", "mu_s=1:0.1:0.1", "mu_s=0:1:0", "=1,2"] {
+        for bad in [
+            "mu_s0.1:1.0:0.1",
+            "mu_s=0.1:1.0",
+            "mu_s=0.1:1.o:0.1",
+            "mu_s=1:0.1:0.1",
+            "mu_s=0:1:0",
+            "=1,2",
+        ] {
             let e = parse_axis(bad).unwrap_err();
             assert!(e.to_string().starts_with(&format!("--grid {bad}:")), "{e}");
         }
@@ -298,12 +360,18 @@ mod tests {
 
     #[test]
     fn points_are_row_major_and_shards_partition_them() {
-        let axes = vec![parse_axis("mu_s=0.1,0.2").unwrap(), parse_axis("mu_r=1,2,3").unwrap()];
+        let axes = vec![
+            parse_axis("mu_s=0.1,0.2").unwrap(),
+            parse_axis("mu_r=1,2,3").unwrap(),
+        ];
         let p = points(&axes);
         assert_eq!(p.len(), 6);
         assert_eq!(p[1].values, vec![0.1, 2.0]);
         assert_eq!(p[3].values, vec![0.2, 1.0]);
-        assert_eq!(p[3].overrides(&axes), vec!["friction.mu_s=0.2", "friction.mu_r=1"]);
+        assert_eq!(
+            p[3].overrides(&axes),
+            vec!["friction.mu_s=0.2", "friction.mu_r=1"]
+        );
         assert_eq!(p[3].dir_name(&axes), "p0003_mu_s=0.2_mu_r=1");
         let shards: Vec<Shard> = (0..4).map(|i| format!("{i}/4").parse().unwrap()).collect();
         for q in &p {
@@ -317,8 +385,24 @@ mod tests {
     fn csv_round_trip() {
         let axes = vec![parse_axis("mu_s=0.1,0.2").unwrap()];
         let rows = vec![
-            Row { index: 1, values: vec![0.2], regression: (35.5, 0.5), triangle: (30.25, 0.75), height_mm: 40.0, particles_on_plate: 9000, wall_s: 12.0 },
-            Row { index: 0, values: vec![0.1], regression: (25.5, 0.5), triangle: (20.25, 0.75), height_mm: 30.0, particles_on_plate: 8000, wall_s: 11.0 },
+            Row {
+                index: 1,
+                values: vec![0.2],
+                regression: (35.5, 0.5),
+                triangle: (30.25, 0.75),
+                height_mm: 40.0,
+                particles_on_plate: 9000,
+                wall_s: 12.0,
+            },
+            Row {
+                index: 0,
+                values: vec![0.1],
+                regression: (25.5, 0.5),
+                triangle: (20.25, 0.75),
+                height_mm: 30.0,
+                particles_on_plate: 8000,
+                wall_s: 11.0,
+            },
         ];
         let text = write_csv(&axes, &rows);
         let (labels, back) = read_csv(&text).unwrap();
@@ -328,8 +412,12 @@ mod tests {
         assert_eq!(back[1].regression, (35.5, 0.5));
         assert!(read_csv("index,a\n").is_err());
         let nan = text.replace("35.5000", "NaN");
-        assert!(read_csv(&nan).unwrap_err().starts_with("line 3: `NaN` (column regression_deg)"));
+        assert!(read_csv(&nan)
+            .unwrap_err()
+            .starts_with("line 3: `NaN` (column regression_deg)"));
         let twice = format!("{text}{}", text.lines().nth(1).unwrap());
-        assert!(read_csv(&twice).unwrap_err().contains("line 4: grid point 0 appears twice"));
+        assert!(read_csv(&twice)
+            .unwrap_err()
+            .contains("line 4: grid point 0 appears twice"));
     }
 }

@@ -768,19 +768,43 @@ fn particles_added_through_the_fields_are_picked_up() {
 
 /// Issue 6: a small grain resting on a large one at size ratio `ratio`, off the apex by `deg`
 /// (tan deg < μs, so it must stick). Returns the small grain's largest speed over the last half
-/// second and how far it moved relative to the large grain.
-fn small_on_large(ratio: f64, deg: f64, rolling: RollingModel) -> (f64, f64) {
+/// second, how far it moved relative to the large grain, and its angle from the apex at the end (°).
+fn small_on_large(ratio: f64, deg: f64, rolling: RollingModel) -> (f64, f64, f64) {
     let (r_big, r_small) = (0.0065, 0.0065 / ratio);
     let th = deg.to_radians();
     let mut p = Particles::default();
-    let zb = r_big - rest_overlap(r_big, G);
-    p.push(1, 0, r_big, RHO, DVec3::new(0.0, 0.0, zb), DVec3::ZERO, DVec3::ZERO);
+    // The large grain is 1000× denser (material 1) so that it stays put on the plate at any ratio.
+    let zb =
+        r_big - (1000.0 * mass(r_big) * G / (4.0 / 3.0 * e_star() * r_big.sqrt())).powf(2.0 / 3.0);
+    p.push(
+        1,
+        1,
+        r_big,
+        1000.0 * RHO,
+        DVec3::new(0.0, 0.0, zb),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
     let d = r_big + r_small - 1e-7;
-    p.push(2, 0, r_small, RHO, DVec3::new(d * th.sin(), 0.0, zb + d * th.cos()), DVec3::ZERO, DVec3::ZERO);
+    p.push(
+        2,
+        0,
+        r_small,
+        RHO,
+        DVec3::new(d * th.sin(), 0.0, zb + d * th.cos()),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
     let g = DVec3::new(0.0, 0.0, -G);
     let dt = 0.15 * rayleigh_time(r_small, RHO, 5e6, 0.3);
-    let mut sim = Sim::new(p, vec![plate(0.06)], table(0.1, 0.6, 0.3), params(dt, rolling, g)).unwrap();
-    sim.run((0.5 / dt) as u64).unwrap();
+    let mut t = table(0.1, 0.6, 0.3);
+    t.materials.push(Material {
+        density: 1000.0 * RHO,
+        ..coke()
+    });
+    t.pairs = vec![t.pairs[0]; 4];
+    let mut sim = Sim::new(p, vec![plate(0.06)], t, params(dt, rolling, g)).unwrap();
+    sim.run((1.0 / dt) as u64).unwrap(); // the heavy grain's rocking decays slowly
     let rel_pos = |s: &Sim| {
         let (a, b) = (s.index_of(1).unwrap(), s.index_of(2).unwrap());
         s.particles.x[b] - s.particles.x[a]
@@ -791,18 +815,36 @@ fn small_on_large(ratio: f64, deg: f64, rolling: RollingModel) -> (f64, f64) {
         sim.step().unwrap();
         vmax = vmax.max(sim.particles.v[sim.index_of(2).unwrap()].length());
     }
-    (vmax, (rel_pos(&sim) - r0).length())
+    let r1 = rel_pos(&sim);
+    (vmax, (r1 - r0).length(), r1.x.atan2(r1.z).to_degrees())
 }
 
+// Static limit of a small grain (radius r) on a fixed large one, placed θ off the apex: gravity
+// pulls it along the surface with m g sin θ, which friction F must carry (F ≤ μs m g cos θ); F acts
+// at lever r about the small grain's centre and only the rolling torque M ≤ μr R* |Fn| balances it:
+// m g sin θ · r ≤ μr R* m g cos θ, so it rests while tan θ ≤ μr R*/r = μr · ratio/(1 + ratio)
+// (and tan θ ≤ μs). Above that it rolls off.
 #[test]
-fn small_grain_rests_on_large_grain_at_size_ratio_13() {
-    // epsd holds the pair still at every ratio (plain velocity Verlet, this engine's scheme).
-    // cdt is not asserted: it chatters and creeps by design (SPEC §2, "known flaw").
-    for deg in [15.0, 25.0] {
-        for ratio in [1.0, 3.0, 13.0] {
-            let (vmax, moved) = small_on_large(ratio, deg, RollingModel::Epsd);
-            eprintln!("epsd ratio {ratio}, {deg}°: v_max {vmax:.3e} m/s, moved {moved:.3e} m");
-            assert!(vmax < 1e-6 && moved < 1e-7, "ratio {ratio}, {deg}°: v_max {vmax}, moved {moved}");
-        }
+fn small_grain_rests_on_large_grain_up_to_size_ratio_13() {
+    for ratio in [1.0, 3.0, 13.0] {
+        let crit = (0.3f64 * ratio / (1.0 + ratio)).atan().to_degrees();
+        let deg = 0.6 * crit;
+        let (vmax, moved, at) = small_on_large(ratio, deg, RollingModel::Epsd);
+        eprintln!("epsd ratio {ratio}, {deg:.2}° (limit {crit:.2}°): v_max {vmax:.3e} m/s, moved {moved:.3e} m, at {at:.3}°");
+        assert!(
+            (at - deg).abs() < 0.5,
+            "ratio {ratio}: still where it was put: {at}° vs {deg}°"
+        );
+        assert!(
+            vmax < 1e-6 && moved < 1e-7,
+            "ratio {ratio}: at rest: v_max {vmax}, moved {moved}"
+        );
+        let deg = 1.5 * crit;
+        let (_, _, at) = small_on_large(ratio, deg, RollingModel::Epsd);
+        eprintln!("epsd ratio {ratio}, {deg:.2}°: ends at {at:.3}°");
+        assert!(
+            at > deg + 5.0,
+            "ratio {ratio}: above the limit it rolls off ({at}°)"
+        );
     }
 }

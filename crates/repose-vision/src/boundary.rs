@@ -22,6 +22,7 @@ pub struct Boundary {
 }
 
 const GAP: usize = 2;
+const BASE_MARGIN: usize = 3;
 const REACH: usize = 8;
 const WIN: usize = 8;
 
@@ -39,7 +40,8 @@ pub fn extract(
     if c1 <= c0 + 4 {
         return Err(MeasureError::NoPlate("the plate is only a few pixels wide".into()));
     }
-    let ys = (plate.base_row.ceil() as usize).saturating_sub(2);
+    // start 5 px above the plate top: the blur mixes the slab's grey into the rows just above
+    let ys = (plate.base_row.ceil() as usize).saturating_sub(2 + BASE_MARGIN);
     let n = c1 - c0 + 1;
     let mut top = vec![ys + 1; n];
     let mut active: Vec<bool> = (c0..=c1).map(|x| lv.heap_side(v.get(x, ys) as f64, t)).collect();
@@ -98,7 +100,7 @@ pub fn extract(
     for i in 0..n {
         let (x, tp) = (c0 + i, top[i]);
         if tp > ys {
-            hs[i] = 0.0; // the heap does not reach 2 px above the plate here
+            hs[i] = 0.0; // the heap does not reach 5 px above the plate here
             continue;
         }
         let level = fixed_threshold.unwrap_or(0.5 * (air[i] + heap[i]));

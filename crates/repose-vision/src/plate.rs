@@ -187,10 +187,10 @@ pub fn find_plate(
     // slab bottom: the next step below the plate top, under the apex
     let half = (w / 20).max(3);
     let (x0, x1) = (apex_col.saturating_sub(half), (apex_col + half + 1).min(w));
-    let y_from = (base.ceil() as usize + 1).saturating_sub(10);
+    let y_from = (base.ceil() as usize + 3).min(h);
     let prof = row_profile(v, x0, x1, y_from, h);
-    let after_base = (base.ceil() as usize + 4 - y_from).min(prof.len());
-    let slab_bottom = first_step(&prof, after_base + 6, delta)
+    let slab_delta = (0.04 * lv.contrast()).max(2.0);
+    let slab_bottom = first_step(&prof, 10, slab_delta)
         .map(|s| s.pos + y_from as f64)
         .unwrap_or(h as f64);
     let (left, right) = plate_edges(v, lv, base, slab_bottom, apex_col)?;
@@ -244,7 +244,9 @@ fn plate_edges(
     let sep = (0.08 * lv.contrast()).max(3.0 * lv.noise);
     let (mut ls, mut rs) = (Vec::new(), Vec::new());
     let half = (w / 20).max(3);
-    for y in ya..=yb {
+    // rows from the plate top down, while the edges stay where the first rows put them (a
+    // pedestal or table below a slab whose bottom was not seen has other edges)
+    for y in ya..=yb.min(ya + 40) {
         let row: Vec<f64> = v.row(y).iter().map(|&g| g as f64).collect();
         let mut mid: Vec<f64> =
             row[apex_col.saturating_sub(half)..(apex_col + half + 1).min(w)].to_vec();
@@ -254,12 +256,20 @@ fn plate_edges(
         if (slab - bl).abs() < sep || (slab - br).abs() < sep {
             continue;
         }
-        if let Some(l) = edge_in_row(&row, slab, bl, apex_col, -1) {
-            ls.push(l);
+        let (Some(l), Some(r)) = (
+            edge_in_row(&row, slab, bl, apex_col, -1),
+            edge_in_row(&row, slab, br, apex_col, 1),
+        ) else {
+            continue;
+        };
+        if ls.len() >= 3 {
+            let (ml, mr) = (median(&mut ls.clone()), median(&mut rs.clone()));
+            if (l - ml).abs() > 2.0 || (r - mr).abs() > 2.0 {
+                break;
+            }
         }
-        if let Some(r) = edge_in_row(&row, slab, br, apex_col, 1) {
-            rs.push(r);
-        }
+        ls.push(l);
+        rs.push(r);
     }
     let robust = |v: &mut Vec<f64>| -> Option<f64> {
         if v.is_empty() {

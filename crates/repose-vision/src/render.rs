@@ -242,6 +242,7 @@ fn project(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout) -> Vec<Disc> {
 /// run of cells all full?" and "mark this run full" cost about one step per row.
 struct CullGrid {
     g: f64,
+    inv_g: f64,
     nx: usize,
     ny: usize,
     /// per row, nx + 1 entries; `next[j][i] == i` means cell i is not full; entry nx is a sentinel
@@ -253,7 +254,13 @@ impl CullGrid {
         let nx = (lay.width as f64 / g).ceil() as usize;
         let ny = (lay.height as f64 / g).ceil() as usize;
         let next = (0..ny).flat_map(|_| 0..=nx as u32).collect();
-        CullGrid { g, nx, ny, next }
+        CullGrid {
+            g,
+            inv_g: 1.0 / g,
+            nx,
+            ny,
+            next,
+        }
     }
 
     /// The first cell ≥ i of row j that is not full (nx if none).
@@ -269,10 +276,17 @@ impl CullGrid {
     }
 
     /// Cell index range [lo, hi] (inclusive) touched by the coordinate interval [a, b], clipped.
+    /// (Casts instead of floor/ceil: those are library calls on baseline x86-64.)
+    #[inline]
     fn span(&self, a: f64, b: f64, n: usize) -> Option<(usize, usize)> {
-        let lo = (a / self.g).floor().max(0.0);
-        let hi = ((b / self.g).ceil() - 1.0).min(n as f64 - 1.0);
-        (lo <= hi).then_some((lo as usize, hi as usize))
+        if b <= 0.0 || n == 0 {
+            return None;
+        }
+        let lo = if a <= 0.0 { 0 } else { (a * self.inv_g) as usize };
+        let q = b * self.inv_g;
+        let hi = q as usize;
+        let hi = if hi as f64 == q { hi - 1 } else { hi }.min(n - 1);
+        (lo <= hi).then_some((lo, hi))
     }
 
     /// Marks the cells lying wholly inside the disc.
@@ -287,8 +301,13 @@ impl CullGrid {
                 continue;
             }
             let hw = hw2.sqrt();
-            let i0 = ((d.cx - hw) / g).ceil().max(0.0) as usize;
-            let i1 = (((d.cx + hw) / g).floor().max(0.0) as usize).min(self.nx);
+            let (a, b) = ((d.cx - hw) * self.inv_g, (d.cx + hw) * self.inv_g);
+            if b <= 0.0 {
+                continue;
+            }
+            // first cell starting at or after a, cells ending at or before b
+            let i0 = if a <= 0.0 { 0 } else { let t = a as usize; if t as f64 == a { t } else { t + 1 } };
+            let i1 = (b as usize).min(self.nx);
             let base = j * (self.nx + 1);
             let mut i = if i0 < i1 { self.first_open(j, i0) } else { i1 };
             while i < i1 {
@@ -298,15 +317,22 @@ impl CullGrid {
         }
     }
 
-    /// True when every cell touched by the disc's bounding box is full.
+    /// True when every cell the disc touches is full (row by row: the cells of row j met by
+    /// the disc are those within its widest chord over the row's height).
     fn hides(&mut self, d: &Disc) -> bool {
-        let (Some((j0, j1)), Some((i0, i1))) = (
-            self.span(d.cy - d.r, d.cy + d.r, self.ny),
-            self.span(d.cx - d.r, d.cx + d.r, self.nx),
-        ) else {
+        let Some((j0, j1)) = self.span(d.cy - d.r, d.cy + d.r, self.ny) else {
             return true; // nothing of it inside the image
         };
-        (j0..=j1).all(|j| self.first_open(j, i0) > i1)
+        let g = self.g;
+        (j0..=j1).all(|j| {
+            let (y0, y1) = (j as f64 * g, (j + 1) as f64 * g);
+            let dy = if d.cy < y0 { y0 - d.cy } else if d.cy > y1 { d.cy - y1 } else { 0.0 };
+            let hw = (d.r * d.r - dy * dy).max(0.0).sqrt();
+            match self.span(d.cx - hw, d.cx + hw, self.nx) {
+                Some((i0, i1)) => self.first_open(j, i0) > i1,
+                None => true,
+            }
+        })
     }
 }
 
@@ -317,7 +343,7 @@ fn visible_discs(discs: &[Disc], lay: &Layout) -> Vec<u32> {
         return Vec::new();
     }
     let mean_r = discs.iter().map(|d| d.r).sum::<f64>() / discs.len() as f64;
-    let g = if mean_r >= 8.0 { 4.0 } else { 2.0 };
+    let g = (mean_r / 4.0).clamp(1.0, 4.0);
     let mut grid = CullGrid::new(lay, g);
     let mut order: Vec<u32> = (0..discs.len() as u32).collect();
     if !discs.windows(2).all(|w| w[0].r >= w[1].r) {
@@ -352,58 +378,108 @@ fn plate_rect(lay: &Layout, opts: &RenderOptions) -> PlateRect {
     }
 }
 
-/// Adds `w` × (length of [a, b) ∩ each row) to the rows of one column.
-fn add_interval(col: &mut [f32], a: f64, b: f64, w: f64) {
-    let h = col.len() as f64;
-    let (a, b) = (a.max(0.0), b.min(h));
-    if b <= a {
-        return;
+/// Union of vertical intervals along one sample line, row by row, without sorting: rows lying
+/// wholly inside an interval are counted through a difference array; in the two end rows of an
+/// interval, the covered part touches the row's top edge ([0, hi]) or its bottom edge ([lo, 1]);
+/// a piece inside one row (the tip of a disc narrower than a pixel) is kept as [in_lo, in_hi]
+/// (several such pieces in one row are merged into their hull).
+struct LineUnion {
+    full: Vec<i32>,
+    hi: Vec<f32>,
+    lo: Vec<f32>,
+    inner: Vec<(f32, f32)>,
+    rmin: usize,
+    rmax: usize,
+}
+
+impl LineUnion {
+    fn new(h: usize) -> Self {
+        LineUnion {
+            full: vec![0; h + 1],
+            hi: vec![0.0; h],
+            lo: vec![1.0; h],
+            inner: vec![(1.0, 0.0); h],
+            rmin: usize::MAX,
+            rmax: 0,
+        }
     }
-    let (ia, ib) = (a.floor() as usize, b.floor() as usize);
-    if ia == ib {
-        col[ia] += ((b - a) * w) as f32;
-        return;
+
+    /// Adds the interval [a, b) (rows, y down).
+    #[inline]
+    fn add(&mut self, a: f64, b: f64) {
+        let h = self.hi.len();
+        let (a, b) = (a.max(0.0), b.min(h as f64));
+        if b <= a {
+            return;
+        }
+        let (ia, ib) = (a as usize, (b as usize).min(h));
+        self.rmin = self.rmin.min(ia);
+        self.rmax = self.rmax.max(ib.min(h - 1));
+        if ia == ib {
+            let (p, q) = ((a - ia as f64) as f32, (b - ia as f64) as f32);
+            let e = &mut self.inner[ia];
+            *e = (e.0.min(p), e.1.max(q));
+            return;
+        }
+        let l = &mut self.lo[ia];
+        *l = l.min((a - ia as f64) as f32);
+        self.full[ia + 1] += 1;
+        self.full[ib] -= 1;
+        if ib < h {
+            let t = &mut self.hi[ib];
+            *t = t.max((b - ib as f64) as f32);
+        }
     }
-    col[ia] += ((ia as f64 + 1.0 - a) * w) as f32;
-    for c in &mut col[ia + 1..ib] {
-        *c += w as f32;
-    }
-    if ib < col.len() {
-        col[ib] += ((b - ib as f64) * w) as f32;
+
+    /// Adds `w` × the covered fraction of each row to `col`, and clears itself.
+    fn drain_into(&mut self, col: &mut [f32], w: f32) {
+        if self.rmin > self.rmax {
+            return;
+        }
+        let mut run = 0i32;
+        for r in self.rmin..=self.rmax {
+            run += self.full[r];
+            let c = if run > 0 {
+                1.0
+            } else {
+                let (hi, lo) = (self.hi[r], self.lo[r]);
+                let mut c = if hi >= lo { 1.0 } else { hi + (1.0 - lo) };
+                let (p, q) = self.inner[r];
+                if q > p && c < 1.0 {
+                    // add the part of [p, q] outside [0, hi] ∪ [lo, 1]
+                    let (p2, q2) = (p.max(hi), q.min(lo));
+                    c += (q2 - p2).max(0.0);
+                }
+                c.min(1.0)
+            };
+            col[r] += c * w;
+            self.full[r] = 0;
+            self.hi[r] = 0.0;
+            self.lo[r] = 1.0;
+            self.inner[r] = (1.0, 0.0);
+        }
+        self.full[self.rmax + 1] = 0;
+        self.rmin = usize::MAX;
+        self.rmax = 0;
     }
 }
 
 /// Coverage (0…1) of one pixel column by the union of the listed discs.
-fn column_coverage(c: usize, list: &[u32], discs: &[Disc], height: usize, sub: usize) -> Vec<f32> {
-    let mut col = vec![0f32; height];
-    let mut iv: Vec<(f64, f64)> = Vec::with_capacity(list.len() + 1);
+fn column_coverage(c: usize, list: &[u32], discs: &[Disc], u: &mut LineUnion, sub: usize) -> Vec<f32> {
+    let mut col = vec![0f32; u.hi.len()];
     let w = 1.0 / sub as f64;
     for s in 0..sub {
         let x = c as f64 + (s as f64 + 0.5) * w;
-        iv.clear();
         for &i in list {
             let d = &discs[i as usize];
             let dx = x - d.cx;
             let h2 = d.r * d.r - dx * dx;
             if h2 > 0.0 {
                 let h = h2.sqrt();
-                iv.push((d.cy - h, d.cy + h));
+                u.add(d.cy - h, d.cy + h);
             }
         }
-        if iv.is_empty() {
-            continue;
-        }
-        iv.sort_by(|p, q| p.0.total_cmp(&q.0).then(p.1.total_cmp(&q.1)));
-        let (mut a, mut b) = iv[0];
-        for &(p, q) in &iv[1..] {
-            if p > b {
-                add_interval(&mut col, a, b, w);
-                (a, b) = (p, q);
-            } else if q > b {
-                b = q;
-            }
-        }
-        add_interval(&mut col, a, b, w);
+        u.drain_into(&mut col, w as f32);
     }
     for v in &mut col {
         *v = v.min(1.0);
@@ -422,8 +498,8 @@ pub fn coverage_view(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout, opts: &
     // discs per pixel column (CSR), in kept order
     let (w, h) = (lay.width as usize, lay.height as usize);
     let col_range = |d: &Disc| {
-        let c0 = (d.cx - d.r).floor().max(0.0) as usize;
-        let c1 = ((d.cx + d.r).ceil() as usize).min(w);
+        let c0 = (d.cx - d.r).max(0.0) as usize;
+        let c1 = (((d.cx + d.r).max(0.0) as usize) + 1).min(w);
         (c0, c1)
     };
     let mut start = vec![0usize; w + 1];
@@ -447,7 +523,7 @@ pub fn coverage_view(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout, opts: &
     }
     let cols: Vec<Vec<f32>> = (0..w)
         .into_par_iter()
-        .map(|c| column_coverage(c, &items[start[c]..start[c + 1]], &discs, h, opts.subsamples))
+        .map_init(|| LineUnion::new(h), |u, c| column_coverage(c, &items[start[c]..start[c + 1]], &discs, u, opts.subsamples))
         .collect();
     let mut out = vec![0f32; w * h];
     for (c, col) in cols.iter().enumerate() {
@@ -564,6 +640,26 @@ mod tests {
     }
 
     #[test]
+    fn line_union_is_exact() {
+        let mut u = LineUnion::new(10);
+        let mut col = vec![0f32; 10];
+        // [1.25, 3.5) ∪ [3.0, 4.1) ∪ [6.2, 6.4) ∪ [6.7, 7.9) ∪ [0.0, 0.5): overlapping, nested, in-row
+        for (a, b) in [(3.0, 4.1), (1.25, 3.5), (6.7, 7.9), (6.2, 6.4), (0.0, 0.5), (1.5, 2.0), (-3.0, 0.25)] {
+            u.add(a, b);
+        }
+        u.drain_into(&mut col, 1.0);
+        let want = [0.5, 0.75, 1.0, 1.0, 0.1, 0.0, 0.5, 0.9, 0.0, 0.0];
+        for (g, w) in col.iter().zip(want) {
+            assert!((g - w).abs() < 1e-6, "{col:?}");
+        }
+        // drained: a second use starts clean
+        let mut col2 = vec![0f32; 10];
+        u.add(8.5, 12.0);
+        u.drain_into(&mut col2, 0.5);
+        assert_eq!(col2, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.25, 0.5]);
+    }
+
+    #[test]
     fn plate_slab_is_drawn_exactly() {
         let o = RenderOptions {
             plate_diameter_mm: 100.05,
@@ -677,5 +773,19 @@ mod tests {
             ..opts()
         };
         assert!(validate(&[], &o).is_err());
+    }
+}
+#[cfg(test)]
+mod tmp_probe {
+    use super::*;
+    #[test]
+    fn probe_kept() {
+        let s = cone_of_spheres(38.0, 120.0, (0.0005, 0.0015), 262_560, 7);
+        let o = RenderOptions::default();
+        if std::env::var("PROBE_RENDER").is_ok() {
+            let t = std::time::Instant::now();
+            let v = render_views(&s, &o);
+            eprintln!("render {:?} {}", t.elapsed(), v.len());
+        }
     }
 }

@@ -42,3 +42,31 @@ fn base_line_and_plate_edges_are_sub_pixel() {
         assert!(e.worst_plate_edge < 0.25, "seed {seed}: plate edge off by {:.3} px", e.worst_plate_edge);
     }
 }
+
+/// A wider sweep for whoever changes the pipeline: `REPOSE_SWEEP=40 cargo test -p repose-vision
+/// --test accuracy sweep -- --ignored --nocapture` (seeds 1000..1000+N at 3 and 8 px/mm).
+#[test]
+#[ignore]
+fn sweep() {
+    let n: u64 = std::env::var("REPOSE_SWEEP").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
+    let mut bad = Vec::new();
+    for seed in 1000..1000 + n {
+        for (ppm, mt, ft, tt) in [(8.0, 0.1, 0.3, 0.2), (3.0, 0.3, 0.6, f64::INFINITY)] {
+            let (e, _) = measure_set(seed, ppm);
+            let ok = e.failures.is_empty()
+                && e.regression_mean.abs() <= mt
+                && e.worst_flank <= ft
+                && e.triangle_mean.abs() <= tt;
+            eprintln!(
+                "{} seed {seed} @ {ppm}: mean {:+.3} flank {:.3} tri {:+.3} base {:.3} edge {:.3} {:?}",
+                if ok { "ok " } else { "BAD" },
+                e.regression_mean, e.worst_flank, e.triangle_mean, e.worst_base_row, e.worst_plate_edge,
+                e.failures.first()
+            );
+            if !ok {
+                bad.push((seed, ppm));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{bad:?}");
+}
