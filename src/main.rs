@@ -10,6 +10,8 @@ mod calibrate;
 mod measure;
 mod render;
 mod simulate;
+mod sim_measure;
+mod angle_history;
 
 #[derive(Parser)]
 #[command(name = "repose", version, about = "Angle of repose of bulk solids: measure heap photographs, simulate the cylinder-lift test with DEM, compare and calibrate")]

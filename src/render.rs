@@ -1,9 +1,192 @@
-//! `repose render` (placeholder until its issue lands).
+//! `repose render`: draw a simulated heap (a LAMMPS/LIGGGHTS `dump custom` file, or a run folder
+//! holding `heap.dump`) into the views of SPEC.md §5, as images the photo pipeline measures.
+use anyhow::{bail, Context, Result};
+use image::DynamicImage;
+use repose_vision::render::{try_render_views, Layout, RenderOptions, Sphere};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-#[derive(clap::Args)]
-pub struct Args {}
+/// Length unit of the coordinates and radii in a dump file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Unit {
+    /// metres (SI: repose, LIGGGHTS granular examples)
+    M,
+    /// millimetres
+    Mm,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`repose render` is not implemented yet")
+impl Unit {
+    /// Metres per unit.
+    pub fn metres(self) -> f64 {
+        match self {
+            Unit::M => 1.0,
+            Unit::Mm => 1e-3,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A LAMMPS/LIGGGHTS `dump custom` file with x y z (or xs ys zs / xu yu zu) and radius (or
+    /// diameter) columns, any order; the last snapshot is drawn. Or a run folder holding
+    /// heap.dump.
+    #[arg(value_name = "HEAP.DUMP | RUN_DIR")]
+    pub input: PathBuf,
+    /// Folder to write view_00.png … into (created if missing; existing views are replaced)
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Number of views over 180° (view k at azimuth k·180°/n)
+    #[arg(long, default_value_t = 8)]
+    pub views: usize,
+    /// Scale of the images, pixels per millimetre
+    #[arg(long, default_value_t = 10.0)]
+    pub px_per_mm: f64,
+    /// Plate diameter, mm (the plate is centred on x = y = 0, its top at z = 0)
+    #[arg(long, default_value_t = 120.0)]
+    pub plate_diameter_mm: f64,
+    /// Length unit of the dump
+    #[arg(long, value_enum, default_value_t = Unit::M)]
+    pub unit: Unit,
+    /// Draw a light heap on a dark background instead of a dark heap on a light one
+    #[arg(long)]
+    pub light_heap: bool,
+}
+
+/// The dump file of an input: the file itself, or `heap.dump` in a folder.
+pub fn dump_path(input: &Path) -> Result<PathBuf> {
+    if input.is_dir() {
+        let p = input.join("heap.dump");
+        if !p.is_file() {
+            bail!(
+                "{}: this folder has no heap.dump (give a dump file or a run folder)",
+                input.display()
+            );
+        }
+        Ok(p)
+    } else if input.is_file() {
+        Ok(input.to_path_buf())
+    } else {
+        bail!("{}: no such file or folder", input.display())
+    }
+}
+
+/// The spheres (metres) of the last snapshot of a dump; refuses radii that look like the wrong
+/// unit.
+pub fn spheres_from_dump(path: &Path, unit: Unit) -> Result<Vec<Sphere>> {
+    let d = repose_dem::dump::read_dump(path)?;
+    let k = unit.metres();
+    let spheres: Vec<Sphere> = d
+        .atoms
+        .iter()
+        .map(|a| Sphere {
+            center: [a.x[0] * k, a.x[1] * k, a.x[2] * k],
+            radius: a.radius * k,
+        })
+        .collect();
+    if spheres.is_empty() {
+        bail!("{}: the last snapshot has no atoms", path.display());
+    }
+    let rmax = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+    if rmax > 0.1 {
+        bail!(
+            "{}: the largest radius is {rmax} m; if the dump is in millimetres, give --unit mm",
+            path.display()
+        );
+    }
+    Ok(spheres)
+}
+
+/// Renders the heap of a dump (or run folder) into views named view_00.png …, ready for
+/// `repose_vision::measure_views`. For `repose measure` and `repose compare`.
+#[allow(dead_code)] // for the dump hook of `repose measure` (src/measure.rs::expand_input)
+pub fn views_from_dump(path: &Path, opts: &RenderOptions) -> Result<Vec<(String, DynamicImage)>> {
+    views_from_dump_unit(path, Unit::M, opts).map(|(v, _)| v)
+}
+
+/// [`views_from_dump`] with a length unit, also returning the layout.
+pub fn views_from_dump_unit(
+    path: &Path,
+    unit: Unit,
+    opts: &RenderOptions,
+) -> Result<(Vec<(String, DynamicImage)>, Layout)> {
+    let dump = dump_path(path)?;
+    let spheres = spheres_from_dump(&dump, unit)?;
+    let (lay, views) =
+        try_render_views(&spheres, opts).with_context(|| format!("{}", dump.display()))?;
+    Ok((
+        views
+            .into_iter()
+            .map(|(n, img)| (n, DynamicImage::ImageLuma8(img)))
+            .collect(),
+        lay,
+    ))
+}
+
+/// The render options of the command line.
+pub fn options(
+    views: usize,
+    px_per_mm: f64,
+    plate_diameter_mm: f64,
+    light_heap: bool,
+) -> RenderOptions {
+    let mut o = RenderOptions {
+        views,
+        px_per_mm,
+        plate_diameter_mm,
+        ..RenderOptions::default()
+    };
+    if light_heap {
+        (o.foreground_grey, o.background_grey) = (o.background_grey, o.foreground_grey);
+    }
+    o
+}
+
+/// Writes the views as PNG files into `dir` (each through a temporary file, so an interrupted
+/// run never leaves a truncated image).
+pub fn write_views(dir: &Path, views: &[(String, DynamicImage)]) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the folder {}", dir.display()))?;
+    for (name, img) in views {
+        let path = dir.join(name);
+        let tmp = dir.join(format!(".{name}.partial"));
+        img.save_with_format(&tmp, image::ImageFormat::Png)
+            .with_context(|| format!("cannot write {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    if args.views == 0 || args.views > 360 {
+        bail!("--views must be between 1 and 360 (got {})", args.views);
+    }
+    let opts = options(
+        args.views,
+        args.px_per_mm,
+        args.plate_diameter_mm,
+        args.light_heap,
+    );
+    let dump = dump_path(&args.input)?;
+    let spheres = spheres_from_dump(&dump, args.unit)?;
+    let (lay, views) =
+        try_render_views(&spheres, &opts).with_context(|| format!("{}", dump.display()))?;
+    let views: Vec<(String, DynamicImage)> = views
+        .into_iter()
+        .map(|(n, img)| (n, DynamicImage::ImageLuma8(img)))
+        .collect();
+    write_views(&args.out, &views)?;
+    println!(
+        "rendered {} spheres of {} into {} views of {}×{} px at {} px/mm (plate top at row {}, plate {} mm) in {}",
+        spheres.len(),
+        dump.display(),
+        views.len(),
+        lay.width,
+        lay.height,
+        opts.px_per_mm,
+        lay.base_row,
+        opts.plate_diameter_mm,
+        args.out.display()
+    );
+    println!("measure them with: repose measure {}", args.out.display());
+    Ok(ExitCode::SUCCESS)
 }

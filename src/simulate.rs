@@ -8,6 +8,12 @@
 //! run.json and the last snapshot are written there and the results are moved into DIR, each
 //! file replacing its predecessor atomically and run.json last. An interrupted run (even by
 //! SIGKILL) continues from its last checkpoint with `--resume DIR`, to the same heap bit for bit.
+//!
+//! The heap is measured with the photo pipeline (`crate::sim_measure`): at `measure.interval_s`
+//! during the run to rest (angle versus time into run.json and angle_history.png; the angle stop
+//! rule of `rest.stop_on`) and at the end (views/, overlays/, measurement.json). The history is
+//! part of the checkpoint, so a resumed run gives the same measurements too.
+use crate::sim_measure::{self, HistoryEntry};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use repose_dem::case::Case;
@@ -64,8 +70,14 @@ const RESULTS: &[&str] = &[
     "run.json",
     "heap.dump",
     "vtk",
+    sim_measure::VIEWS_DIR,
+    sim_measure::OVERLAYS_DIR,
+    sim_measure::MEASUREMENT_JSON,
+    ANGLE_HISTORY_PNG,
     checkpoint::FILE_NAME,
 ];
+/// The angle-versus-time picture.
+pub const ANGLE_HISTORY_PNG: &str = "angle_history.png";
 
 /// Output bookkeeping that must survive a resume (part of the checkpoint).
 #[derive(Serialize, Deserialize, Clone, Debug)]
@@ -77,6 +89,14 @@ struct OutputState {
     particle_steps: f64,
     /// Wall time of the fill (placement and setup), s.
     fill_wall_s: f64,
+    /// The heap measured during the run to rest, in time order.
+    history: Vec<HistoryEntry>,
+    /// Simulated time of the next history measurement (None until the run to rest begins).
+    next_measure_s: Option<f64>,
+    /// The angle stop rule ended the run to rest.
+    stopped_by_angles: bool,
+    /// Wall time spent rendering and measuring, s (summed over resumed runs).
+    measure_wall_s: f64,
 }
 
 /// The checkpoint payload (borrowed for writing).
@@ -129,6 +149,10 @@ fn start(args: &Args, threads: usize) -> Result<ExitCode> {
         next_checkpoint_s: scenario.case.output.checkpoint_interval_s,
         particle_steps: 0.0,
         fill_wall_s: t0.elapsed().as_secs_f64(),
+        history: Vec::new(),
+        next_measure_s: None,
+        stopped_by_angles: false,
+        measure_wall_s: 0.0,
     };
     eprintln!(
         "repose simulate: {} grains filled in a {:.1} mm column, dt = {:.3e} s, {threads} thread(s), writing to {}",
@@ -210,11 +234,13 @@ fn drive(out: &Path, mut state: State, threads: usize) -> Result<ExitCode> {
                 }
             }
             progress.update(s);
-            if let Err(e) = observe(&work, s, output, &mut progress) {
-                failure = Some(e);
-                return Control::Stop;
+            match observe(&work, s, output, &mut progress) {
+                Err(e) => {
+                    failure = Some(e);
+                    Control::Stop
+                }
+                Ok(control) => control,
             }
-            Control::Continue
         })
     };
     progress.finish();
@@ -222,6 +248,9 @@ fn drive(out: &Path, mut state: State, threads: usize) -> Result<ExitCode> {
         return Err(e);
     }
     match outcome? {
+        Outcome::Stopped if output.stopped_by_angles => {
+            scenario.end_run_to_rest();
+        }
         Outcome::Stopped => bail!("the run stopped before the end"),
         Outcome::Done => {}
     }
@@ -229,13 +258,15 @@ fn drive(out: &Path, mut state: State, threads: usize) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The observer's output duties after a chunk: ParaView snapshot and checkpoint when due.
+/// The observer's output duties after a chunk: ParaView snapshot, heap measurement (and the
+/// angle stop rule) and checkpoint when due. Returns [`Control::Stop`] when the angles have
+/// settled (then no checkpoint is taken: the caller ends the run, whose final checkpoint follows).
 fn observe(
     work: &Path,
     s: &Scenario,
     output: &mut OutputState,
     progress: &mut Progress,
-) -> Result<()> {
+) -> Result<Control> {
     let o = &s.case.output;
     let eps = 0.5 * s.sim.params.dt;
     if o.vtk_interval_s > 0.0 && s.sim.time + eps >= output.next_vtk_s && s.phase != Phase::Done {
@@ -243,6 +274,9 @@ fn observe(
         while output.next_vtk_s <= s.sim.time + eps {
             output.next_vtk_s += o.vtk_interval_s;
         }
+    }
+    if measure_history(s, output, progress) {
+        return Ok(Control::Stop);
     }
     if o.checkpoint_interval_s > 0.0
         && s.sim.time + eps >= output.next_checkpoint_s
@@ -260,7 +294,59 @@ fn observe(
         )?;
         progress.note_checkpoint(s, &path);
     }
-    Ok(())
+    Ok(Control::Continue)
+}
+
+/// Measures the heap when due during the run to rest (and once when it ends) into the history;
+/// returns true when the angle stop rule says the run to rest is over.
+fn measure_history(s: &Scenario, output: &mut OutputState, progress: &mut Progress) -> bool {
+    let m = &s.case.measure;
+    if m.interval_s <= 0.0 || !matches!(s.phase, Phase::RunToRest | Phase::Done) {
+        return false;
+    }
+    let eps = 0.5 * s.sim.params.dt;
+    let next = *output
+        .next_measure_s
+        .get_or_insert_with(|| s.phases.last().map_or(s.sim.time, |p| p.start_s));
+    let last_t = output.history.last().map(|e| e.t_s);
+    let due = s.sim.time + eps >= next || (s.phase == Phase::Done && last_t != Some(s.sim.time));
+    if !due {
+        return false;
+    }
+    let started = Instant::now();
+    let entry = sim_measure::history_entry(s, m.history_px_per_mm);
+    output.measure_wall_s += started.elapsed().as_secs_f64();
+    progress.note_angles(&entry);
+    output.history.push(entry);
+    let mut next = next;
+    while next <= s.sim.time + eps {
+        next += m.interval_s;
+    }
+    output.next_measure_s = Some(next);
+    let rest = s.case.rest();
+    let settled = s.phase == Phase::RunToRest
+        && s.case.rest.stop_on.on_angles()
+        && s.time_in_run_to_rest().unwrap_or(0.0) >= rest.min_s - eps
+        && sim_measure::angles_settled(
+            &output.history,
+            m.settle_tol_deg,
+            m.settle_window_s,
+            0.5 * s.case.numerics.check_interval_s,
+        );
+    if settled {
+        output.stopped_by_angles = true;
+        let last = output.history.last().expect("just pushed");
+        progress.println(&format!(
+            "angles settled at t = {:.3} s ({:.3} s after the lift): regression {:.2}°, triangle {:.2}° (changed < {}° over {} s)",
+            last.t_s,
+            last.t_after_lift_s,
+            last.regression_deg.unwrap_or(f64::NAN),
+            last.triangle_deg.unwrap_or(f64::NAN),
+            m.settle_tol_deg,
+            m.settle_window_s
+        ));
+    }
+    settled
 }
 
 /// One ParaView snapshot of all grains into work/vtk.
@@ -284,6 +370,27 @@ fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) ->
     }
     let atoms = s.heap_atoms();
     repose_dem::dump::write_atoms(&work.join("heap.dump"), s.sim.step_count, &atoms)?;
+    let started = Instant::now();
+    let measurement = sim_measure::write_final(&work, s)?;
+    let plot = work.join(ANGLE_HISTORY_PNG);
+    if !output.history.is_empty() {
+        if let Err(e) =
+            crate::angle_history::write_history_plot(&output.history, stopped_by(s, output), &plot)
+        {
+            eprintln!("warning: no {ANGLE_HISTORY_PNG}: {e:#}");
+        }
+    }
+    output.measure_wall_s += started.elapsed().as_secs_f64();
+    if measurement.views.is_empty() {
+        eprintln!(
+            "warning: the final heap could not be measured in any view (see {}); first problem: {}",
+            sim_measure::MEASUREMENT_JSON,
+            measurement
+                .failures
+                .first()
+                .map_or("no views", |f| f.error.as_str())
+        );
+    }
     checkpoint::save(
         &work,
         &StateRef {
@@ -291,13 +398,24 @@ fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) ->
             output,
         },
     )?;
-    let json = run_json(s, output, threads);
+    let json = run_json(s, output, threads, &measurement);
     write_atomic(
         &work.join("run.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     publish(&work, out)?;
     let r = s.report();
+    if let Some(m) = &measurement.summary {
+        eprintln!(
+            "measured: regression {:.2}° ± {:.2}°, triangle {:.2}° ± {:.2}° over {} views (stopped by {})",
+            m.regression_deg.mean,
+            m.regression_deg.std,
+            m.triangle_deg.mean,
+            m.triangle_deg.std,
+            m.views,
+            stopped_by(s, output)
+        );
+    }
     eprintln!(
         "done: {} of {} grains on the plate ({} fell off), heap height {:.1} mm, {:.3} s simulated in {} steps, {:.1} s wall, {:.2e} particle-steps/s",
         r.particles_on_plate,
@@ -313,11 +431,29 @@ fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) ->
     Ok(())
 }
 
+/// What ended the run to rest: "angles" (the angle stop rule), "ke" (the kinetic-energy
+/// criterion) or "max_s" (the time limit).
+fn stopped_by(s: &Scenario, output: &OutputState) -> &'static str {
+    if output.stopped_by_angles {
+        "angles"
+    } else if s.phases.last().is_some_and(|p| p.reached_rest) {
+        "ke"
+    } else {
+        "max_s"
+    }
+}
+
 /// The run summary written to run.json.
-fn run_json(s: &Scenario, output: &OutputState, threads: usize) -> serde_json::Value {
+fn run_json(
+    s: &Scenario,
+    output: &OutputState,
+    threads: usize,
+    measurement: &repose_vision::result::HeapMeasurement,
+) -> serde_json::Value {
     let r = s.report();
     let phase_wall: f64 = s.phases.iter().map(|p| p.wall_s).sum();
-    let wall_s = phase_wall + output.fill_wall_s;
+    let wall_s = phase_wall + output.fill_wall_s + output.measure_wall_s;
+    let summary = measurement.summary.as_ref();
     let fill = s.fill.clone().unwrap_or_else(|| s.fill_report());
     let phases: Vec<serde_json::Value> = s
         .phases
@@ -356,6 +492,15 @@ fn run_json(s: &Scenario, output: &OutputState, threads: usize) -> serde_json::V
         "settled": s.phases.first().is_some_and(|p| p.reached_rest),
         "at_rest": s.phases.last().is_some_and(|p| p.reached_rest),
         "phases": phases,
+        "stop_on": s.case.rest.stop_on,
+        "stopped_by": stopped_by(s, output),
+        "measure_wall_s": output.measure_wall_s,
+        "views_measured": measurement.views.len(),
+        "views_failed": measurement.failures.len(),
+        "regression_deg": summary.map(|m| &m.regression_deg),
+        "triangle_deg": summary.map(|m| &m.triangle_deg),
+        "measured_height_mm": summary.map(|m| &m.height_mm),
+        "angle_history": &output.history,
     })
 }
 
@@ -429,7 +574,7 @@ fn publish(work: &Path, out: &Path) -> Result<()> {
 }
 
 /// Writes a file via a temporary sibling and a rename.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, bytes)
         .and_then(|_| std::fs::rename(&tmp, path))
@@ -446,6 +591,8 @@ struct Progress {
     last_step: u64,
     last_wall: Instant,
     steps_per_s: f64,
+    /// The last measured (regression, triangle) mean angles.
+    angles: Option<(f64, f64)>,
 }
 
 impl Progress {
@@ -471,18 +618,30 @@ impl Progress {
             last_step: s.sim.step_count,
             last_wall: now,
             steps_per_s: 0.0,
+            angles: None,
         }
     }
 
     fn message(&self, s: &Scenario) -> String {
+        let angles = match self.angles {
+            Some((r, t)) => format!("  angles {r:.2}° / {t:.2}°"),
+            None => String::new(),
+        };
         format!(
-            "{:<11} t = {:.3} s  KE {:.2e} J/grain  {} grains  {:.0} steps/s",
+            "{:<11} t = {:.3} s  KE {:.2e} J/grain  {} grains  {:.0} steps/s{angles}",
             s.phase.name(),
             s.sim.time,
             s.ke_per_particle(),
             s.sim.particles.len(),
             self.steps_per_s
         )
+    }
+
+    /// Remembers the latest measured angles for the progress message.
+    fn note_angles(&mut self, e: &HistoryEntry) {
+        if let (Some(r), Some(t)) = (e.regression_deg, e.triangle_deg) {
+            self.angles = Some((r, t));
+        }
     }
 
     fn update(&mut self, s: &Scenario) {

@@ -134,6 +134,42 @@ fn an_earlier_run_is_refused_unless_overwrite_and_then_replaced_at_the_end() {
 
 #[test]
 fn a_run_killed_after_a_checkpoint_resumes_to_the_same_heap_bit_for_bit() {
+    killed_after_checkpoint_resumes_bit_for_bit(2);
+}
+
+#[test]
+fn a_run_killed_during_the_collapse_resumes_to_the_same_measurements() {
+    // The fourth checkpoint (t = 0.4 s) lies in the run to rest, after several measurements.
+    let (dir, a, b) = killed_after_checkpoint_resumes_bit_for_bit(4);
+    let _keep = dir;
+    for f in [
+        "measurement.json",
+        "views/view_00.png",
+        "views/view_07.png",
+        "overlays/summary.png",
+    ] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs after the resume"
+        );
+    }
+    let (ja, jb) = (run_json(&a), run_json(&b));
+    assert!(ja["angle_history"].as_array().unwrap().len() >= 4);
+    assert_eq!(ja["angle_history"], jb["angle_history"]);
+    for k in ["regression_deg", "triangle_deg", "stopped_by", "steps"] {
+        assert_eq!(ja[k], jb[k], "{k}");
+    }
+}
+
+fn run_json(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap()
+}
+
+/// Runs the tiny case uninterrupted into a/, and into b/ killed (SIGKILL) after checkpoint
+/// `kill_after`, then resumed; asserts the heaps are identical. Returns (tempdir, a, b).
+fn killed_after_checkpoint_resumes_bit_for_bit(
+    kill_after: usize,
+) -> (tempfile::TempDir, PathBuf, PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let case = case_file(dir.path());
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
@@ -155,19 +191,20 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_same_heap_bit_for_bit() {
         .spawn()
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    // Kill (SIGKILL) as soon as the second checkpoint has been written (t = 0.2 s, of ~0.8 s).
+    // Kill (SIGKILL) as soon as checkpoint `kill_after` has been written (t = 0.1 s each, of
+    // ~0.7 s).
     let mut seen = 0;
     for line in lines.by_ref() {
         if line.unwrap().starts_with("checkpoint:") {
             seen += 1;
-            if seen == 2 {
+            if seen == kill_after {
                 child.kill().unwrap();
                 break;
             }
         }
     }
     child.wait().unwrap();
-    assert_eq!(seen, 2, "no checkpoint line before the end");
+    assert_eq!(seen, kill_after, "no checkpoint line before the end");
     assert!(
         !b.join("run.json").exists(),
         "the run finished before it was killed"
@@ -194,6 +231,190 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_same_heap_bit_for_bit() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
+    (dir, a, b)
+}
+
+/// The mean angles of a measurement.json (regression, triangle).
+fn summary_angles(m: &repose_vision::result::HeapMeasurement) -> (f64, f64) {
+    let s = m.summary.as_ref().expect("a summary");
+    (s.regression_deg.mean, s.triangle_deg.mean)
+}
+
+#[test]
+fn the_final_heap_is_rendered_and_measured_and_the_collapse_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let (case, out) = (case_file(dir.path()), dir.path().join("out"));
+    // History at the final scale: its last point is the final heap through the same pipeline.
+    let o = simulate(&[
+        "--config",
+        s(&case),
+        "--out",
+        s(&out),
+        "--set",
+        "measure.history_px_per_mm=10",
+        "--set",
+        "rest.stop_on=ke",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let pngs = |d: &str| {
+        let mut v: Vec<String> = std::fs::read_dir(out.join(d))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".png"))
+            .collect();
+        v.sort();
+        v
+    };
+    let views: Vec<String> = (0..8).map(|k| format!("view_{k:02}.png")).collect();
+    assert_eq!(pngs("views"), views);
+    let overlays = pngs("overlays");
+    assert_eq!(overlays.len(), 9, "{overlays:?}");
+    assert!(overlays.contains(&"summary.png".to_string()));
+    let img = image::open(out.join("views/view_03.png")).unwrap();
+    // 10 px/mm: the 50 mm plate and 2 × 10 mm margins are 700 px wide.
+    assert_eq!(img.width(), 700);
+    assert!(out.join("angle_history.png").exists());
+
+    // measurement.json is a HeapMeasurement (the schema of `repose measure --json`).
+    let text = std::fs::read_to_string(out.join("measurement.json")).unwrap();
+    let m: repose_vision::result::HeapMeasurement = serde_json::from_str(&text).unwrap();
+    assert_eq!(m.views.len(), 8, "failures: {:?}", m.failures);
+    for (k, v) in m.views.iter().enumerate() {
+        assert_eq!(v.image, views[k]);
+        assert!((v.azimuth_deg - 22.5 * k as f64).abs() < 1e-9);
+        assert!((v.mm_per_px - 0.1).abs() < 0.002, "scale {}", v.mm_per_px);
+        assert!(v.boundary.is_empty());
+    }
+    let (reg, tri) = summary_angles(&m);
+    assert!(
+        reg > 10.0 && reg < 60.0 && tri > 10.0 && tri < 60.0,
+        "{reg} {tri}"
+    );
+    // The same JSON keys as `repose measure --json`.
+    let raw: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let keys: Vec<&String> = raw.as_object().unwrap().keys().collect();
+    assert_eq!(keys, ["failures", "summary", "views"]);
+
+    let j = run_json(&out);
+    assert_eq!(j["regression_deg"]["mean"].as_f64(), Some(reg));
+    assert_eq!(j["triangle_deg"]["mean"].as_f64(), Some(tri));
+    assert_eq!(j["stopped_by"], "ke");
+    let h = j["angle_history"].as_array().unwrap();
+    assert!(h.len() >= 5, "{} history points", h.len());
+    let last = h.last().unwrap();
+    assert_eq!(last["t_s"].as_f64(), j["simulated_s"].as_f64());
+    assert_eq!(last["regression_deg"].as_f64(), Some(reg));
+    assert_eq!(last["triangle_deg"].as_f64(), Some(tri));
+    assert_eq!(last["particles_on_plate"], j["particles_on_plate"]);
+    assert_eq!(
+        last["height_mm"].as_f64(),
+        Some(m.summary.unwrap().height_mm.mean)
+    );
+    // Time-ordered, one per interval (0.05 s) from the lift on.
+    let t: Vec<f64> = h
+        .iter()
+        .map(|e| e["t_after_lift_s"].as_f64().unwrap())
+        .collect();
+    assert_eq!(t[0], 0.0);
+    assert!(t
+        .windows(2)
+        .all(|w| w[1] > w[0] && w[1] - w[0] < 0.05 + 0.011));
+}
+
+#[test]
+fn the_angle_stop_rule_ends_the_run_before_its_time_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let (case, out) = (case_file(dir.path()), dir.path().join("out"));
+    let o = simulate(&[
+        "--config",
+        s(&case),
+        "--out",
+        s(&out),
+        "--set",
+        "rest.stop_on=angles",
+        "--set",
+        "rest.max_s=3",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("angles settled at t ="), "{err}");
+    let j = run_json(&out);
+    assert_eq!(j["stopped_by"], "angles");
+    assert_eq!(j["stop_on"], "angles");
+    let rest = j["phases"].as_array().unwrap().last().unwrap().clone();
+    assert_eq!(rest["phase"], "run-to-rest");
+    assert_eq!(rest["reached_rest"], true);
+    let duration = rest["end_s"].as_f64().unwrap() - rest["start_s"].as_f64().unwrap();
+    assert!(
+        duration >= 0.4 - 1e-9 && duration < 2.0,
+        "run to rest took {duration} s"
+    );
+    // The rule held: over the last 0.1 s both angles moved by less than 0.1°.
+    let h = j["angle_history"].as_array().unwrap();
+    let t_end = h.last().unwrap()["t_s"].as_f64().unwrap();
+    assert_eq!(Some(t_end), j["simulated_s"].as_f64());
+    let window: Vec<&serde_json::Value> = h
+        .iter()
+        .filter(|e| e["t_s"].as_f64().unwrap() >= t_end - 0.1 - 0.006)
+        .collect();
+    assert!(window.len() >= 3);
+    for key in ["regression_deg", "triangle_deg"] {
+        let v: Vec<f64> = window.iter().map(|e| e[key].as_f64().unwrap()).collect();
+        let spread =
+            v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min);
+        assert!(spread < 0.1, "{key} moved {spread}° in the last window");
+    }
+    assert!(out.join("measurement.json").exists());
+
+    // With the rule off the same case runs on to its kinetic-energy criterion or its limit.
+    let o = simulate(&[
+        "--config",
+        s(&case),
+        "--out",
+        s(&dir.path().join("ke")),
+        "--set",
+        "rest.stop_on=ke",
+        "--set",
+        "rest.max_s=3",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let k = run_json(&dir.path().join("ke"));
+    assert_ne!(k["stopped_by"], "angles");
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("angles settled"));
+}
+
+#[test]
+fn without_interval_measurements_only_the_final_heap_is_measured() {
+    let dir = tempfile::tempdir().unwrap();
+    let (case, out) = (case_file(dir.path()), dir.path().join("out"));
+    let o = simulate(&[
+        "--config",
+        s(&case),
+        "--out",
+        s(&out),
+        "--set",
+        "measure.interval_s=0",
+        "--set",
+        "rest.stop_on=ke",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = run_json(&out);
+    assert_eq!(j["angle_history"].as_array().unwrap().len(), 0);
+    assert!(!out.join("angle_history.png").exists());
+    assert!(j["regression_deg"]["mean"].as_f64().is_some());
+    // The angle rule without measurements is refused, naming the key.
+    let o = simulate(&[
+        "--config",
+        s(&case),
+        "--out",
+        s(&dir.path().join("x")),
+        "--set",
+        "measure.interval_s=0",
+        "--set",
+        "rest.stop_on=angles",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("rest.stop_on"));
 }
 
 #[test]

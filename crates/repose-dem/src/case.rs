@@ -294,10 +294,107 @@ criterion_section!(
     /// Settling of the filled cylinder. `[settle]` Defaults: ke 1e-9 J, min 0.2 s, max 3 s, hold 0.05 s.
     SettleCase, 1e-9, 0.2, 3.0, 0.05
 );
-criterion_section!(
-    /// Run to rest after the lift. `[rest]` Defaults: ke 1e-9 J, min 0.5 s, max 5 s, hold 0.1 s.
-    RestCase, 1e-9, 0.5, 5.0, 0.1
-);
+/// Which criterion ends the run to rest (besides `rest.max_s`). `rest.stop_on`
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum StopOn {
+    /// The kinetic-energy criterion (`rest.ke` held for `rest.hold_s`).
+    Ke,
+    /// The measured angles have settled (`measure.settle_tol_deg` over `measure.settle_window_s`;
+    /// the measuring is done by the caller of the scenario, e.g. `repose simulate`).
+    Angles,
+    /// Whichever of the two comes first (default).
+    Either,
+}
+
+impl StopOn {
+    /// Whether the kinetic-energy criterion may end the run to rest.
+    pub fn on_ke(self) -> bool {
+        matches!(self, StopOn::Ke | StopOn::Either)
+    }
+
+    /// Whether settled angles may end the run to rest.
+    pub fn on_angles(self) -> bool {
+        matches!(self, StopOn::Angles | StopOn::Either)
+    }
+}
+
+/// Run to rest after the lift. `[rest]` Defaults: ke 1e-9 J, min 0.5 s, max 5 s, hold 0.1 s,
+/// stop_on "either".
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RestCase {
+    /// Threshold of the mean translational kinetic energy per grain on the plate, J. Range > 0.
+    pub ke: f64,
+    /// Minimum duration of the phase, s (neither criterion ends it earlier). Range ≥ 0.
+    pub min_s: f64,
+    /// Maximum duration of the phase (it ends even if not at rest), s. Range ≥ min_s.
+    pub max_s: f64,
+    /// How long the kinetic energy must stay below `ke`, s. Range ≥ 0.
+    pub hold_s: f64,
+    /// What ends the phase before `max_s`: "ke", "angles" (needs `measure.interval_s` > 0) or
+    /// "either" (default, whichever comes first).
+    pub stop_on: StopOn,
+}
+
+impl Default for RestCase {
+    fn default() -> Self {
+        RestCase {
+            ke: 1e-9,
+            min_s: 0.5,
+            max_s: 5.0,
+            hold_s: 0.1,
+            stop_on: StopOn::Either,
+        }
+    }
+}
+
+impl RestCase {
+    /// As a [`RestCriterion`] (the kinetic-energy part).
+    pub fn criterion(&self) -> RestCriterion {
+        RestCriterion {
+            ke: self.ke,
+            min_s: self.min_s,
+            max_s: self.max_s,
+            hold_s: self.hold_s,
+        }
+    }
+}
+
+/// Measuring the simulated heap through the photo pipeline (done by `repose simulate`, not by
+/// the engine). `[measure]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeasureCase {
+    /// Number of views of the final heap over 180° (view k at k·180°/n). Default 8. Range 1..=360.
+    pub views: usize,
+    /// Scale of the final views, pixels per mm. Default 10. Range (0, 200].
+    pub px_per_mm: f64,
+    /// Interval of the measurements during the run to rest (angle versus time), s of simulated
+    /// time; 0 switches them (and the angle stop rule) off. Default 0.05. Range ≥ 0.
+    pub interval_s: f64,
+    /// Scale of those interval measurements, pixels per mm (coarser is cheaper). Default 5.
+    /// Range (0, 200].
+    pub history_px_per_mm: f64,
+    /// Angle stop rule: both methods' mean angles vary by less than this over the window, °.
+    /// Default 0.1. Range > 0.
+    pub settle_tol_deg: f64,
+    /// Angle stop rule: the window, s of simulated time. Default 0.1. Range ≥ `interval_s`.
+    pub settle_window_s: f64,
+}
+
+impl Default for MeasureCase {
+    fn default() -> Self {
+        MeasureCase {
+            views: 8,
+            px_per_mm: 10.0,
+            interval_s: 0.05,
+            history_px_per_mm: 5.0,
+            settle_tol_deg: 0.1,
+            settle_window_s: 0.1,
+        }
+    }
+}
 
 /// Removal of the cylinder. `[lift]`
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -373,6 +470,8 @@ pub struct Case {
     pub lift: LiftCase,
     /// `[output]`
     pub output: OutputCase,
+    /// `[measure]`
+    pub measure: MeasureCase,
 }
 
 /// Default particle count when neither `count` nor `fill_height` is given (SPEC §1).
@@ -667,6 +766,44 @@ impl Case {
                 "must be ≥ 0 s",
             )?;
         }
+        let ms = &self.measure;
+        v.check(
+            "measure.views",
+            ms.views as f64,
+            (1..=360).contains(&ms.views),
+            "must be in 1..=360",
+        )?;
+        for (key, x) in [
+            ("measure.px_per_mm", ms.px_per_mm),
+            ("measure.history_px_per_mm", ms.history_px_per_mm),
+        ] {
+            v.check(key, x, x > 0.0 && x <= 200.0, "must be in (0, 200] px/mm")?;
+        }
+        v.check(
+            "measure.interval_s",
+            ms.interval_s,
+            ms.interval_s >= 0.0,
+            "must be ≥ 0 s (0 = off)",
+        )?;
+        v.check(
+            "measure.settle_tol_deg",
+            ms.settle_tol_deg,
+            ms.settle_tol_deg > 0.0,
+            "must be > 0°",
+        )?;
+        v.check(
+            "measure.settle_window_s",
+            ms.settle_window_s,
+            ms.settle_window_s > 0.0 && ms.settle_window_s >= ms.interval_s,
+            &format!("must be > 0 s and ≥ measure.interval_s = {} s", ms.interval_s),
+        )?;
+        if self.rest.stop_on == StopOn::Angles && ms.interval_s == 0.0 {
+            return Err(CaseError::Invalid {
+                origin: origin.into(),
+                key: "rest.stop_on".into(),
+                message: "= \"angles\" needs the heap measured during the run: set measure.interval_s > 0".into(),
+            });
+        }
         let l = &self.lift;
         v.check("lift.speed", l.speed, l.speed > 0.0, "must be > 0 m/s")?;
         v.check(
@@ -796,6 +933,30 @@ mod tests {
         let dt = c.numerics.dt.unwrap();
         assert!((dt / c.rayleigh_time() - 0.15).abs() < 1e-12);
         assert_eq!(c.walls.mu_s, Some(0.6));
+    }
+
+    #[test]
+    fn stop_on_and_the_measure_section_are_read_and_checked() {
+        let c = Case::from_toml_str("", "t", &[], false).unwrap();
+        assert_eq!(c.rest.stop_on, StopOn::Either);
+        assert_eq!(c.measure, MeasureCase::default());
+        let c = Case::from_toml_str(
+            "[rest]\nstop_on = \"angles\"\n[measure]\ninterval_s = 0.02\nviews = 4\n",
+            "t",
+            &[],
+            false,
+        )
+        .unwrap();
+        assert!(c.rest.stop_on.on_angles() && !c.rest.stop_on.on_ke());
+        assert_eq!((c.measure.views, c.measure.interval_s), (4, 0.02));
+        let again = Case::from_toml_str(&c.to_toml(), "t", &[], false).unwrap();
+        assert_eq!(again, c);
+        let err = |text: &str| Case::from_toml_str(text, "t", &[], false).unwrap_err().to_string();
+        assert!(err("[rest]\nstop_on = \"angles\"\n[measure]\ninterval_s = 0\n").contains("rest.stop_on"));
+        assert!(err("[rest]\nstop_on = \"speed\"\n").contains("stop_on"));
+        assert!(err("[measure]\npx_per_mm = 0\n").contains("measure.px_per_mm"));
+        assert!(err("[measure]\nsettle_window_s = 0.01\n").contains("measure.settle_window_s"));
+        assert!(err("[measure]\nviews = 0\n").contains("measure.views"));
     }
 
     #[test]

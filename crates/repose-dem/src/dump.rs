@@ -142,23 +142,35 @@ pub fn parse_dump(text: &str) -> Result<DumpData, (usize, String)> {
     let start = lines
         .iter()
         .rposition(|l| l.trim() == "ITEM: TIMESTEP")
-        .ok_or((0, "no `ITEM: TIMESTEP` line: not a LAMMPS dump file".to_string()))?;
-    let mut cur = Cursor { lines: &lines, i: start + 1 };
+        .ok_or((
+            0,
+            "no `ITEM: TIMESTEP` line: not a LAMMPS dump file".to_string(),
+        ))?;
+    let mut cur = Cursor {
+        lines: &lines,
+        i: start + 1,
+    };
     let timestep = cur.next_line("the timestep")?;
-    let timestep: u64 = timestep
-        .1
-        .trim()
-        .parse()
-        .map_err(|_| (timestep.0, format!("timestep `{}` is not a whole number", timestep.1.trim())))?;
+    let timestep: u64 = timestep.1.trim().parse().map_err(|_| {
+        (
+            timestep.0,
+            format!("timestep `{}` is not a whole number", timestep.1.trim()),
+        )
+    })?;
     cur.expect_item("ITEM: NUMBER OF ATOMS")?;
     let (n_line, n_text) = cur.next_line("the number of atoms")?;
-    let n: usize = n_text
-        .trim()
-        .parse()
-        .map_err(|_| (n_line, format!("number of atoms `{}` is not a whole number", n_text.trim())))?;
+    let n: usize = n_text.trim().parse().map_err(|_| {
+        (
+            n_line,
+            format!("number of atoms `{}` is not a whole number", n_text.trim()),
+        )
+    })?;
     let (box_line, box_header) = cur.next_line("ITEM: BOX BOUNDS")?;
     if !box_header.trim_start().starts_with("ITEM: BOX BOUNDS") {
-        return Err((box_line, format!("expected `ITEM: BOX BOUNDS`, found `{}`", box_header.trim())));
+        return Err((
+            box_line,
+            format!("expected `ITEM: BOX BOUNDS`, found `{}`", box_header.trim()),
+        ));
     }
     let triclinic = box_header.contains("xy");
     let mut box_bounds = [[0.0; 2]; 3];
@@ -166,7 +178,10 @@ pub fn parse_dump(text: &str) -> Result<DumpData, (usize, String)> {
         let (ln, l) = cur.next_line("a box bounds line")?;
         let v = parse_floats(l, ln)?;
         if v.len() < 2 {
-            return Err((ln, format!("box bounds line needs `lo hi`, found `{}`", l.trim())));
+            return Err((
+                ln,
+                format!("box bounds line needs `lo hi`, found `{}`", l.trim()),
+            ));
         }
         *b = [v[0], v[1]];
     }
@@ -174,7 +189,13 @@ pub fn parse_dump(text: &str) -> Result<DumpData, (usize, String)> {
     let cols: Vec<String> = atoms_header
         .trim()
         .strip_prefix("ITEM: ATOMS")
-        .ok_or((atoms_line, format!("expected `ITEM: ATOMS ...`, found `{}`", atoms_header.trim())))?
+        .ok_or((
+            atoms_line,
+            format!(
+                "expected `ITEM: ATOMS ...`, found `{}`",
+                atoms_header.trim()
+            ),
+        ))?
         .split_whitespace()
         .map(str::to_string)
         .collect();
@@ -188,16 +209,28 @@ pub fn parse_dump(text: &str) -> Result<DumpData, (usize, String)> {
     let mut atoms = Vec::with_capacity(n);
     for k in 0..n {
         let (ln, l) = cur.next_line("an atom line").map_err(|(ln, _)| {
-            (ln, format!("the snapshot announces {n} atoms but the file ends after {k} (truncated?)"))
+            (
+                ln,
+                format!(
+                    "the snapshot announces {n} atoms but the file ends after {k} (truncated?)"
+                ),
+            )
         })?;
         if l.trim_start().starts_with("ITEM:") {
-            return Err((ln, format!("the snapshot announces {n} atoms but only {k} atom lines follow")));
+            return Err((
+                ln,
+                format!("the snapshot announces {n} atoms but only {k} atom lines follow"),
+            ));
         }
         let v = parse_floats(l, ln)?;
         if v.len() != cols.len() {
             return Err((
                 ln,
-                format!("{} fields, but the ITEM: ATOMS header has {} columns", v.len(), cols.len()),
+                format!(
+                    "{} fields, but the ITEM: ATOMS header has {} columns",
+                    v.len(),
+                    cols.len()
+                ),
             ));
         }
         atoms.push(atom_from_fields(&v, &map, &box_bounds, k).map_err(|m| (ln, m))?);
@@ -212,7 +245,12 @@ pub fn parse_dump(text: &str) -> Result<DumpData, (usize, String)> {
 
 /// Builds one atom from the numbers of its line (k: 0-based index in the snapshot, the id when the
 /// file has no id column).
-fn atom_from_fields(v: &[f64], map: &ColumnMap, bounds: &[[f64; 2]; 3], k: usize) -> Result<DumpAtom, String> {
+fn atom_from_fields(
+    v: &[f64],
+    map: &ColumnMap,
+    bounds: &[[f64; 2]; 3],
+    k: usize,
+) -> Result<DumpAtom, String> {
     let whole = |i: usize, what: &str| -> Result<u64, String> {
         let x = v[i];
         if x < 0.0 || x.fract() != 0.0 || x > 9.0e15 {
@@ -237,7 +275,11 @@ fn atom_from_fields(v: &[f64], map: &ColumnMap, bounds: &[[f64; 2]; 3], k: usize
     }
     let vel = map.vel.map(|c| [v[c[0]], v[c[1]], v[c[2]]]);
     let size = v[map.size];
-    let radius = if map.size_is_diameter { size / 2.0 } else { size };
+    let radius = if map.size_is_diameter {
+        size / 2.0
+    } else {
+        size
+    };
     if !(radius > 0.0) {
         return Err(format!("atom {id}: radius {radius} is not positive"));
     }
@@ -255,7 +297,10 @@ fn parse_floats(l: &str, ln: usize) -> Result<Vec<f64>, (usize, String)> {
     l.split_whitespace()
         .map(|t| match t.parse::<f64>() {
             Ok(x) if x.is_finite() => Ok(x),
-            Ok(_) => Err((ln, format!("`{t}` is not a finite number (NaN or infinity)"))),
+            Ok(_) => Err((
+                ln,
+                format!("`{t}` is not a finite number (NaN or infinity)"),
+            )),
             Err(_) => Err((ln, format!("`{t}` is not a number"))),
         })
         .collect()
@@ -269,10 +314,10 @@ struct Cursor<'a> {
 
 impl<'a> Cursor<'a> {
     fn next_line(&mut self, what: &str) -> Result<(usize, &'a str), (usize, String)> {
-        let l = self
-            .lines
-            .get(self.i)
-            .ok_or((self.i + 1, format!("the file ends where {what} was expected (truncated?)")))?;
+        let l = self.lines.get(self.i).ok_or((
+            self.i + 1,
+            format!("the file ends where {what} was expected (truncated?)"),
+        ))?;
         self.i += 1;
         Ok((self.i, l))
     }
@@ -328,11 +373,18 @@ pub fn format_atoms(timestep: u64, atoms: &[DumpAtom]) -> String {
 /// (written to a temporary sibling first, so a failed write never destroys an earlier file).
 pub fn write_atoms(path: &Path, timestep: u64, atoms: &[DumpAtom]) -> Result<(), DumpError> {
     for a in atoms {
-        let finite = a.x.iter().chain(a.v.iter().flatten()).all(|c| c.is_finite()) && a.radius.is_finite();
+        let finite =
+            a.x.iter()
+                .chain(a.v.iter().flatten())
+                .all(|c| c.is_finite())
+                && a.radius.is_finite();
         if !finite || !(a.radius > 0.0) {
             return Err(DumpError::Invalid {
                 path: path.to_path_buf(),
-                msg: format!("atom {} has a non-finite position/velocity or a non-positive radius", a.id),
+                msg: format!(
+                    "atom {} has a non-finite position/velocity or a non-positive radius",
+                    a.id
+                ),
             });
         }
     }
@@ -346,6 +398,30 @@ pub fn write_atoms(path: &Path, timestep: u64, atoms: &[DumpAtom]) -> Result<(),
     let tmp = PathBuf::from(tmp);
     std::fs::write(&tmp, text).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// The atoms of the particles `p` for which `keep(i)` holds (type = material + 1).
+pub fn atoms_of(p: &crate::particles::Particles, keep: impl Fn(usize) -> bool) -> Vec<DumpAtom> {
+    (0..p.id.len())
+        .filter(|&i| keep(i))
+        .map(|i| DumpAtom {
+            id: p.id[i],
+            kind: p.material[i] as u32 + 1,
+            x: p.x[i].to_array(),
+            v: Some(p.v[i].to_array()),
+            radius: p.radius[i],
+        })
+        .collect()
+}
+
+/// Writes the particles for which `keep(i)` holds as one snapshot (see [`write_atoms`]).
+pub fn write_dump(
+    path: &Path,
+    timestep: u64,
+    p: &crate::particles::Particles,
+    keep: impl Fn(usize) -> bool,
+) -> Result<(), DumpError> {
+    write_atoms(path, timestep, &atoms_of(p, keep))
 }
 
 #[cfg(test)]

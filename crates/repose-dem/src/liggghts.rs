@@ -544,11 +544,25 @@ fn check_packing(p: &Packing, case: &Case, sim_box: &SimBox) -> Result<(), Expor
         let rxy = (a.x[0] * a.x[0] + a.x[1] * a.x[1]).sqrt();
         // resting contacts overlap the walls a little: allow 5 % of the radius
         let tol = 0.05 * a.radius;
-        if !inside_box || rxy + a.radius > r_cyl + tol || a.x[2] - a.radius < -tol {
+        // the cylinder only matters when it is there at the start (a lift at speed)
+        let outside_cyl = case.lift.mode == LiftMode::Speed && rxy + a.radius > r_cyl + tol;
+        if !inside_box || outside_cyl || a.x[2] - a.radius < -tol {
             return Err(err(format!(
-                "atom {} at ({}, {}, {}) m, radius {} m, is not inside the cylinder (diameter {} m) above the plate; \
+                "atom {} at ({}, {}, {}) m, radius {} m, is not above the plate inside the box{}; \
                  start from a packing settled in this case's cylinder",
-                a.id, a.x[0], a.x[1], a.x[2], a.radius, case.geometry.cylinder_diameter
+                a.id,
+                a.x[0],
+                a.x[1],
+                a.x[2],
+                a.radius,
+                if case.lift.mode == LiftMode::Speed {
+                    format!(
+                        " and the cylinder (diameter {} m)",
+                        case.geometry.cylinder_diameter
+                    )
+                } else {
+                    String::new()
+                }
             )));
         }
     }
@@ -1329,29 +1343,49 @@ mod tests {
 
     #[test]
     fn packing_outside_the_cylinder_is_refused_with_the_file_name() {
-        let c = case("");
-        let atom = |id, x: f64| DumpAtom {
+        let atom = |id, x: f64, z: f64| DumpAtom {
             id,
             kind: 1,
-            x: [x, 0.0, 0.01],
+            x: [x, 0.0, z],
             v: None,
             radius: 0.002,
         };
-        let dump = DumpData {
+        let dump = |atoms| DumpData {
             timestep: 0,
             box_bounds: [[-0.1, 0.1], [-0.1, 0.1], [0.0, 0.2]],
             columns: vec![],
-            atoms: vec![atom(1, 0.0), atom(2, 0.049)],
+            atoms,
         };
-        let opts = ExportOptions {
+        let opts = |atoms| ExportOptions {
             discretise: None,
             packing: Some(Packing {
-                dump,
+                dump: dump(atoms),
                 source: "bed.dump".into(),
             }),
         };
-        let e = export_deck(&c, &opts).unwrap_err().to_string();
-        assert!(e.starts_with("bed.dump:") && e.contains("atom 2"), "{e}");
+        // a lift at speed starts with the cylinder in place: grains must be inside it
+        let lift = case("[lift]\nmode = \"speed\"\n");
+        let e = export_deck(&lift, &opts(vec![atom(1, 0.0, 0.01), atom(2, 0.049, 0.01)]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("bed.dump:") && e.contains("atom 2") && e.contains("cylinder"),
+            "{e}"
+        );
+        // instant removal: the cylinder is never there, a heap on the plate is a valid start
+        let instant = case("");
+        assert!(export_deck(
+            &instant,
+            &opts(vec![atom(1, 0.0, 0.01), atom(2, 0.055, 0.002)])
+        )
+        .is_ok());
+        let e = export_deck(
+            &instant,
+            &opts(vec![atom(1, 0.0, 0.01), atom(3, 0.0, -0.001)]),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("atom 3") && e.contains("above the plate"), "{e}");
     }
 
     #[test]

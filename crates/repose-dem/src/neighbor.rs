@@ -96,7 +96,7 @@ impl Grid {
 /// Permutation sorting particles by (cell index, id): new position k holds old index `perm[k]`.
 pub fn spatial_order(x: &[DVec3], id: &[u64], grid: &Grid) -> Vec<u32> {
     let mut keys: Vec<(u64, u64, u32)> = x
-        .iter()
+        .par_iter()
         .zip(id)
         .enumerate()
         .map(|(k, (p, &i))| (grid.index(grid.coords(*p)) as u64, i, k as u32))

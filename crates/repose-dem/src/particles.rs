@@ -1,6 +1,7 @@
 //! Particle data as structure of arrays.
 
 use glam::DVec3;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// All particles, one `Vec` per quantity (structure of arrays). The order is changed by the
@@ -85,8 +86,8 @@ impl Particles {
 
     /// Reorder every array so that new index k holds old index `perm[k]`.
     pub fn permute(&mut self, perm: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
-            let out: Vec<T> = perm.iter().map(|&p| v[p as usize]).collect();
+        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[u32]) {
+            let out: Vec<T> = perm.par_iter().map(|&p| v[p as usize]).collect();
             *v = out;
         }
         apply(&mut self.id, perm);

@@ -427,8 +427,10 @@ impl Scenario {
                     0
                 };
                 let hold = ((crit.hold_s / check).ceil() as u64).max(1);
-                let calm =
-                    self.calm_checks >= hold && elapsed >= crit.min_s - 0.5 * self.sim.params.dt;
+                let ke_ends = self.phase == Phase::Settle || self.case.rest.stop_on.on_ke();
+                let calm = ke_ends
+                    && self.calm_checks >= hold
+                    && elapsed >= crit.min_s - 0.5 * self.sim.params.dt;
                 let timeout = elapsed >= crit.max_s - 0.5 * self.sim.params.dt;
                 if calm || timeout {
                     self.finish_phase(calm);
@@ -462,6 +464,26 @@ impl Scenario {
             }
             Phase::Done => {}
         }
+    }
+
+    /// Ends the run to rest now as having reached rest (for a stop rule decided by the
+    /// observer, e.g. settled angles): the phase record is closed with `reached_rest = true` and
+    /// the phase becomes Done. Returns false (and changes nothing) in any other phase.
+    pub fn end_run_to_rest(&mut self) -> bool {
+        if self.phase != Phase::RunToRest {
+            return false;
+        }
+        self.finish_phase(true);
+        self.enter(Phase::Done);
+        true
+    }
+
+    /// Simulated time since the run to rest began, s (None before it).
+    pub fn time_in_run_to_rest(&self) -> Option<f64> {
+        self.phases
+            .iter()
+            .find(|p| p.phase == Phase::RunToRest)
+            .map(|p| self.sim.time - p.start_s)
     }
 
     fn start_lift(&mut self) {

@@ -154,7 +154,10 @@ impl Ctx<'_> {
         let n = d / dist;
         let delta = rs - dist;
         let (wi, wj) = (omega[i], omega[j]);
-        let v_rel = v[i] - v[j] - (ri * wi + rj * wj).cross(n);
+        // Lever arms to the contact point (Rᵢ − δ/2, as LIGGGHTS' `cri`/`crj`): with them the
+        // friction torques conserve angular momentum exactly; SPEC's Rᵢ loses −δ n×Ft per pair.
+        let (ci, cj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+        let v_rel = v[i] - v[j] - (ci * wi + cj * wj).cross(n);
         let c = &self.coeffs[self.material[i] as usize * self.n_mat + self.material[j] as usize];
         let (mi, mj) = (self.mass[i], self.mass[j]);
         let r_eff = ri * rj / rs;
@@ -191,8 +194,8 @@ impl Ctx<'_> {
         };
         PairForce {
             f: o.f_n + o.f_t,
-            ti: friction_torque(ri, n, o.f_t) + m,
-            tj: friction_torque(rj, n, o.f_t) - m,
+            ti: friction_torque(ci, n, o.f_t) + m,
+            tj: friction_torque(cj, n, o.f_t) - m,
         }
     }
 
@@ -214,7 +217,9 @@ impl Ctx<'_> {
             }
             return (DVec3::ZERO, DVec3::ZERO);
         };
-        let v_rel = vp - w.velocity - (r * om).cross(n);
+        // contact-point lever arm, as for pairs (LIGGGHTS: cr = radi − δ/2)
+        let cr = r - 0.5 * delta;
+        let v_rel = vp - w.velocity - (cr * om).cross(n);
         let c = &self.coeffs[w.material as usize * self.n_mat + self.material[p] as usize];
         let m_p = self.mass[p];
         let inp = ContactInput {
@@ -248,7 +253,7 @@ impl Ctx<'_> {
                 epsd_torque(&e, self.dt, &mut h.mk)
             }
         };
-        (o.f_n + o.f_t, friction_torque(r, n, o.f_t) + m)
+        (o.f_n + o.f_t, friction_torque(cr, n, o.f_t) + m)
     }
 }
 
@@ -323,12 +328,13 @@ impl Sim {
         let id = &self.particles.id;
         let mut old: Vec<((u64, u64), ContactHistory)> = self
             .pairs
-            .iter()
+            .par_iter()
             .zip(&self.pair_hist)
             .filter(|(_, h)| h.touching)
             .map(|(p, h)| (pair_key(id[p[0] as usize], id[p[1] as usize]), *h))
             .collect();
-        old.sort_unstable_by_key(|e| e.0);
+        // keys are unique (ids are), so the unstable parallel sort is deterministic
+        old.par_sort_unstable_by_key(|e| e.0);
 
         let mut perm: Vec<u32>;
         if let (true, Some(z)) = (remove, self.params.remove_below_z) {
@@ -363,7 +369,7 @@ impl Sim {
         let id = &self.particles.id;
         self.pair_hist = self
             .pairs
-            .iter()
+            .par_iter()
             .map(|p| {
                 let key = pair_key(id[p[0] as usize], id[p[1] as usize]);
                 old.binary_search_by_key(&key, |e| e.0)
@@ -727,10 +733,10 @@ fn validate_particles(p: &Particles, n_mat: usize) -> Result<(), String> {
 
 /// Reorder per-particle blocks of `stride` entries by `perm`.
 fn permute_strided(v: &[ContactHistory], perm: &[u32], stride: usize) -> Vec<ContactHistory> {
-    let mut out = Vec::with_capacity(perm.len() * stride);
-    for &p in perm {
-        let s = p as usize * stride;
-        out.extend_from_slice(&v[s..s + stride]);
-    }
-    out
+    perm.par_iter()
+        .flat_map_iter(|&p| {
+            let s = p as usize * stride;
+            v[s..s + stride].iter().copied()
+        })
+        .collect()
 }

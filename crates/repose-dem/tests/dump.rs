@@ -42,7 +42,10 @@ fn write_then_read_is_bit_identical_and_sorted() {
     write_atoms(&p, 123456, &a).unwrap();
     let d = read_dump(&p).unwrap();
     assert_eq!(d.timestep, 123456);
-    assert_eq!(d.columns, ["id", "type", "x", "y", "z", "vx", "vy", "vz", "radius"]);
+    assert_eq!(
+        d.columns,
+        ["id", "type", "x", "y", "z", "vx", "vy", "vz", "radius"]
+    );
     let mut want = a.clone();
     want.sort_by_key(|x| x.id);
     assert_eq!(d.atoms.len(), want.len());
@@ -58,7 +61,9 @@ fn write_then_read_is_bit_identical_and_sorted() {
     // the box encloses every grain
     for g in &d.atoms {
         for k in 0..3 {
-            assert!(d.box_bounds[k][0] <= g.x[k] - g.radius && g.x[k] + g.radius <= d.box_bounds[k][1]);
+            assert!(
+                d.box_bounds[k][0] <= g.x[k] - g.radius && g.x[k] + g.radius <= d.box_bounds[k][1]
+            );
         }
     }
 }
@@ -66,7 +71,8 @@ fn write_then_read_is_bit_identical_and_sorted() {
 #[test]
 fn column_order_does_not_matter() {
     let dir = tempfile::tempdir().unwrap();
-    let a = header(2, "id type x y z radius") + "1 1 0.01 0.02 0.03 0.002\n2 2 -0.01 0.0 0.05 0.0015\n";
+    let a =
+        header(2, "id type x y z radius") + "1 1 0.01 0.02 0.03 0.002\n2 2 -0.01 0.0 0.05 0.0015\n";
     let b = header(2, "radius z c_force[1] type y x id")
         + "0.002 0.03 17.5 1 0.02 0.01 1\n0.0015 0.05 -3 2 0.0 -0.01 2\n";
     let da = read_dump(&write(dir.path(), "a.dump", &a)).unwrap();
@@ -84,7 +90,10 @@ fn scaled_coordinates_are_unscaled_with_the_box() {
     let t = header(1, "id type xs ys zs radius") + "5 1 0.75 0.25 0.5 0.002\n";
     let d = read_dump(&write(dir.path(), "s.dump", &t)).unwrap();
     let x = d.atoms[0].x;
-    assert!((x[0] - 0.05).abs() < 1e-15 && (x[1] + 0.1).abs() < 1e-15 && (x[2] - 0.2).abs() < 1e-15, "{x:?}");
+    assert!(
+        (x[0] - 0.05).abs() < 1e-15 && (x[1] + 0.1).abs() < 1e-15 && (x[2] - 0.2).abs() < 1e-15,
+        "{x:?}"
+    );
     let t = header(1, "id xu yu zu radius") + "5 0.3 0.1 0.2 0.002\n";
     let d = read_dump(&write(dir.path(), "u.dump", &t)).unwrap();
     assert_eq!(d.atoms[0].x, [0.3, 0.1, 0.2]);
@@ -103,7 +112,8 @@ fn diameter_column_is_halved() {
 fn the_last_of_several_snapshots_is_read() {
     let dir = tempfile::tempdir().unwrap();
     let first = header(2, "id type x y z radius") + "1 1 0 0 0.5 0.002\n2 1 0 0 0.6 0.002\n";
-    let last = header(1, "id type x y z radius").replace("\n500\n", "\n900\n") + "1 1 0 0 0.002 0.002\n";
+    let last =
+        header(1, "id type x y z radius").replace("\n500\n", "\n900\n") + "1 1 0 0 0.002 0.002\n";
     let d = read_dump(&write(dir.path(), "m.dump", &(first + &last))).unwrap();
     assert_eq!(d.timestep, 900);
     assert_eq!(d.atoms.len(), 1);
@@ -122,19 +132,56 @@ fn err_text(dir: &Path, name: &str, text: &str) -> String {
 fn bad_files_give_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let s = err_text(d, "norad.dump", &(header(1, "id type x y z vx vy vz") + "1 1 0 0 0 0 0 0\n"));
-    assert!(s.contains("line 9") && s.contains("no radius") && s.contains("custom"), "{s}");
-    let s = err_text(d, "fields.dump", &(header(1, "id type x y z radius") + "1 1 0 0 0\n"));
-    assert!(s.contains("line 10") && s.contains("5 fields") && s.contains("6 columns"), "{s}");
-    let s = err_text(d, "nonnum.dump", &(header(1, "id type x y z radius") + "1 1 0 abc 0 0.001\n"));
-    assert!(s.contains("line 10") && s.contains("`abc` is not a number"), "{s}");
-    let s = err_text(d, "nan.dump", &(header(1, "id type x y z radius") + "1 1 0 0 nan 0.001\n"));
+    let s = err_text(
+        d,
+        "norad.dump",
+        &(header(1, "id type x y z vx vy vz") + "1 1 0 0 0 0 0 0\n"),
+    );
+    assert!(
+        s.contains("line 9") && s.contains("no radius") && s.contains("custom"),
+        "{s}"
+    );
+    let s = err_text(
+        d,
+        "fields.dump",
+        &(header(1, "id type x y z radius") + "1 1 0 0 0\n"),
+    );
+    assert!(
+        s.contains("line 10") && s.contains("5 fields") && s.contains("6 columns"),
+        "{s}"
+    );
+    let s = err_text(
+        d,
+        "nonnum.dump",
+        &(header(1, "id type x y z radius") + "1 1 0 abc 0 0.001\n"),
+    );
+    assert!(
+        s.contains("line 10") && s.contains("`abc` is not a number"),
+        "{s}"
+    );
+    let s = err_text(
+        d,
+        "nan.dump",
+        &(header(1, "id type x y z radius") + "1 1 0 0 nan 0.001\n"),
+    );
     assert!(s.contains("line 10") && s.contains("NaN"), "{s}");
-    let s = err_text(d, "short.dump", &(header(3, "id type x y z radius") + "1 1 0 0 0 0.001\n"));
+    let s = err_text(
+        d,
+        "short.dump",
+        &(header(3, "id type x y z radius") + "1 1 0 0 0 0.001\n"),
+    );
     assert!(s.contains("3 atoms") && s.contains("truncated"), "{s}");
-    let s = err_text(d, "nopos.dump", &(header(1, "id type radius") + "1 1 0.001\n"));
+    let s = err_text(
+        d,
+        "nopos.dump",
+        &(header(1, "id type radius") + "1 1 0.001\n"),
+    );
     assert!(s.contains("no position columns"), "{s}");
-    let s = err_text(d, "zero.dump", &(header(1, "id type x y z radius") + "1 1 0 0 0 0\n"));
+    let s = err_text(
+        d,
+        "zero.dump",
+        &(header(1, "id type x y z radius") + "1 1 0 0 0 0\n"),
+    );
     assert!(s.contains("not positive"), "{s}");
     let s = err_text(d, "notdump.txt", "hello\nworld\n");
     assert!(s.contains("not a LAMMPS dump"), "{s}");
@@ -152,4 +199,49 @@ fn a_failed_write_keeps_the_earlier_file() {
     bad[1].x[0] = f64::NAN;
     assert!(write_atoms(&p, 2, &bad).is_err());
     assert_eq!(std::fs::read(&p).unwrap(), before);
+}
+
+#[test]
+fn particles_are_written_with_type_material_plus_one() {
+    use glam::DVec3;
+    use repose_dem::particles::Particles;
+    let mut p = Particles::default();
+    p.push(
+        9,
+        0,
+        0.002,
+        2120.0,
+        DVec3::new(0.01, 0.0, 0.002),
+        DVec3::new(0.0, 0.0, -0.1),
+        DVec3::ZERO,
+    );
+    p.push(
+        4,
+        1,
+        0.0015,
+        2120.0,
+        DVec3::new(-1.0 / 3.0, 0.1, 0.0015),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    p.push(
+        5,
+        0,
+        0.002,
+        2120.0,
+        DVec3::new(0.0, 0.0, -0.2),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("heap.dump");
+    repose_dem::dump::write_dump(&path, 77, &p, |i| p.x[i].z > -0.05).unwrap();
+    let d = read_dump(&path).unwrap();
+    assert_eq!(d.atoms.len(), 2);
+    assert_eq!((d.atoms[0].id, d.atoms[0].kind), (4, 2));
+    assert_eq!(d.atoms[0].x[0].to_bits(), (-1.0f64 / 3.0).to_bits());
+    assert_eq!(
+        (d.atoms[1].id, d.atoms[1].kind, d.atoms[1].v),
+        (9, 1, Some([0.0, 0.0, -0.1]))
+    );
 }

@@ -460,18 +460,15 @@ fn momentum_conserved_in_oblique_collision() {
     );
     assert!((a1 - a0).length() < 1e-12 * a0.length(), "{a0} -> {a1}");
 
-    // With friction and rolling resistance: linear momentum to round-off. Angular momentum: the
-    // SPEC torque (−Rᵢ n) × Ft uses the full radii as lever arms while the centres are only
-    // Rᵢ + Rⱼ − δ apart, so L changes by −∫ δ n × Ft dt — at most (δmax/(Rᵢ+Rⱼ)) of the spin
-    // exchanged. Check that bound (and that spin was exchanged at all).
+    // With friction and rolling resistance: linear and angular momentum to round-off. The
+    // friction torques use the contact-point lever arms Rᵢ − δ/2 and Rⱼ − δ/2, which add up to the
+    // centre distance, so the friction couple balances the moment of the pair force exactly
+    // (SPEC's full radii Rᵢ would lose −∫ δ n × Ft dt; see the issue note).
     for model in [RollingModel::None, RollingModel::Cdt, RollingModel::Epsd] {
         let mut sim = oblique(0.5, model);
         let (l0, a0, s0) = momenta(&sim);
-        let mut dmax: f64 = 0.0;
         for _ in 0..5000 {
             sim.step().unwrap();
-            let p = &sim.particles;
-            dmax = dmax.max(p.radius[0] + p.radius[1] - (p.x[0] - p.x[1]).length());
         }
         let (l1, a1, s1) = momenta(&sim);
         assert!(
@@ -480,17 +477,17 @@ fn momentum_conserved_in_oblique_collision() {
         );
         let exchanged = (s1 - s0).length();
         assert!(exchanged > 1e-3 * s0.length(), "friction acted");
-        let bound = 1.5 * dmax / (2.5 * R) * exchanged + 1e-12 * a0.length();
         eprintln!(
-            "{model:?}: |ΔP| = {}, |ΔL| = {} (bound {bound}), |L| = {}",
+            "{model:?}: |ΔP| = {}, |ΔL| = {}, |L| = {}, spin exchanged {exchanged}",
             (l1 - l0).length(),
             (a1 - a0).length(),
             a0.length()
         );
         assert!(
-            (a1 - a0).length() < bound,
-            "{model:?}: ΔL = {} above {bound}",
-            (a1 - a0).length()
+            (a1 - a0).length() < 1e-12 * a0.length(),
+            "{model:?}: ΔL = {} is not round-off (|L| = {})",
+            (a1 - a0).length(),
+            a0.length()
         );
     }
 }

@@ -52,6 +52,17 @@ pub fn histogram(v: &Luma, x0: usize, x1: usize, y0: usize, y1: usize) -> [u64; 
     h
 }
 
+/// Histogram of every `step`-th pixel of every `step`-th row (for robust levels, cheaply).
+pub fn histogram_sparse(v: &Luma, step: usize) -> [u64; 256] {
+    let mut h = [0u64; 256];
+    for y in (0..v.height).step_by(step) {
+        for &g in v.row(y).iter().step_by(step) {
+            h[g as usize] += 1;
+        }
+    }
+    h
+}
+
 /// Otsu's threshold from a histogram: levels `<= t` form one class. None if one level only.
 pub fn otsu(hist: &[u64; 256]) -> Option<u8> {
     let total: u64 = hist.iter().sum();
@@ -122,6 +133,14 @@ impl Levels {
             g > t
         }
     }
+    /// The same test as `heap_side` as a 256-entry lookup table over 8-bit grey levels.
+    pub fn heap_lut(&self, t: f64) -> [bool; 256] {
+        let mut lut = [false; 256];
+        for (g, e) in lut.iter_mut().enumerate() {
+            *e = self.heap_side(g as f64, t);
+        }
+        lut
+    }
     /// Contrast between heap and background, grey levels (> 0).
     pub fn contrast(&self) -> f64 {
         (self.heap - self.background).abs()
@@ -129,13 +148,13 @@ impl Levels {
 }
 
 /// Find the polarity and the background and heap levels: the top rows are background; going
-/// down columns across the middle of the image, the first lasting departure from the
-/// background is the heap (the highest half of these departures decides, which ignores
-/// columns that only meet the plate or the floor).
+/// down columns across the middle of the image, the first lasting departure (1/60 of the
+/// image height) from the background is the heap (the highest half of these departures
+/// decides, which ignores columns that only meet the plate or the floor).
 pub fn detect_levels(v: &Luma, polarity: Polarity) -> Result<Levels, MeasureError> {
     let (w, h) = (v.width, v.height);
     let top = (h / 50).max(2);
-    let full = histogram(v, 0, w, 0, h);
+    let full = histogram_sparse(v, 2);
     let (p1, p99) = (quantile(&full, 0.01) as f64, quantile(&full, 0.99) as f64);
     if p99 - p1 < 10.0 {
         return Err(MeasureError::NoHeap(format!(
@@ -148,6 +167,8 @@ pub fn detect_levels(v: &Luma, polarity: Polarity) -> Result<Levels, MeasureErro
     let noise = (median(&mut diffs) * 1.4826 / std::f64::consts::SQRT_2).max(0.5);
     let delta = (0.2 * (p99 - p1)).max(6.0 * noise);
     let ncols = 64.min(w);
+    // a departure must last this long: thin dark lines (a drum's outline, a wire) are not heaps
+    let need = (h / 60).max(4);
     let mut found: Vec<(usize, f64, f64)> = Vec::new(); // (row, signed departure, level)
     for i in 0..ncols {
         let x = w / 5 + i * (3 * w / 5) / ncols;
@@ -157,10 +178,10 @@ pub fn detect_levels(v: &Luma, polarity: Polarity) -> Result<Levels, MeasureErro
             let d = v.get(x, y) as f64 - bg;
             if d.abs() > delta {
                 run += 1;
-                if run == 4 {
-                    let y0 = y - 3;
+                if run == need {
+                    let y0 = y + 1 - need;
                     let mut lv: Vec<f64> =
-                        (y0 + 2..(y0 + 12).min(h)).map(|yy| v.get(x, yy) as f64).collect();
+                        (y0 + 2..(y0 + 2 + need).min(h)).map(|yy| v.get(x, yy) as f64).collect();
                     found.push((y0, d, median(&mut lv) - bg));
                     break;
                 }

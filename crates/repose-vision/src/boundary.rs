@@ -44,7 +44,8 @@ pub fn extract(
     let ys = (plate.base_row.ceil() as usize).saturating_sub(2 + BASE_MARGIN);
     let n = c1 - c0 + 1;
     let mut top = vec![ys + 1; n];
-    let mut active: Vec<bool> = (c0..=c1).map(|x| lv.heap_side(v.get(x, ys) as f64, t)).collect();
+    let lut = lv.heap_lut(t);
+    let mut active: Vec<bool> = (c0..=c1).map(|x| lut[v.get(x, ys) as usize]).collect();
     let mut gap = vec![0usize; n];
     let mut open = active.iter().filter(|a| **a).count();
     let mut y = ys;
@@ -54,7 +55,7 @@ pub fn extract(
             if !active[i] {
                 continue;
             }
-            if lv.heap_side(row[c0 + i] as f64, t) {
+            if lut[row[c0 + i] as usize] {
                 top[i] = y;
                 gap[i] = 0;
             } else {

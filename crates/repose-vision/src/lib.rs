@@ -4,6 +4,7 @@
 //! about DEM: simulated heaps come in as spheres (`render`) or as images.
 pub mod binarize;
 pub mod boundary;
+pub mod compare;
 pub mod error;
 pub mod fit;
 pub mod image_io;
@@ -13,6 +14,7 @@ pub mod plot;
 pub mod plate;
 pub mod render;
 pub mod result;
+pub mod silhouette_map;
 pub mod stats;
 pub mod synth;
 

@@ -36,13 +36,14 @@ pub fn first_heap_rows(v: &Luma, lv: &Levels, t: f64) -> Vec<usize> {
     let mut open = w;
     let top = (h / 50).max(2);
     let need = (h / 25).max(3);
+    let lut = lv.heap_lut(t);
     for y in top..h {
         let row = v.row(y);
         for x in 0..w {
             if first[x] < h {
                 continue;
             }
-            if lv.heap_side(row[x] as f64, t) {
+            if lut[row[x] as usize] {
                 run[x] += 1;
                 if run[x] == need {
                     first[x] = y + 1 - need;

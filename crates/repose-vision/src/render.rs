@@ -56,7 +56,8 @@ pub struct RenderOptions {
     pub plate_grey: u8,
     /// grey level of the background (default 225)
     pub background_grey: u8,
-    /// vertical sample lines per pixel column for horizontal anti-aliasing (default 8)
+    /// vertical sample lines per pixel column for horizontal anti-aliasing (default 4; the
+    /// coverage of a pixel crossed by a straight edge is exact with any number)
     pub subsamples: usize,
     /// drop discs hidden inside the silhouette before drawing (default true; the result is the
     /// same either way, this only exists to test that)
@@ -76,7 +77,7 @@ impl Default for RenderOptions {
             foreground_grey: 30,
             plate_grey: 140,
             background_grey: 225,
-            subsamples: 8,
+            subsamples: 4,
             cull: true,
         }
     }
@@ -124,7 +125,9 @@ pub fn validate(spheres: &[Sphere], opts: &RenderOptions) -> Result<(), RenderEr
         (opts.min_sky_mm, "min_sky_mm"),
     ] {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(RenderError::Options(format!("{name} must be a non-negative number")));
+            return Err(RenderError::Options(format!(
+                "{name} must be a non-negative number"
+            )));
         }
     }
     if opts.subsamples == 0 || opts.subsamples > 64 {
@@ -183,7 +186,11 @@ fn auto_size(spheres: &[Sphere], opts: &RenderOptions) -> (u32, u32) {
 pub fn layout(spheres: &[Sphere], opts: &RenderOptions) -> Layout {
     let s = opts.px_per_mm;
     let (width, height, base_row) = match opts.image_size {
-        Some((w, h)) => (w, h, h as f64 - (opts.plate_thickness_mm + opts.margin_mm) * s),
+        Some((w, h)) => (
+            w,
+            h,
+            h as f64 - (opts.plate_thickness_mm + opts.margin_mm) * s,
+        ),
         None => {
             let (w, h) = auto_size(spheres, opts);
             let base = ((opts.margin_mm + heap_top_mm(spheres, opts)) * s).ceil();
@@ -282,7 +289,11 @@ impl CullGrid {
         if b <= 0.0 || n == 0 {
             return None;
         }
-        let lo = if a <= 0.0 { 0 } else { (a * self.inv_g) as usize };
+        let lo = if a <= 0.0 {
+            0
+        } else {
+            (a * self.inv_g) as usize
+        };
         let q = b * self.inv_g;
         let hi = q as usize;
         let hi = if hi as f64 == q { hi - 1 } else { hi }.min(n - 1);
@@ -292,7 +303,9 @@ impl CullGrid {
     /// Marks the cells lying wholly inside the disc.
     fn mark_disc(&mut self, d: &Disc) {
         let g = self.g;
-        let Some((j0, j1)) = self.span(d.cy - d.r, d.cy + d.r, self.ny) else { return };
+        let Some((j0, j1)) = self.span(d.cy - d.r, d.cy + d.r, self.ny) else {
+            return;
+        };
         for j in j0..=j1 {
             let (y0, y1) = (j as f64 * g, (j + 1) as f64 * g);
             let dy = (y0 - d.cy).abs().max((y1 - d.cy).abs());
@@ -306,7 +319,16 @@ impl CullGrid {
                 continue;
             }
             // first cell starting at or after a, cells ending at or before b
-            let i0 = if a <= 0.0 { 0 } else { let t = a as usize; if t as f64 == a { t } else { t + 1 } };
+            let i0 = if a <= 0.0 {
+                0
+            } else {
+                let t = a as usize;
+                if t as f64 == a {
+                    t
+                } else {
+                    t + 1
+                }
+            };
             let i1 = (b as usize).min(self.nx);
             let base = j * (self.nx + 1);
             let mut i = if i0 < i1 { self.first_open(j, i0) } else { i1 };
@@ -326,7 +348,13 @@ impl CullGrid {
         let g = self.g;
         (j0..=j1).all(|j| {
             let (y0, y1) = (j as f64 * g, (j + 1) as f64 * g);
-            let dy = if d.cy < y0 { y0 - d.cy } else if d.cy > y1 { d.cy - y1 } else { 0.0 };
+            let dy = if d.cy < y0 {
+                y0 - d.cy
+            } else if d.cy > y1 {
+                d.cy - y1
+            } else {
+                0.0
+            };
             let hw = (d.r * d.r - dy * dy).max(0.0).sqrt();
             match self.span(d.cx - hw, d.cx + hw, self.nx) {
                 Some((i0, i1)) => self.first_open(j, i0) > i1,
@@ -343,11 +371,16 @@ fn visible_discs(discs: &[Disc], lay: &Layout) -> Vec<u32> {
         return Vec::new();
     }
     let mean_r = discs.iter().map(|d| d.r).sum::<f64>() / discs.len() as f64;
-    let g = (mean_r / 4.0).clamp(1.0, 4.0);
+    let g = (mean_r / 3.0).clamp(1.0, 4.0);
     let mut grid = CullGrid::new(lay, g);
     let mut order: Vec<u32> = (0..discs.len() as u32).collect();
     if !discs.windows(2).all(|w| w[0].r >= w[1].r) {
-        order.sort_by(|&a, &b| discs[b as usize].r.total_cmp(&discs[a as usize].r).then(a.cmp(&b)));
+        order.sort_by(|&a, &b| {
+            discs[b as usize]
+                .r
+                .total_cmp(&discs[a as usize].r)
+                .then(a.cmp(&b))
+        });
     }
     let mut keep = vec![false; discs.len()];
     for &i in &order {
@@ -357,7 +390,9 @@ fn visible_discs(discs: &[Disc], lay: &Layout) -> Vec<u32> {
             grid.mark_disc(d);
         }
     }
-    (0..discs.len() as u32).filter(|&i| keep[i as usize]).collect()
+    (0..discs.len() as u32)
+        .filter(|&i| keep[i as usize])
+        .collect()
 }
 
 /// The plate slab in pixel coordinates.
@@ -465,7 +500,13 @@ impl LineUnion {
 }
 
 /// Coverage (0…1) of one pixel column by the union of the listed discs.
-fn column_coverage(c: usize, list: &[u32], discs: &[Disc], u: &mut LineUnion, sub: usize) -> Vec<f32> {
+fn column_coverage(
+    c: usize,
+    list: &[u32],
+    discs: &[Disc],
+    u: &mut LineUnion,
+    sub: usize,
+) -> Vec<f32> {
     let mut col = vec![0f32; u.hi.len()];
     let w = 1.0 / sub as f64;
     for s in 0..sub {
@@ -488,7 +529,12 @@ fn column_coverage(c: usize, list: &[u32], discs: &[Disc], u: &mut LineUnion, su
 }
 
 /// Coverage map of the grains (row-major, width × height, values 0…1) in one view.
-pub fn coverage_view(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout, opts: &RenderOptions) -> Vec<f32> {
+pub fn coverage_view(
+    spheres: &[Sphere],
+    azimuth_deg: f64,
+    lay: &Layout,
+    opts: &RenderOptions,
+) -> Vec<f32> {
     let discs = project(spheres, azimuth_deg, lay);
     let kept: Vec<u32> = if opts.cull {
         visible_discs(&discs, lay)
@@ -523,7 +569,18 @@ pub fn coverage_view(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout, opts: &
     }
     let cols: Vec<Vec<f32>> = (0..w)
         .into_par_iter()
-        .map_init(|| LineUnion::new(h), |u, c| column_coverage(c, &items[start[c]..start[c + 1]], &discs, u, opts.subsamples))
+        .map_init(
+            || LineUnion::new(h),
+            |u, c| {
+                column_coverage(
+                    c,
+                    &items[start[c]..start[c + 1]],
+                    &discs,
+                    u,
+                    opts.subsamples,
+                )
+            },
+        )
         .collect();
     let mut out = vec![0f32; w * h];
     for (c, col) in cols.iter().enumerate() {
@@ -548,7 +605,11 @@ fn plate_coverage(p: &PlateRect, c: usize, r: usize) -> f64 {
 /// Turns a grain coverage map into a grey image: grains in front of the plate slab in front of
 /// the background, each blended by its coverage.
 pub fn shade(coverage: &[f32], lay: &Layout, opts: &RenderOptions) -> GrayImage {
-    let (fg, pg, bg) = (opts.foreground_grey as f64, opts.plate_grey as f64, opts.background_grey as f64);
+    let (fg, pg, bg) = (
+        opts.foreground_grey as f64,
+        opts.plate_grey as f64,
+        opts.background_grey as f64,
+    );
     let plate = plate_rect(lay, opts);
     let w = lay.width as usize;
     let mut img = GrayImage::new(lay.width, lay.height);
@@ -567,7 +628,12 @@ pub fn shade(coverage: &[f32], lay: &Layout, opts: &RenderOptions) -> GrayImage 
 }
 
 /// Renders one view at `azimuth_deg`.
-pub fn render_view(spheres: &[Sphere], azimuth_deg: f64, lay: &Layout, opts: &RenderOptions) -> GrayImage {
+pub fn render_view(
+    spheres: &[Sphere],
+    azimuth_deg: f64,
+    lay: &Layout,
+    opts: &RenderOptions,
+) -> GrayImage {
     shade(&coverage_view(spheres, azimuth_deg, lay, opts), lay, opts)
 }
 
@@ -582,7 +648,12 @@ pub fn render_views(spheres: &[Sphere], opts: &RenderOptions) -> Vec<(String, Gr
     let spheres = &sorted[..];
     (0..opts.views)
         .into_par_iter()
-        .map(|k| (view_name(k), render_view(spheres, azimuth_deg(k, opts.views), &lay, opts)))
+        .map(|k| {
+            (
+                view_name(k),
+                render_view(spheres, azimuth_deg(k, opts.views), &lay, opts),
+            )
+        })
         .collect()
 }
 
@@ -601,7 +672,13 @@ pub fn try_render_views(
 /// cone (touched by the outermost spheres), apart from the gaps between grains. The spheres
 /// drawn with centres below 2r are put down on the plate (centre at z = r), so that, as in a
 /// real heap, a layer of grains touches the plate. For tests and benchmarks of render + measure.
-pub fn cone_of_spheres(angle_deg: f64, base_diameter_mm: f64, radius_m: (f64, f64), n: usize, seed: u64) -> Vec<Sphere> {
+pub fn cone_of_spheres(
+    angle_deg: f64,
+    base_diameter_mm: f64,
+    radius_m: (f64, f64),
+    n: usize,
+    seed: u64,
+) -> Vec<Sphere> {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let (sn, cs) = angle_deg.to_radians().sin_cos();
@@ -611,7 +688,11 @@ pub fn cone_of_spheres(angle_deg: f64, base_diameter_mm: f64, radius_m: (f64, f6
     let mut tries = 0usize;
     while out.len() < n && tries < 1000 * n.max(1) {
         tries += 1;
-        let r = if radius_m.1 > radius_m.0 { rng.gen_range(radius_m.0..radius_m.1) } else { radius_m.0 };
+        let r = if radius_m.1 > radius_m.0 {
+            rng.gen_range(radius_m.0..radius_m.1)
+        } else {
+            radius_m.0
+        };
         let (x, y, z) = (
             rng.gen_range(-big_r..big_r),
             rng.gen_range(-big_r..big_r),
@@ -621,7 +702,10 @@ pub fn cone_of_spheres(angle_deg: f64, base_diameter_mm: f64, radius_m: (f64, f6
         // distance inside the cone surface, and above the plate
         if (big_r - rho) * sn - z * cs >= r && z >= r {
             let z = if z < 2.0 * r { r } else { z };
-            out.push(Sphere { center: [x, y, z], radius: r });
+            out.push(Sphere {
+                center: [x, y, z],
+                radius: r,
+            });
         }
     }
     out
@@ -644,7 +728,15 @@ mod tests {
         let mut u = LineUnion::new(10);
         let mut col = vec![0f32; 10];
         // [1.25, 3.5) ∪ [3.0, 4.1) ∪ [6.2, 6.4) ∪ [6.7, 7.9) ∪ [0.0, 0.5): overlapping, nested, in-row
-        for (a, b) in [(3.0, 4.1), (1.25, 3.5), (6.7, 7.9), (6.2, 6.4), (0.0, 0.5), (1.5, 2.0), (-3.0, 0.25)] {
+        for (a, b) in [
+            (3.0, 4.1),
+            (1.25, 3.5),
+            (6.7, 7.9),
+            (6.2, 6.4),
+            (0.0, 0.5),
+            (1.5, 2.0),
+            (-3.0, 0.25),
+        ] {
             u.add(a, b);
         }
         u.drain_into(&mut col, 1.0);
@@ -680,7 +772,10 @@ mod tests {
         assert_eq!(img.get_pixel(w, r)[0], 140);
         // width 1201 px (ceil of 1200.5), centre 600.5, left edge 600.5 - 500.25 = 100.25
         assert_eq!(lay.plate_left, 100.25);
-        assert_eq!(img.get_pixel(100, r + 5)[0], (225.0 - 85.0 * 0.75f64).round() as u8);
+        assert_eq!(
+            img.get_pixel(100, r + 5)[0],
+            (225.0 - 85.0 * 0.75f64).round() as u8
+        );
         assert_eq!(img.get_pixel(101, r + 5)[0], 140);
     }
 
@@ -709,7 +804,9 @@ mod tests {
         let mut s = Vec::new();
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         for _ in 0..4000 {
@@ -720,18 +817,30 @@ mod tests {
             });
         }
         let on = opts();
-        let off = RenderOptions { cull: false, ..opts() };
+        let off = RenderOptions {
+            cull: false,
+            ..opts()
+        };
         let lay = layout(&s, &on);
         for az in [0.0, 67.5] {
             let a = coverage_view(&s, az, &lay, &on);
             let b = coverage_view(&s, az, &lay, &off);
-            let maxdiff = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0, f32::max);
+            let maxdiff = a
+                .iter()
+                .zip(&b)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f32::max);
             assert!(maxdiff < 1e-5, "max diff {maxdiff}");
             assert_eq!(shade(&a, &lay, &on), shade(&b, &lay, &off));
         }
         let discs = project(&s, 0.0, &lay);
         let kept = visible_discs(&discs, &lay);
-        assert!(kept.len() < discs.len() / 2, "culling kept {} of {}", kept.len(), discs.len());
+        assert!(
+            kept.len() < discs.len() / 2,
+            "culling kept {} of {}",
+            kept.len(),
+            discs.len()
+        );
     }
 
     #[test]
@@ -740,13 +849,23 @@ mod tests {
             .map(|i| {
                 let t = i as f64 * 0.618;
                 Sphere {
-                    center: [0.05 * t.sin() * (i as f64 / 500.0), 0.05 * t.cos() * 0.5, 0.001 * (i % 37) as f64],
+                    center: [
+                        0.05 * t.sin() * (i as f64 / 500.0),
+                        0.05 * t.cos() * 0.5,
+                        0.001 * (i % 37) as f64,
+                    ],
                     radius: 0.0015,
                 }
             })
             .collect();
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
         let a = one.install(|| render_views(&s, &opts()));
         let b = two.install(|| render_views(&s, &opts()));
         assert_eq!(a, b);
@@ -760,7 +879,10 @@ mod tests {
             center: [0.0, f64::NAN, 0.0],
             radius: 0.001,
         }];
-        assert!(matches!(validate(&s, &opts()), Err(RenderError::Sphere { index: 0, .. })));
+        assert!(matches!(
+            validate(&s, &opts()),
+            Err(RenderError::Sphere { index: 0, .. })
+        ));
         let s = [Sphere {
             center: [0.0; 3],
             radius: -1.0,
@@ -773,19 +895,5 @@ mod tests {
             ..opts()
         };
         assert!(validate(&[], &o).is_err());
-    }
-}
-#[cfg(test)]
-mod tmp_probe {
-    use super::*;
-    #[test]
-    fn probe_kept() {
-        let s = cone_of_spheres(38.0, 120.0, (0.0005, 0.0015), 262_560, 7);
-        let o = RenderOptions::default();
-        if std::env::var("PROBE_RENDER").is_ok() {
-            let t = std::time::Instant::now();
-            let v = render_views(&s, &o);
-            eprintln!("render {:?} {}", t.elapsed(), v.len());
-        }
     }
 }

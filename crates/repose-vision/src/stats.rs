@@ -67,7 +67,9 @@ pub fn welch(a: &Sample, b: &Sample, level: f64) -> Welch {
         note: None,
     };
     if !(level > 0.0 && level < 1.0) {
-        w.note = Some(format!("confidence level {level} is not in (0, 1): cannot test"));
+        w.note = Some(format!(
+            "confidence level {level} is not in (0, 1): cannot test"
+        ));
         return w;
     }
     if a.n < 2 || b.n < 2 {
@@ -76,7 +78,9 @@ pub fn welch(a: &Sample, b: &Sample, level: f64) -> Welch {
             (true, false) => "A has",
             _ => "B has",
         };
-        w.note = Some(format!("{which} a single value (no standard deviation): cannot test"));
+        w.note = Some(format!(
+            "{which} a single value (no standard deviation): cannot test"
+        ));
         return w;
     }
     let (va, vb) = (a.std * a.std / a.n as f64, b.std * b.std / b.n as f64);
@@ -196,7 +200,8 @@ fn erfc(x: f64) -> f64 {
                         + t * (-0.186_288_06
                             + t * (0.278_868_07
                                 + t * (-1.135_203_98
-                                    + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+                                    + t * (1.488_515_87
+                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
             .exp();
     if x >= 0.0 {
         ans
@@ -222,7 +227,10 @@ pub fn student_t_cdf(t: f64, dof: f64) -> f64 {
 /// Quantile of Student's t: the t with CDF(t) = p, for 0 < p < 1 and dof > 0 (∞ allowed),
 /// by bisection to ~1e-12.
 pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
-    assert!(p > 0.0 && p < 1.0 && dof > 0.0, "student_t_quantile: p in (0,1), dof > 0");
+    assert!(
+        p > 0.0 && p < 1.0 && dof > 0.0,
+        "student_t_quantile: p in (0,1), dof > 0"
+    );
     if p < 0.5 {
         return -student_t_quantile(1.0 - p, dof);
     }

@@ -18,12 +18,13 @@ pub fn conditions(seed: u64, px_per_mm: f64) -> SynthParams {
     let height = (base_row + slab_mm * px_per_mm + r.gen_range(20.0..60.0) * px_per_mm.min(8.0)) as u32;
     let dark_slab = r.gen_bool(0.5);
     let heap = r.gen_range(0.22..0.4);
-    // the slab is darker or lighter than both heap and background, by at least 0.12
-    let bg = if dark_slab { r.gen_range(0.7..0.92) } else { r.gen_range(0.62..0.8) };
+    // the slab is darker or lighter than both heap and background, by at least 0.12, and
+    // nothing saturates under the lighting gradient (at most ×1.15)
+    let bg = if dark_slab { r.gen_range(0.7..0.85) } else { r.gen_range(0.55..0.68) };
     let (slab, ped) = if dark_slab {
         (r.gen_range(0.03..0.1), r.gen_range(0.08..0.15))
     } else {
-        (r.gen_range(0.95..1.0), r.gen_range(0.55..0.65))
+        (r.gen_range(0.8..0.86), r.gen_range(0.45..0.55))
     };
     SynthParams {
         width,

@@ -1,0 +1,153 @@
+//! Comparing two heaps (lab photos, simulated runs, …) measured by the same pipeline: per
+//! method, the per-view values' mean ± std and n on each side, the difference B − A with its
+//! Welch 95 % confidence interval, and whether they agree (0 inside the interval); plus the
+//! whole-silhouette map comparison when both sides have images.
+use crate::result::HeapMeasurement;
+use crate::silhouette_map::MapComparison;
+use crate::stats::{welch, Sample, Welch};
+use serde::{Deserialize, Serialize};
+
+/// One method (or quantity) compared.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MethodComparison {
+    /// "regression_deg", "triangle_deg" or "height_mm"
+    pub method: String,
+    /// None when that side has no measured view
+    pub a: Option<Sample>,
+    pub b: Option<Sample>,
+    /// None when a side has no measured view
+    pub test: Option<Welch>,
+}
+
+/// The whole comparison: what `repose compare --json` prints.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HeapComparison {
+    pub a: String,
+    pub b: String,
+    pub methods: Vec<MethodComparison>,
+    /// whole-silhouette comparison (None when a side has no images)
+    pub map: Option<MapComparison>,
+    /// where the map picture was written
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map_image: Option<String>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
+}
+
+/// The per-view values of one method.
+pub fn per_view(m: &HeapMeasurement, method: &str) -> Vec<f64> {
+    m.views
+        .iter()
+        .map(|v| match method {
+            "regression_deg" => v.regression_deg.mean,
+            "triangle_deg" => v.triangle_deg,
+            "height_mm" => v.height_mm,
+            _ => f64::NAN,
+        })
+        .collect()
+}
+
+/// The methods compared, in table order.
+pub const METHODS: [&str; 3] = ["regression_deg", "triangle_deg", "height_mm"];
+
+/// Compares each method of B against A at confidence `level` (e.g. 0.95).
+pub fn compare_measurements(
+    a: &HeapMeasurement,
+    b: &HeapMeasurement,
+    level: f64,
+) -> Vec<MethodComparison> {
+    METHODS
+        .iter()
+        .map(|&method| {
+            let (sa, sb) = (
+                Sample::of(&per_view(a, method)),
+                Sample::of(&per_view(b, method)),
+            );
+            let test = match (&sa, &sb) {
+                (Some(x), Some(y)) => Some(welch(x, y, level)),
+                _ => None,
+            };
+            MethodComparison {
+                method: method.to_string(),
+                a: sa,
+                b: sb,
+                test,
+            }
+        })
+        .collect()
+}
+
+fn fmt_sample(s: &Option<Sample>) -> String {
+    match s {
+        Some(s) => format!("{:.2} ± {:.2} (n {})", s.mean, s.std, s.n),
+        None => "no views".into(),
+    }
+}
+
+/// The human-readable table of a comparison.
+pub fn format_table(c: &HeapComparison) -> String {
+    let mut out = format!("A: {}\nB: {}\n\n", c.a, c.b);
+    let head = [
+        "method",
+        "A mean ± std (n)",
+        "B mean ± std (n)",
+        "B − A",
+        "95 % CI (Welch)",
+        "agree",
+    ];
+    let mut rows: Vec<[String; 6]> = vec![head.map(String::from)];
+    for m in &c.methods {
+        let (diff, ci, agree) = match &m.test {
+            Some(t) => (
+                format!("{:+.2}", t.difference),
+                t.ci.map(|[l, h]| format!("[{l:+.2}, {h:+.2}]"))
+                    .unwrap_or_else(|| "cannot test".into()),
+                match t.agree {
+                    Some(true) => "yes".into(),
+                    Some(false) => "NO".into(),
+                    None => "-".into(),
+                },
+            ),
+            None => ("-".into(), "-".into(), "-".into()),
+        };
+        rows.push([
+            m.method.clone(),
+            fmt_sample(&m.a),
+            fmt_sample(&m.b),
+            diff,
+            ci,
+            agree,
+        ]);
+    }
+    let widths: Vec<usize> = (0..6)
+        .map(|k| rows.iter().map(|r| r[k].chars().count()).max().unwrap_or(0))
+        .collect();
+    for r in &rows {
+        let cells: Vec<String> = r
+            .iter()
+            .zip(&widths)
+            .map(|(s, w)| format!("{s}{}", " ".repeat(w - s.chars().count())))
+            .collect();
+        out.push_str(cells.join("  ").trim_end());
+        out.push('\n');
+    }
+    for m in &c.methods {
+        if let Some(note) = m.test.as_ref().and_then(|t| t.note.as_ref()) {
+            out.push_str(&format!("note ({}): {note}\n", m.method));
+        }
+    }
+    match &c.map {
+        Some(map) => out.push_str(&format!(
+            "\nsilhouette map ({} × {} cells of {} mm): RMSE {:.4}, IoU {:.4}\n",
+            map.cols, map.rows, map.cell_mm, map.rmse, map.iou
+        )),
+        None => out.push_str("\nsilhouette map: not compared (a side has no images)\n"),
+    }
+    if let Some(p) = &c.map_image {
+        out.push_str(&format!("map picture: {p}\n"));
+    }
+    for n in &c.notes {
+        out.push_str(&format!("note: {n}\n"));
+    }
+    out
+}
