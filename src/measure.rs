@@ -180,7 +180,6 @@ pub enum ViewImage {
     /// an image file, loaded by the pipeline's loader
     File(PathBuf),
     /// an image already in memory (e.g. a view rendered from a dump)
-    #[allow(dead_code)] // for the dump hook of `expand_input`
     Ready(DynamicImage),
     /// no image: why
     Failed(String),
@@ -205,14 +204,13 @@ pub fn expand_input(input: &Input) -> Vec<ViewSource> {
             name: p.display().to_string(),
             image: ViewImage::File(p.clone()),
         }],
-        Input::Dump(p) => vec![ViewSource {
-            name: p.display().to_string(),
-            image: ViewImage::Failed(format!(
-                "this is a LAMMPS/LIGGGHTS dump; `repose measure` reads images only so far: \
-                 render it first (`repose render {} --out DIR`) and measure DIR",
-                p.display()
-            )),
-        }],
+        Input::Dump(p) => match crate::render::views_from_dump(p, &repose_vision::render::RenderOptions::default()) {
+            Ok(v) => v
+                .into_iter()
+                .map(|(n, img)| ViewSource { name: format!("{}:{n}", p.display()), image: ViewImage::Ready(img) })
+                .collect(),
+            Err(e) => vec![ViewSource { name: p.display().to_string(), image: ViewImage::Failed(format!("{e:#}")) }],
+        },
     }
 }
 

@@ -98,7 +98,6 @@ pub fn spheres_from_dump(path: &Path, unit: Unit) -> Result<Vec<Sphere>> {
 
 /// Renders the heap of a dump (or run folder) into views named view_00.png …, ready for
 /// `repose_vision::measure_views`. For `repose measure` and `repose compare`.
-#[allow(dead_code)] // for the dump hook of `repose measure` (src/measure.rs::expand_input)
 pub fn views_from_dump(path: &Path, opts: &RenderOptions) -> Result<Vec<(String, DynamicImage)>> {
     views_from_dump_unit(path, Unit::M, opts).map(|(v, _)| v)
 }

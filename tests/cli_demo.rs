@@ -1,6 +1,6 @@
-//! `repose demo` end to end. The real demo case takes ~15 s in release but several minutes in
-//! the test profile, so the tests shrink it with the hidden `--set` (the same code path: the
-//! embedded case is written into the run folder, simulated, rendered, measured, compared).
+//! `repose demo` end to end: the real demo case once (~30 s in the test profile), and a case
+//! shrunk with the hidden `--set` for the folder rules (the same code path: the embedded case is
+//! written into the run folder, simulated, rendered, measured, compared).
 use assert_cmd::cargo::cargo_bin;
 use std::path::Path;
 use std::process::Command;
@@ -32,9 +32,13 @@ fn demo(cwd: &Path, extra: &[&str]) -> std::process::Output {
 }
 
 #[test]
-fn the_demo_runs_end_to_end_into_numbered_folders_and_reports_the_pictures() {
+fn the_real_demo_case_runs_end_to_end_and_reports_the_pictures() {
     let dir = tempfile::tempdir().unwrap();
-    let o = demo(dir.path(), &[]);
+    let o = Command::new(cargo_bin("repose"))
+        .current_dir(dir.path())
+        .args(["demo", "--threads", "2"])
+        .output()
+        .unwrap();
     let (out, err) = (
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr),
@@ -54,15 +58,16 @@ fn the_demo_runs_end_to_end_into_numbered_folders_and_reports_the_pictures() {
     ] {
         assert!(run.join(f).exists(), "{f} missing");
     }
-    // The embedded case is the example file, word for word.
+    // The embedded case is the example file, word for word, and it is what ran.
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/demo.toml");
     assert_eq!(
         std::fs::read_to_string(run.join("demo.toml")).unwrap(),
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/demo.toml"))
-            .unwrap()
+        std::fs::read_to_string(&example).unwrap()
     );
-    assert!(std::fs::read_to_string(run.join("case.toml"))
-        .unwrap()
-        .contains("name = \"demo\""));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!(j["case"], "demo");
+    assert_eq!(j["particles_initial"], 2000);
     for needle in [
         "grains",
         "on the plate",
@@ -73,14 +78,14 @@ fn the_demo_runs_end_to_end_into_numbered_folders_and_reports_the_pictures() {
         "angle_history.png",
         "measurement.json",
         "heap.pvd",
-        "comparison",
     ] {
         assert!(out.contains(needle), "the report lacks {needle}:\n{out}");
     }
-    // The report's angles are those of measurement.json.
+    // The report's angles are those of measurement.json, and plausible for μs 0.6, μr 0.3.
     let m: repose_vision::result::HeapMeasurement =
         serde_json::from_str(&std::fs::read_to_string(run.join("measurement.json")).unwrap())
             .unwrap();
+    assert_eq!(m.views.len(), 8, "{:?}", m.failures);
     let s = m.summary.expect("the demo heap is measured");
     assert!(
         out.contains(&format!(
@@ -89,9 +94,31 @@ fn the_demo_runs_end_to_end_into_numbered_folders_and_reports_the_pictures() {
         )),
         "{out}"
     );
+    for a in [s.regression_deg.mean, s.triangle_deg.mean] {
+        assert!(a > 20.0 && a < 55.0, "angle {a}");
+    }
+    // Compared with the realistic fixture photos when the source tree has them.
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/photo_like");
+    if fixtures.join("truth.json").exists() {
+        assert!(out.contains("comparison with the photos in"), "{out}");
+        assert!(
+            out.contains("photo_like") && out.contains("regression_deg"),
+            "{out}"
+        );
+        assert!(run.join("compare/compare.json").exists());
+    } else {
+        assert!(out.contains("skipped"), "{out}");
+    }
+}
 
-    // A second demo never touches the first: it goes into run-002.
+#[test]
+fn demos_go_into_new_numbered_folders_and_never_touch_earlier_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = demo(dir.path(), &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = dir.path().join("repose-demo/run-001");
     let before = std::fs::read(run.join("measurement.json")).unwrap();
+    // The second one, compared with the first one's views, goes into run-002.
     let o = demo(
         dir.path(),
         &["--photos", run.join("views").to_str().unwrap()],

@@ -795,7 +795,10 @@ impl Case {
             "measure.settle_window_s",
             ms.settle_window_s,
             ms.settle_window_s > 0.0 && ms.settle_window_s >= ms.interval_s,
-            &format!("must be > 0 s and ≥ measure.interval_s = {} s", ms.interval_s),
+            &format!(
+                "must be > 0 s and ≥ measure.interval_s = {} s",
+                ms.interval_s
+            ),
         )?;
         if self.rest.stop_on == StopOn::Angles && ms.interval_s == 0.0 {
             return Err(CaseError::Invalid {
@@ -951,9 +954,16 @@ mod tests {
         assert_eq!((c.measure.views, c.measure.interval_s), (4, 0.02));
         let again = Case::from_toml_str(&c.to_toml(), "t", &[], false).unwrap();
         assert_eq!(again, c);
-        let err = |text: &str| Case::from_toml_str(text, "t", &[], false).unwrap_err().to_string();
-        assert!(err("[rest]\nstop_on = \"angles\"\n[measure]\ninterval_s = 0\n").contains("rest.stop_on"));
-        assert!(err("[rest]\nstop_on = \"speed\"\n").contains("stop_on"));
+        let err = |text: &str| {
+            Case::from_toml_str(text, "t", &[], false)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(
+            err("[rest]\nstop_on = \"angles\"\n[measure]\ninterval_s = 0\n")
+                .contains("rest.stop_on")
+        );
+        assert!(err("[rest]\nstop_on = \"speed\"\n").contains("either"));
         assert!(err("[measure]\npx_per_mm = 0\n").contains("measure.px_per_mm"));
         assert!(err("[measure]\nsettle_window_s = 0.01\n").contains("measure.settle_window_s"));
         assert!(err("[measure]\nviews = 0\n").contains("measure.views"));

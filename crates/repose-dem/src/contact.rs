@@ -101,6 +101,26 @@ pub fn rotate_into_plane(xi: DVec3, n: DVec3) -> DVec3 {
 /// advancing ξt, used for the initial force evaluation).
 #[inline(always)]
 pub fn hertz_mindlin(inp: &ContactInput, hist: &mut ContactHistory, dt: f64) -> ContactOutput {
+    hertz_mindlin_with(inp, hist, dt, tangential_damping_ratio(inp.e_star, inp.g_star))
+}
+
+/// γt/γn = √(St/Sn) = √(4G*/E*): a constant of the material pair, so the kernel can derive γt
+/// from γn without a square root per contact.
+#[inline]
+pub fn tangential_damping_ratio(e_star: f64, g_star: f64) -> f64 {
+    (4.0 * g_star / e_star).sqrt()
+}
+
+/// [`hertz_mindlin`] with γt/γn = `gt_ratio` given (see [`tangential_damping_ratio`]): two square
+/// roots per contact (√(R*δ), √(Sn m*); the friction limit compares squared lengths), one more when
+/// ξt is rotated and one when the contact slides.
+#[inline(always)]
+pub fn hertz_mindlin_with(
+    inp: &ContactInput,
+    hist: &mut ContactHistory,
+    dt: f64,
+    gt_ratio: f64,
+) -> ContactOutput {
     let n = inp.n;
     let s = (inp.r_eff * inp.delta).sqrt();
     let sn = 2.0 * inp.e_star * s;
@@ -108,7 +128,7 @@ pub fn hertz_mindlin(inp: &ContactInput, hist: &mut ContactHistory, dt: f64) -> 
     let kn = 4.0 / 3.0 * inp.e_star * s;
     let kt = st;
     let gamma_n = inp.damping * (sn * inp.m_eff).sqrt();
-    let gamma_t = inp.damping * (st * inp.m_eff).sqrt();
+    let gamma_t = gamma_n * gt_ratio;
 
     let vn = inp.v_rel.dot(n);
     let vt = inp.v_rel - vn * n;
@@ -124,8 +144,9 @@ pub fn hertz_mindlin(inp: &ContactInput, hist: &mut ContactHistory, dt: f64) -> 
     let limit = inp.mu_s * fn_mag;
     let fs2 = fs.length_squared();
     let (f_t, xi, sliding) = if fs2 > limit * limit {
-        let scaled = fs * (limit / fs2.sqrt());
-        (scaled, -scaled / kt, true)
+        // |Fs| = kt|ξ| > limit: scale both by limit/|Fs| (ξ = −Fs/kt stays exact up to round-off)
+        let scale = limit / fs2.sqrt();
+        (fs * scale, xi * scale, true)
     } else {
         (fs - gamma_t * vt, xi, false)
     };

@@ -9,7 +9,10 @@ use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{friction_torque, hertz_energy, hertz_mindlin, ContactHistory, ContactInput};
+use crate::contact::{
+    friction_torque, hertz_energy, hertz_mindlin_with, tangential_damping_ratio, ContactHistory,
+    ContactInput,
+};
 use crate::error::SimError;
 use crate::integrator::kick_drift;
 use crate::material::{ContactModel, MaterialTable, PairCoeff, RollingModel};
@@ -83,6 +86,8 @@ struct PairForce {
 struct Scratch {
     out: Vec<PairForce>,
     inc: Incidence,
+    /// γt/γn per material pair (same indexing as `coeffs`).
+    gt_ratio: Vec<f64>,
 }
 
 /// A running simulation. All state (including contact histories and the neighbour list) is
@@ -124,6 +129,7 @@ struct Ctx<'a> {
     inertia: &'a [f64],
     material: &'a [u16],
     coeffs: &'a [PairCoeff],
+    gt_ratio: &'a [f64],
     n_mat: usize,
     model: ContactModel,
     dt: f64,
@@ -151,14 +157,15 @@ impl Ctx<'_> {
             return PairForce::default();
         }
         let dist = dist2.sqrt();
-        let n = d / dist;
+        let n = d * (1.0 / dist);
         let delta = rs - dist;
         let (wi, wj) = (omega[i], omega[j]);
         // Lever arms to the contact point (Rᵢ − δ/2, as LIGGGHTS' `cri`/`crj`): with them the
         // friction torques conserve angular momentum exactly; SPEC's Rᵢ loses −δ n×Ft per pair.
         let (ci, cj) = (ri - 0.5 * delta, rj - 0.5 * delta);
         let v_rel = v[i] - v[j] - (ci * wi + cj * wj).cross(n);
-        let c = &self.coeffs[self.material[i] as usize * self.n_mat + self.material[j] as usize];
+        let ci_ = self.material[i] as usize * self.n_mat + self.material[j] as usize;
+        let c = &self.coeffs[ci_];
         let (mi, mj) = (self.mass[i], self.mass[j]);
         let r_eff = ri * rj / rs;
         let inp = ContactInput {
@@ -173,7 +180,7 @@ impl Ctx<'_> {
             mu_s: c.mu_s,
             limit_force: self.model.limit_force,
         };
-        let o = hertz_mindlin(&inp, h, self.dt);
+        let o = hertz_mindlin_with(&inp, h, self.dt, self.gt_ratio[ci_]);
         let m = match self.model.rolling {
             _ if c.mu_r == 0.0 => DVec3::ZERO,
             RollingModel::None => DVec3::ZERO,
@@ -220,7 +227,8 @@ impl Ctx<'_> {
         // contact-point lever arm, as for pairs (LIGGGHTS: cr = radi − δ/2)
         let cr = r - 0.5 * delta;
         let v_rel = vp - w.velocity - (cr * om).cross(n);
-        let c = &self.coeffs[w.material as usize * self.n_mat + self.material[p] as usize];
+        let ci_ = w.material as usize * self.n_mat + self.material[p] as usize;
+        let c = &self.coeffs[ci_];
         let m_p = self.mass[p];
         let inp = ContactInput {
             n,
@@ -234,7 +242,7 @@ impl Ctx<'_> {
             mu_s: c.mu_s,
             limit_force: self.model.limit_force,
         };
-        let o = hertz_mindlin(&inp, h, self.dt);
+        let o = hertz_mindlin_with(&inp, h, self.dt, self.gt_ratio[ci_]);
         let m = match self.model.rolling {
             _ if c.mu_r == 0.0 => DVec3::ZERO,
             RollingModel::None => DVec3::ZERO,
@@ -388,6 +396,11 @@ impl Sim {
         self.scratch
             .out
             .resize(self.pairs.len(), PairForce::default());
+        self.scratch.gt_ratio = self
+            .coeffs
+            .iter()
+            .map(|c| tangential_damping_ratio(c.e_star, c.g_star))
+            .collect();
     }
 
     /// Evaluate all forces and torques at the current state into `particles.force/torque`,
@@ -415,6 +428,7 @@ impl Sim {
             inertia,
             material,
             coeffs: &self.coeffs,
+            gt_ratio: &self.scratch.gt_ratio,
             n_mat: self.materials.materials.len(),
             model: self.params.contact,
             dt,

@@ -63,7 +63,7 @@ fn point_contact(x: DVec3, r: f64, p: DVec3) -> Option<(DVec3, f64)> {
         return None;
     }
     let d = d2.sqrt();
-    Some((q / d, r - d))
+    Some((q * (1.0 / d), r - d))
 }
 
 /// Closest point of the horizontal circle (centre `c`, radius `rc`, height `z`) to `x`.
@@ -73,7 +73,8 @@ fn circle_point(x: DVec3, c: [f64; 2], rc: f64, z: f64) -> DVec3 {
     let dy = x.y - c[1];
     let rho = (dx * dx + dy * dy).sqrt();
     let (ux, uy) = if rho > 0.0 {
-        (dx / rho, dy / rho)
+        let inv = 1.0 / rho;
+        (dx * inv, dy * inv)
     } else {
         (1.0, 0.0)
     };
@@ -133,7 +134,8 @@ impl WallShape {
                     if rho == 0.0 {
                         return None;
                     }
-                    let u = DVec3::new(dx / rho, dy / rho, 0.0);
+                    let inv = 1.0 / rho;
+                    let u = DVec3::new(dx * inv, dy * inv, 0.0);
                     let d = rho - radius; // < 0 inside
                     if d.abs() >= r {
                         None

@@ -26,7 +26,9 @@ impl std::str::FromStr for Polarity {
             "auto" => Ok(Polarity::Auto),
             "dark" | "darkheap" | "dark-heap" => Ok(Polarity::DarkHeap),
             "light" | "lightheap" | "light-heap" => Ok(Polarity::LightHeap),
-            _ => Err(format!("unknown polarity '{s}' (expected auto, dark or light)")),
+            _ => Err(format!(
+                "unknown polarity '{s}' (expected auto, dark or light)"
+            )),
         }
     }
 }
@@ -66,11 +68,15 @@ pub fn histogram_sparse(v: &Luma, step: usize) -> [u64; 256] {
 /// Otsu's threshold from a histogram: levels `<= t` form one class. None if one level only.
 pub fn otsu(hist: &[u64; 256]) -> Option<u8> {
     let total: u64 = hist.iter().sum();
-    let sum: f64 = hist.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum();
+    let sum: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| i as f64 * c as f64)
+        .sum();
     let (mut w0, mut s0, mut best, mut best_t) = (0u64, 0.0f64, -1.0f64, None);
-    for t in 0..255 {
-        w0 += hist[t];
-        s0 += t as f64 * hist[t] as f64;
+    for (t, &c) in hist.iter().enumerate().take(255) {
+        w0 += c;
+        s0 += t as f64 * c as f64;
         let w1 = total - w0;
         if w0 == 0 || w1 == 0 {
             continue;
@@ -162,7 +168,11 @@ pub fn detect_levels(v: &Luma, polarity: Polarity) -> Result<Levels, MeasureErro
         )));
     }
     let mut diffs: Vec<f64> = (0..top)
-        .flat_map(|y| v.row(y).windows(2).map(|p| (p[1] as f64 - p[0] as f64).abs()))
+        .flat_map(|y| {
+            v.row(y)
+                .windows(2)
+                .map(|p| (p[1] as f64 - p[0] as f64).abs())
+        })
         .collect();
     let noise = (median(&mut diffs) * 1.4826 / std::f64::consts::SQRT_2).max(0.5);
     let delta = (0.2 * (p99 - p1)).max(6.0 * noise);
@@ -180,8 +190,9 @@ pub fn detect_levels(v: &Luma, polarity: Polarity) -> Result<Levels, MeasureErro
                 run += 1;
                 if run == need {
                     let y0 = y + 1 - need;
-                    let mut lv: Vec<f64> =
-                        (y0 + 2..(y0 + 2 + need).min(h)).map(|yy| v.get(x, yy) as f64).collect();
+                    let mut lv: Vec<f64> = (y0 + 2..(y0 + 2 + need).min(h))
+                        .map(|yy| v.get(x, yy) as f64)
+                        .collect();
                     found.push((y0, d, median(&mut lv) - bg));
                     break;
                 }
@@ -214,7 +225,9 @@ pub fn detect_levels(v: &Luma, polarity: Polarity) -> Result<Levels, MeasureErro
             if dark_heap { "darker" } else { "lighter" }
         )));
     }
-    let mut tops: Vec<f64> = (0..top).flat_map(|y| v.row(y).iter().map(|&g| g as f64)).collect();
+    let mut tops: Vec<f64> = (0..top)
+        .flat_map(|y| v.row(y).iter().map(|&g| g as f64))
+        .collect();
     let background = median(&mut tops);
     let heap = background + median(&mut heap_rel);
     Ok(Levels {

@@ -38,7 +38,9 @@ pub fn extract(
     let c0 = ((plate.left - 0.5).ceil().max(0.0)) as usize;
     let c1 = (((plate.right - 0.5).floor()) as usize).min(w - 1);
     if c1 <= c0 + 4 {
-        return Err(MeasureError::NoPlate("the plate is only a few pixels wide".into()));
+        return Err(MeasureError::NoPlate(
+            "the plate is only a few pixels wide".into(),
+        ));
     }
     // start 5 px above the plate top: the blur mixes the slab's grey into the rows just above
     let ys = (plate.base_row.ceil() as usize).saturating_sub(2 + BASE_MARGIN);
@@ -72,13 +74,19 @@ pub fn extract(
         y -= 1;
     }
     if open > 0 && active.iter().zip(&top).any(|(a, &tp)| *a && tp == 0) {
-        return Err(MeasureError::OffImage("the heap reaches the top edge of the image".into()));
+        return Err(MeasureError::OffImage(
+            "the heap reaches the top edge of the image".into(),
+        ));
     }
     let topf: Vec<f64> = top.iter().map(|&t| t as f64).collect();
     let med = running_median(&topf, (w / 200).max(4));
     let heap_px = (plate.base_row - plate.apex_row as f64).max(1.0);
     let tol = (0.03 * heap_px).max(6.0);
-    let mut valid: Vec<bool> = topf.iter().zip(&med).map(|(a, m)| (a - m).abs() <= tol).collect();
+    let mut valid: Vec<bool> = topf
+        .iter()
+        .zip(&med)
+        .map(|(a, m)| (a - m).abs() <= tol)
+        .collect();
     // local air and heap levels per column
     let mut air = vec![f64::NAN; n];
     let mut heap = vec![f64::NAN; n];
@@ -116,7 +124,11 @@ pub fn extract(
     }
     interpolate_invalid(&mut hs, &valid);
     let x = (c0..=c1).map(|c| c as f64 + 0.5).collect();
-    Ok(Boundary { x, h: hs, valid: std::mem::take(&mut valid) })
+    Ok(Boundary {
+        x,
+        h: hs,
+        valid: std::mem::take(&mut valid),
+    })
 }
 
 /// Mean grey level of column x over rows y0..y1.
@@ -131,7 +143,11 @@ fn smooth_levels(v: &[f64], k: usize, fallback: f64) -> Vec<f64> {
     (0..n)
         .map(|i| {
             buf.clear();
-            buf.extend(v[i.saturating_sub(k)..(i + k + 1).min(n)].iter().filter(|x| x.is_finite()));
+            buf.extend(
+                v[i.saturating_sub(k)..(i + k + 1).min(n)]
+                    .iter()
+                    .filter(|x| x.is_finite()),
+            );
             if buf.is_empty() {
                 fallback
             } else {

@@ -22,7 +22,11 @@ pub fn fit_line(x: &[f64], h: &[f64]) -> Option<Line> {
     }
     let slope = sxh / sxx;
     let intercept = mh - slope * mx;
-    let rss: f64 = x.iter().zip(h).map(|(xi, hi)| (hi - slope * xi - intercept).powi(2)).sum();
+    let rss: f64 = x
+        .iter()
+        .zip(h)
+        .map(|(xi, hi)| (hi - slope * xi - intercept).powi(2))
+        .sum();
     Some(Line {
         slope,
         intercept,
@@ -55,17 +59,33 @@ pub fn apex(b: &Boundary, k: usize) -> (f64, usize) {
 /// The two flank fits over the band `(lo, hi)` of heap height `height` px.
 /// Points are first chosen by height; the fit is then repeated over the x range where the first
 /// line lies inside the band, which removes the bias of selecting noisy points by their height.
-pub fn flank_fits(b: &Boundary, band: (f64, f64), height: f64, apex_i: usize) -> Result<(Line, Line), MeasureError> {
+pub fn flank_fits(
+    b: &Boundary,
+    band: (f64, f64),
+    height: f64,
+    apex_i: usize,
+) -> Result<(Line, Line), MeasureError> {
     let (hlo, hhi) = (band.0 * height, band.1 * height);
     let side = |left: bool| -> Result<Line, MeasureError> {
         let name = if left { "left" } else { "right" };
-        let range: Vec<usize> = if left { (0..apex_i).collect() } else { (apex_i + 1..b.h.len()).collect() };
+        let range: Vec<usize> = if left {
+            (0..apex_i).collect()
+        } else {
+            (apex_i + 1..b.h.len()).collect()
+        };
         let pick = |keep: &dyn Fn(usize) -> bool| -> (Vec<f64>, Vec<f64>) {
-            range.iter().filter(|&&i| b.valid[i] && keep(i)).map(|&i| (b.x[i], b.h[i])).unzip()
+            range
+                .iter()
+                .filter(|&&i| b.valid[i] && keep(i))
+                .map(|&i| (b.x[i], b.h[i]))
+                .unzip()
         };
         let (x, h) = pick(&|i| b.h[i] >= hlo && b.h[i] <= hhi);
         let first = fit_line(&x, &h).ok_or_else(|| {
-            MeasureError::Fit(format!("the {name} flank has only {} boundary points in the height band", x.len()))
+            MeasureError::Fit(format!(
+                "the {name} flank has only {} boundary points in the height band",
+                x.len()
+            ))
         })?;
         if first.slope == 0.0 {
             return Ok(first);
@@ -131,7 +151,11 @@ mod tests {
         let t = 35f64.to_radians().tan();
         let x: Vec<f64> = (0..n).map(|i| i as f64 + 0.5).collect();
         let h: Vec<f64> = x.iter().map(|&x| t * (100.0 - (x - 100.0).abs())).collect();
-        let b = Boundary { x, h, valid: vec![true; n] };
+        let b = Boundary {
+            x,
+            h,
+            valid: vec![true; n],
+        };
         let a = area_px(&b, 0.0, 200.0);
         assert!((triangle_angle_deg(a, 200.0) - 35.0).abs() < 0.01);
         let (hh, i) = apex(&b, 0);

@@ -1,6 +1,6 @@
 //! The measurement pipeline of SPEC.md §5, view by view and per heap.
-use crate::binarize::{detect_levels, histogram, otsu, Levels};
 pub use crate::binarize::Polarity;
+use crate::binarize::{detect_levels, histogram, otsu, Levels};
 use crate::boundary::extract;
 pub use crate::error::MeasureError;
 use crate::fit::{apex, area_px, flank_fits, slope_angle_deg, triangle_angle_deg};
@@ -57,7 +57,9 @@ fn check_options(o: &MeasureOptions, height: u32) -> Result<(), MeasureError> {
     }
     if let Some(s) = o.mm_per_px {
         if !(s.is_finite() && s > 0.0) {
-            return Err(MeasureError::BadOption(format!("mm per pixel must be > 0 (got {s})")));
+            return Err(MeasureError::BadOption(format!(
+                "mm per pixel must be > 0 (got {s})"
+            )));
         }
     }
     let (lo, hi) = o.band;
@@ -78,13 +80,24 @@ fn check_options(o: &MeasureOptions, height: u32) -> Result<(), MeasureError> {
 
 /// The heap/air threshold: the user's, else Otsu's over the rows between the apex and the base
 /// within the plate, if it lies between the background and heap levels; else their mid-level.
-fn heap_threshold(v: &Luma, lv: &Levels, o: &MeasureOptions, apex_row: usize, base: f64, l: f64, r: f64) -> f64 {
+fn heap_threshold(
+    v: &Luma,
+    lv: &Levels,
+    o: &MeasureOptions,
+    apex_row: usize,
+    base: f64,
+    l: f64,
+    r: f64,
+) -> f64 {
     if let Some(t) = o.threshold {
         return t as f64;
     }
     let mid = 0.5 * (lv.background + lv.heap);
     let (x0, x1) = (l.max(0.0) as usize, (r as usize).min(v.width));
-    let (y0, y1) = (apex_row.saturating_sub(20), (base as usize).saturating_sub(1));
+    let (y0, y1) = (
+        apex_row.saturating_sub(20),
+        (base as usize).saturating_sub(1),
+    );
     if x1 <= x0 || y1 <= y0 {
         return mid;
     }
@@ -112,18 +125,33 @@ pub fn measure_view(
 ) -> Result<ViewMeasurement, MeasureError> {
     let (iw, ih) = img.dimensions();
     if iw < MIN_SIZE || ih < MIN_SIZE {
-        return Err(MeasureError::TooSmall { width: iw, height: ih, min: MIN_SIZE });
+        return Err(MeasureError::TooSmall {
+            width: iw,
+            height: ih,
+            min: MIN_SIZE,
+        });
     }
     check_options(opts, ih)?;
     let luma = to_luma8(img);
     let v = Luma::new(&luma);
     let lv = detect_levels(&v, opts.polarity)?;
-    let t_init = opts.threshold.map(|t| t as f64).unwrap_or(0.5 * (lv.background + lv.heap));
+    let t_init = opts
+        .threshold
+        .map(|t| t as f64)
+        .unwrap_or(0.5 * (lv.background + lv.heap));
     let plate = find_plate(&v, &lv, t_init, opts.base_row)?;
-    let t = heap_threshold(&v, &lv, opts, plate.apex_row, plate.base_row, plate.left, plate.right);
+    let t = heap_threshold(
+        &v,
+        &lv,
+        opts,
+        plate.apex_row,
+        plate.base_row,
+        plate.left,
+        plate.right,
+    );
     let b = extract(&v, &lv, t, opts.threshold.map(|t| t as f64), &plate)?;
     let (height_px, apex_i) = apex(&b, (b.h.len() / 200).max(2));
-    if !(height_px >= 5.0) {
+    if height_px.is_nan() || height_px < 5.0 {
         return Err(MeasureError::NoHeap(format!(
             "the heap is only {height_px:.1} px high above the base line"
         )));
@@ -142,7 +170,10 @@ pub fn measure_view(
     }
     let invalid = b.valid.iter().filter(|v| !**v).count();
     if invalid * 20 > b.valid.len() {
-        warnings.push(format!("{invalid} of {} boundary columns were unreadable and interpolated", b.valid.len()));
+        warnings.push(format!(
+            "{invalid} of {} boundary columns were unreadable and interpolated",
+            b.valid.len()
+        ));
     }
     let area_mm2 = area_px(&b, plate.left, plate.right) * mm_per_px * mm_per_px;
     let triangle_deg = triangle_angle_deg(area_mm2, opts.plate_diameter_mm);
@@ -160,7 +191,11 @@ pub fn measure_view(
     let m = ViewMeasurement {
         image: name.to_string(),
         azimuth_deg,
-        regression_deg: FlankAngles { left, right, mean: 0.5 * (left + right) },
+        regression_deg: FlankAngles {
+            left,
+            right,
+            mean: 0.5 * (left + right),
+        },
         triangle_deg,
         height_mm: height_px * mm_per_px,
         base_mm: plate_px * mm_per_px,
@@ -174,7 +209,13 @@ pub fn measure_view(
         boundary,
         warnings,
     };
-    let nums = [m.regression_deg.mean, m.triangle_deg, m.height_mm, m.mm_per_px, m.base_row];
+    let nums = [
+        m.regression_deg.mean,
+        m.triangle_deg,
+        m.height_mm,
+        m.mm_per_px,
+        m.base_row,
+    ];
     if nums.iter().any(|x| !x.is_finite()) {
         return Err(MeasureError::Fit("a result is not a finite number".into()));
     }
@@ -204,10 +245,17 @@ pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) ->
                     }
                     m
                 })
-                .map_err(|e| ViewFailure { image: name.clone(), error: e.to_string() })
+                .map_err(|e| ViewFailure {
+                    image: name.clone(),
+                    error: e.to_string(),
+                })
         })
         .collect();
-    let mut out = HeapMeasurement { views: Vec::new(), failures: Vec::new(), summary: None };
+    let mut out = HeapMeasurement {
+        views: Vec::new(),
+        failures: Vec::new(),
+        summary: None,
+    };
     for r in results {
         match r {
             Ok(m) => out.views.push(m),

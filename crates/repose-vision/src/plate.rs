@@ -113,7 +113,11 @@ pub fn first_step(p: &[f64], from: usize, delta: f64) -> Option<Step> {
         let b0 = lo.saturating_sub(5);
         let before = if lo > b0 { mean(b0, lo + 1) } else { p[lo] };
         let a1 = (hi + 7).min(n);
-        let after = if a1 > hi + 2 { mean(hi + 2, a1) } else { p[(hi + 1).min(n - 1)] };
+        let after = if a1 > hi + 2 {
+            mean(hi + 2, a1)
+        } else {
+            p[(hi + 1).min(n - 1)]
+        };
         if s * (after - r) <= delta {
             continue;
         }
@@ -152,7 +156,9 @@ pub fn find_plate(
         .map(|(i, &y)| (i, y))
         .ok_or_else(|| MeasureError::NoHeap("empty image".into()))?;
     if apex_rowf >= h as f64 - 1.0 {
-        return Err(MeasureError::NoHeap("no region on the heap side of the threshold".into()));
+        return Err(MeasureError::NoHeap(
+            "no region on the heap side of the threshold".into(),
+        ));
     }
     let apex_row = apex_rowf as usize;
     let delta = (0.12 * lv.contrast()).max(4.0 * lv.noise).max(2.0);
@@ -206,7 +212,13 @@ pub fn find_plate(
 }
 
 /// The base line from the row profile of columns `x0..x1` (rows from below their heap tops).
-fn base_in_band(v: &Luma, tops: &[f64], x0: usize, x1: usize, delta: f64) -> Result<f64, MeasureError> {
+fn base_in_band(
+    v: &Luma,
+    tops: &[f64],
+    x0: usize,
+    x1: usize,
+    delta: f64,
+) -> Result<f64, MeasureError> {
     let h = v.height;
     let low_top = tops[x0..x1].iter().cloned().fold(0.0, f64::max);
     let y0 = (low_top as usize + 4).min(h);
@@ -236,7 +248,10 @@ fn plate_edges(
     let (w, h) = (v.width, v.height);
     let band = slab_bottom - base;
     let m = (band / 4.0).clamp(1.0, 6.0);
-    let (ya, yb) = ((base + m).ceil() as usize, ((slab_bottom - m).floor() as usize).min(h - 1));
+    let (ya, yb) = (
+        (base + m).ceil() as usize,
+        ((slab_bottom - m).floor() as usize).min(h - 1),
+    );
     if yb < ya {
         return Err(MeasureError::NoPlate(format!(
             "the plate slab is too thin ({band:.1} px) to find its edges"
@@ -277,7 +292,11 @@ fn plate_edges(
             return None;
         }
         let med = median(&mut v.clone());
-        let inl: Vec<f64> = v.iter().cloned().filter(|x| (x - med).abs() <= 1.0).collect();
+        let inl: Vec<f64> = v
+            .iter()
+            .cloned()
+            .filter(|x| (x - med).abs() <= 1.0)
+            .collect();
         Some(inl.iter().sum::<f64>() / inl.len() as f64)
     };
     let (l, r) = (robust(&mut ls), robust(&mut rs));

@@ -7,17 +7,18 @@
 //! `base_row − z·px_per_mm` (mm; rows grow downwards, pixel (c, r) covers [c, c+1) × [r, r+1)).
 //! A sphere projects to a disc of the same radius.
 //!
-//! Anti-aliasing. Each pixel's value is the fraction of its area covered by the UNION of the discs
-//! (the grain layer, drawn in front of the plate slab, whose coverage is exact): exact along the column (the union of the vertical chords of all discs crossing a
-//! vertical line is computed interval by interval) and sampled at `subsamples` vertical lines per
-//! pixel across it. So a boundary is located to ~1/(2·subsamples) px horizontally and exactly
-//! vertically — what the pipeline's sub-pixel boundary needs.
+//! Anti-aliasing. Each pixel's value is the fraction of its area covered by the grains (the
+//! UNION of their discs), drawn in front of the plate slab (whose coverage is exact) in front
+//! of the background. The union is exact along each of `subsamples` vertical sample lines per
+//! pixel column (the vertical chords of all discs crossing the line are merged row by row, see
+//! `LineUnion`), and averaged over the lines across the pixel: for a pixel crossed by a straight
+//! edge that is the exact area, so the boundary the pipeline interpolates is sub-pixel exact.
 //!
 //! Speed. Only the silhouette matters, so discs hidden inside it are culled first: on a coarse
-//! grid, the cells lying wholly inside some disc are marked "full", and a disc is
-//! dropped when every cell its bounding box touches is already full (discs are visited largest
-//! first; by induction every dropped disc lies inside the union of the discs kept). The union
-//! is therefore unchanged, and a heap of 262,560 grains keeps only its surface grains.
+//! grid, the cells lying wholly inside some disc are marked "full", and a disc is dropped when
+//! every cell it touches is already full (discs are visited largest first; by induction every
+//! dropped disc lies inside the union of the discs kept). The union is therefore unchanged, and
+//! of a heap of 262,560 grains only the surface grains (and the first, largest ones) are drawn.
 use image::{GrayImage, Luma};
 use rayon::prelude::*;
 

@@ -160,7 +160,13 @@ impl Profile {
             let dist_c = p.apex_radius_mm / (theta / 2.0).sin();
             let dist_t = p.apex_radius_mm / (theta / 2.0).tan();
             let (cu, ch) = (ua + bx / bn * dist_c, ha + by / bn * dist_c);
-            (ua + dl.0 * dist_t, ua + dr.0 * dist_t, cu, ch, p.apex_radius_mm)
+            (
+                ua + dl.0 * dist_t,
+                ua + dr.0 * dist_t,
+                cu,
+                ch,
+                p.apex_radius_mm,
+            )
         });
         let k = 8usize;
         let amp = p.roughness_mm * (2.0 / k as f64).sqrt();
@@ -355,9 +361,9 @@ pub fn generate(p: &SynthParams) -> (DynamicImage, SynthTruth) {
         ped_frac[x] = overlap(a, b, ql, qr);
         if plate_frac[x] > 0.0 {
             let a0 = a.max(pl);
-            for k in 0..NSUB {
+            for (k, top) in tops[x].iter_mut().enumerate() {
                 let xs = a0 + (k as f64 + 0.5) / NSUB as f64 * plate_frac[x];
-                tops[x][k] = p.base_row - prof.height((xs - p.plate_center_x) / s) * s;
+                *top = p.base_row - prof.height((xs - p.plate_center_x) / s) * s;
             }
         }
     }
@@ -367,8 +373,8 @@ pub fn generate(p: &SynthParams) -> (DynamicImage, SynthTruth) {
         for x in 0..w {
             let mut fh = 0.0;
             if plate_frac[x] > 0.0 {
-                for k in 0..NSUB {
-                    fh += overlap(y0, y1, tops[x][k], p.base_row);
+                for &top in &tops[x] {
+                    fh += overlap(y0, y1, top, p.base_row);
                 }
                 fh *= plate_frac[x] / NSUB as f64;
             }
@@ -377,7 +383,12 @@ pub fn generate(p: &SynthParams) -> (DynamicImage, SynthTruth) {
             let mut heap_v = g_heap;
             if p.texture > 0.0 && fh > 0.0 {
                 let t = value_noise(x as f64 / grain_px, y as f64 / grain_px, tex_seed)
-                    + 0.5 * value_noise(x as f64 * 2.0 / grain_px, y as f64 * 2.0 / grain_px, !tex_seed);
+                    + 0.5
+                        * value_noise(
+                            x as f64 * 2.0 / grain_px,
+                            y as f64 * 2.0 / grain_px,
+                            !tex_seed,
+                        );
                 heap_v = (g_heap * (1.0 + p.texture * t / 1.5)).clamp(0.0, 1.0);
             }
             let v = fh * heap_v + fs * g_slab + fp * g_ped + (1.0 - fh - fs - fp).max(0.0) * g_bg;
@@ -391,7 +402,11 @@ pub fn generate(p: &SynthParams) -> (DynamicImage, SynthTruth) {
     let grey: Vec<u8> = buf
         .iter()
         .map(|&v| {
-            let n = if p.noise > 0.0 { noise.sample(&mut rng) } else { 0.0 };
+            let n = if p.noise > 0.0 {
+                noise.sample(&mut rng)
+            } else {
+                0.0
+            };
             (v as f64 + n).round().clamp(0.0, 255.0) as u8
         })
         .collect();
@@ -425,7 +440,11 @@ pub fn generate(p: &SynthParams) -> (DynamicImage, SynthTruth) {
         plate_left: pl,
         plate_right: pr,
         mm_per_px: 1.0 / s,
-        polarity: if inv { Polarity::LightHeap } else { Polarity::DarkHeap },
+        polarity: if inv {
+            Polarity::LightHeap
+        } else {
+            Polarity::DarkHeap
+        },
         seed: p.seed,
     };
     (img, truth)
@@ -444,8 +463,14 @@ fn draw_grains(
     let discs = stray_discs(p, prof, rng);
     let val = (g_heap * 255.0) as f32;
     for d in &discs {
-        let (x0, x1) = ((d.x - d.r).floor() as usize, ((d.x + d.r).ceil() as usize).min(w - 1));
-        let (y0, y1) = ((d.y - d.r).floor() as usize, ((d.y + d.r).ceil() as usize).min(h - 1));
+        let (x0, x1) = (
+            (d.x - d.r).floor() as usize,
+            ((d.x + d.r).ceil() as usize).min(w - 1),
+        );
+        let (y0, y1) = (
+            (d.y - d.r).floor() as usize,
+            ((d.y + d.r).ceil() as usize).min(h - 1),
+        );
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let mut c = 0;
@@ -482,14 +507,19 @@ fn draw_grains(
 fn jpeg_roundtrip(img: &DynamicImage, q: u8) -> DynamicImage {
     let mut bytes = Vec::new();
     let enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, q.clamp(1, 100));
-    img.write_with_encoder(enc).expect("JPEG encoding into memory");
+    img.write_with_encoder(enc)
+        .expect("JPEG encoding into memory");
     image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
         .expect("decoding our own JPEG")
 }
 
 /// Views of one heap: the flanks vary around `base`'s angles by `view_spread_deg` (normal),
 /// every view gets its own roughness, texture and noise.
-pub fn generate_set(base: &SynthParams, n_views: usize, seed: u64) -> Vec<(DynamicImage, SynthTruth)> {
+pub fn generate_set(
+    base: &SynthParams,
+    n_views: usize,
+    seed: u64,
+) -> Vec<(DynamicImage, SynthTruth)> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let spread = Normal::new(0.0, base.view_spread_deg.max(0.0)).expect("finite spread");
     (0..n_views)
@@ -497,7 +527,9 @@ pub fn generate_set(base: &SynthParams, n_views: usize, seed: u64) -> Vec<(Dynam
             let mut p = base.clone();
             p.left_deg = base.left_deg + spread.sample(&mut rng);
             p.right_deg = base.right_deg + spread.sample(&mut rng);
-            p.seed = seed.wrapping_mul(1_000_003).wrapping_add(k as u64 * 7919 + 1);
+            p.seed = seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(k as u64 * 7919 + 1);
             generate(&p)
         })
         .collect()
@@ -519,7 +551,12 @@ mod tests {
         };
         let prof = Profile::new(&p, &mut ChaCha8Rng::seed_from_u64(0));
         let exact = 60.0 * 60.0 * 35f64.to_radians().tan();
-        assert!((prof.area() - exact).abs() < 1e-6 * exact, "{} vs {}", prof.area(), exact);
+        assert!(
+            (prof.area() - exact).abs() < 1e-6 * exact,
+            "{} vs {}",
+            prof.area(),
+            exact
+        );
         assert!((prof.max_height() - 60.0 * 35f64.to_radians().tan()).abs() < 1e-2);
     }
 
@@ -545,7 +582,14 @@ mod tests {
 
     #[test]
     fn same_seed_same_image() {
-        let p = SynthParams { width: 300, height: 200, px_per_mm: 2.0, plate_center_x: 150.0, base_row: 150.0, ..SynthParams::default() };
+        let p = SynthParams {
+            width: 300,
+            height: 200,
+            px_per_mm: 2.0,
+            plate_center_x: 150.0,
+            base_row: 150.0,
+            ..SynthParams::default()
+        };
         let (a, ta) = generate(&p);
         let (b, tb) = generate(&p);
         assert_eq!(a.as_bytes(), b.as_bytes());

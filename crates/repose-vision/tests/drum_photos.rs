@@ -17,7 +17,12 @@ fn drum_interfaces_are_continuous() {
     };
     let mut files: Vec<_> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("bmp" | "jpg" | "png")))
+        .filter(|p| {
+            matches!(
+                p.extension().and_then(|e| e.to_str()),
+                Some("bmp" | "jpg" | "png")
+            )
+        })
         .collect();
     files.sort();
     assert!(!files.is_empty());
@@ -38,12 +43,25 @@ fn drum_interfaces_are_continuous() {
             apex_row: (0.1 * h) as usize,
         };
         let t = 0.5 * (lv.background + lv.heap);
-        let b = extract(&v, &lv, t, None, &plate).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        let b =
+            extract(&v, &lv, t, None, &plate).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
         let valid = b.valid.iter().filter(|v| **v).count();
-        assert!(valid * 10 >= b.valid.len() * 9, "{}: {valid} of {} columns", f.display(), b.valid.len());
-        let jump = b.h.windows(2).map(|p| (p[1] - p[0]).abs()).fold(0.0, f64::max);
+        assert!(
+            valid * 10 >= b.valid.len() * 9,
+            "{}: {valid} of {} columns",
+            f.display(),
+            b.valid.len()
+        );
+        let jump =
+            b.h.windows(2)
+                .map(|p| (p[1] - p[0]).abs())
+                .fold(0.0, f64::max);
         // the interface is steep in places (up to ~60°): allow a few px per column, not a jump
-        assert!(jump < 0.02 * h, "{}: the interface jumps by {jump:.1} px", f.display());
+        assert!(
+            jump < 0.02 * h,
+            "{}: the interface jumps by {jump:.1} px",
+            f.display()
+        );
         assert!(b.h.iter().all(|x| x.is_finite() && *x > 0.0));
         match measure_view(&img, "drum", 0.0, &MeasureOptions::default()) {
             Ok(m) => assert!(m.regression_deg.mean.is_finite()),

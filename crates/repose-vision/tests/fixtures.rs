@@ -4,7 +4,9 @@ use repose_vision::{load_image, measure_views, MeasureOptions};
 use std::path::Path;
 
 fn check_set(name: &str, mean_tol: f64, flank_tol: f64, tri_tol: f64) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(name);
     let truth: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
     let entries = truth["views"].as_array().unwrap();
@@ -23,13 +25,20 @@ fn check_set(name: &str, mean_tol: f64, flank_tol: f64, tri_tol: f64) {
         let t = &e[1];
         let dl = v.regression_deg.left - t["left_deg"].as_f64().unwrap();
         let dr = v.regression_deg.right - t["right_deg"].as_f64().unwrap();
-        assert!(dl.abs() < flank_tol && dr.abs() < flank_tol, "{name}/{}: flanks off by {dl:.3}°, {dr:.3}°", v.image);
+        assert!(
+            dl.abs() < flank_tol && dr.abs() < flank_tol,
+            "{name}/{}: flanks off by {dl:.3}°, {dr:.3}°",
+            v.image
+        );
     }
     let s = m.summary.unwrap();
     let dm = s.regression_deg.mean - truth["regression_mean_deg"].as_f64().unwrap();
     let dt = s.triangle_deg.mean - truth["triangle_mean_deg"].as_f64().unwrap();
     eprintln!("{name}: regression mean off by {dm:+.3}°, triangle mean by {dt:+.3}°");
-    assert!(dm.abs() < mean_tol, "{name}: regression mean off by {dm:.3}°");
+    assert!(
+        dm.abs() < mean_tol,
+        "{name}: regression mean off by {dm:.3}°"
+    );
     assert!(dt.abs() < tri_tol, "{name}: triangle mean off by {dt:.3}°");
 }
 

@@ -7,7 +7,7 @@ use repose_vision::{measure_views, MeasureOptions, Polarity};
 
 /// Every condition drawn at random from `seed`, at `px_per_mm`.
 pub fn conditions(seed: u64, px_per_mm: f64) -> SynthParams {
-    let mut r = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F_C0DE);
+    let mut r = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0FC0_DE00);
     let angle = r.gen_range(28.0..44.0);
     let plate_px = 120.0 * px_per_mm;
     let heap_px = (60.0 * f64::tan(46f64.to_radians()) + 3.0) * px_per_mm;
@@ -15,12 +15,17 @@ pub fn conditions(seed: u64, px_per_mm: f64) -> SynthParams {
     let width = (plate_px * r.gen_range(1.12..1.3)) as u32 + 20;
     let top_margin = r.gen_range(0.05..0.15) * heap_px + 10.0;
     let base_row = top_margin + heap_px + r.gen::<f64>();
-    let height = (base_row + slab_mm * px_per_mm + r.gen_range(20.0..60.0) * px_per_mm.min(8.0)) as u32;
+    let height =
+        (base_row + slab_mm * px_per_mm + r.gen_range(20.0..60.0) * px_per_mm.min(8.0)) as u32;
     let dark_slab = r.gen_bool(0.5);
     let heap = r.gen_range(0.22..0.4);
     // the slab is darker or lighter than both heap and background, by at least 0.12, and
     // nothing saturates under the lighting gradient (at most ×1.15)
-    let bg = if dark_slab { r.gen_range(0.7..0.85) } else { r.gen_range(0.55..0.68) };
+    let bg = if dark_slab {
+        r.gen_range(0.7..0.85)
+    } else {
+        r.gen_range(0.55..0.68)
+    };
     let (slab, ped) = if dark_slab {
         (r.gen_range(0.03..0.1), r.gen_range(0.08..0.15))
     } else {
@@ -45,14 +50,22 @@ pub fn conditions(seed: u64, px_per_mm: f64) -> SynthParams {
         heap_grey: heap,
         slab_grey: slab,
         pedestal_grey: ped,
-        polarity: if r.gen_bool(0.5) { Polarity::DarkHeap } else { Polarity::LightHeap },
+        polarity: if r.gen_bool(0.5) {
+            Polarity::DarkHeap
+        } else {
+            Polarity::LightHeap
+        },
         light_gradient_x: r.gen_range(-0.2..0.2),
         light_gradient_y: r.gen_range(-0.1..0.1),
         texture: r.gen_range(0.05..0.2),
         grain_mm: r.gen_range(1.0..3.0),
         blur_px: r.gen_range(0.7..2.0),
         noise: r.gen_range(1.0..5.0),
-        jpeg_quality: if r.gen_bool(0.6) { Some(r.gen_range(75..96)) } else { None },
+        jpeg_quality: if r.gen_bool(0.6) {
+            Some(r.gen_range(75..96))
+        } else {
+            None
+        },
         stray_grains: r.gen_range(0..6),
         specks: r.gen_range(0..30),
         colour: r.gen_bool(0.3),
@@ -76,12 +89,19 @@ pub struct SetErrors {
 pub fn measure_set(seed: u64, px_per_mm: f64) -> (SetErrors, Vec<SynthTruth>) {
     let base = conditions(seed, px_per_mm);
     let set = generate_set(&base, 8, seed);
-    let views: Vec<(String, image::DynamicImage)> =
-        set.iter().enumerate().map(|(k, (img, _))| (format!("view{k}"), img.clone())).collect();
+    let views: Vec<(String, image::DynamicImage)> = set
+        .iter()
+        .enumerate()
+        .map(|(k, (img, _))| (format!("view{k}"), img.clone()))
+        .collect();
     let truths: Vec<SynthTruth> = set.into_iter().map(|(_, t)| t).collect();
     let m = measure_views(&views, &MeasureOptions::default());
     let mut e = SetErrors {
-        failures: m.failures.iter().map(|f| format!("{}: {}", f.image, f.error)).collect(),
+        failures: m
+            .failures
+            .iter()
+            .map(|f| format!("{}: {}", f.image, f.error))
+            .collect(),
         ..Default::default()
     };
     if m.views.len() != truths.len() {
@@ -92,7 +112,9 @@ pub fn measure_set(seed: u64, px_per_mm: f64) -> (SetErrors, Vec<SynthTruth>) {
     for (v, t) in m.views.iter().zip(&truths) {
         reg += v.regression_deg.mean - t.regression_mean_deg;
         tri += v.triangle_deg - t.triangle_deg;
-        let fl = (v.regression_deg.left - t.left_deg).abs().max((v.regression_deg.right - t.right_deg).abs());
+        let fl = (v.regression_deg.left - t.left_deg)
+            .abs()
+            .max((v.regression_deg.right - t.right_deg).abs());
         e.worst_flank = e.worst_flank.max(fl);
         e.worst_base_row = e.worst_base_row.max((v.base_row - t.base_row).abs());
         e.worst_plate_edge = e
