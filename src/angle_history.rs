@@ -38,6 +38,8 @@ pub fn segments(
     out
 }
 
+type Pick = fn(&HistoryEntry) -> Option<(f64, f64)>;
+
 fn regression(e: &HistoryEntry) -> Option<(f64, f64)> {
     Some((e.regression_deg?, e.regression_std_deg.unwrap_or(0.0)))
 }
@@ -149,11 +151,28 @@ fn draw(
                     PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
                 });
             }
-            chart.draw_series(
-                seg.iter()
-                    .map(|p| Circle::new((p.0, p.1), 3, colour.filled())),
-            )?;
         }
+    }
+    // Markers: filled where every view was measured, hollow where only some were.
+    for (pick, colour) in [(regression as Pick, blue), (triangle as Pick, orange)] {
+        chart.draw_series(history.iter().filter_map(|e| {
+            let (v, _) = pick(e)?;
+            let style = if e.complete() {
+                colour.filled()
+            } else {
+                colour.stroke_width(1)
+            };
+            Some(Circle::new((e.t_after_lift_s, v), 4, style))
+        }))?;
+    }
+    if history
+        .iter()
+        .any(|e| e.regression_deg.is_some() && !e.complete())
+    {
+        chart
+            .draw_series(std::iter::once(Circle::new((x0, y0), 0, BLACK.mix(0.0))))?
+            .label("hollow marker: not every view could be measured")
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.stroke_width(1)));
     }
     chart.draw_series(std::iter::once(PathElement::new(
         [(t_end, y0), (t_end, y1)],

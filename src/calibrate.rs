@@ -38,6 +38,11 @@ impl Method {
 
 /// Options of `repose calibrate`.
 #[derive(clap::Args, Debug)]
+#[command(
+    after_long_help = "Exit code 0: every method calibrated; 1: one of the two methods \
+could not be (e.g. the target is outside its swept range; the other is printed); 2: none could, \
+or the table is missing or garbled."
+)]
 pub struct Args {
     /// The sweep folder (reads DIR/sweep.csv, written by `repose sweep`)
     #[arg(long, value_name = "DIR")]
@@ -270,25 +275,25 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
     }
     let (labels, rows) = load_table(&args.sweep)?;
-    let mut results = Vec::new();
+    let goal = Goal {
+        target: args.target,
+        sd: args.sd,
+        refine: args.refine as usize,
+    };
+    let (mut results, mut errors) = (Vec::new(), Vec::new());
     for name in args.method.names() {
         let (_, pick) = METHODS
             .iter()
             .find(|(n, _)| *n == name)
             .expect("known method");
         let picture = args.sweep.join(format!("calibration_{name}.png"));
-        let goal = Goal {
-            target: args.target,
-            sd: args.sd,
-            refine: args.refine as usize,
-        };
-        results.push(calibrate_method(
-            &labels,
-            &rows,
-            (name, *pick),
-            goal,
-            &picture,
-        )?);
+        match calibrate_method(&labels, &rows, (name, *pick), goal, &picture) {
+            Ok(r) => results.push(r),
+            Err(e) => errors.push(format!("{e:#}")),
+        }
+    }
+    if results.is_empty() {
+        bail!("{}", errors.join("\n"));
     }
     if args.json {
         let j = serde_json::json!({
@@ -298,6 +303,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             "axes": labels,
             "points": rows.len(),
             "methods": results,
+            "errors": errors,
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
@@ -311,7 +317,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
             print!("{}", format_result(&labels, r, args.target, args.sd));
         }
     }
-    Ok(ExitCode::SUCCESS)
+    for e in &errors {
+        eprintln!("error: {e}");
+    }
+    Ok(if errors.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 #[cfg(test)]

@@ -233,6 +233,31 @@ fn a_target_outside_the_swept_range_is_a_clear_error() {
     );
     assert!(e.contains("regression"), "{e}");
     assert!(o.stdout.is_empty(), "nothing printed before the error");
+    // In range for one method only: that one is printed, the other is an error, exit 1.
+    let o = repose(&[
+        "calibrate",
+        "--sweep",
+        s(&sweep),
+        "--target",
+        "30",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["methods"].as_array().unwrap().len(), 1);
+    assert_eq!(j["methods"][0]["method"], "regression");
+    assert!(
+        j["errors"][0]
+            .as_str()
+            .unwrap()
+            .starts_with("triangle: target 30.00° is outside"),
+        "{j}"
+    );
+    assert!(
+        stderr(&o).contains("triangle: target 30.00° is outside the swept range 20.20°…21.00°"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

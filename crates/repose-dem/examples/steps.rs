@@ -1,10 +1,10 @@
 //! Fixed-work step runner for profiling and the LIGGGHTS comparison.
 //!
 //! `cargo run --release -p repose-dem --example steps -- [--n N] [--settle S] [--save F]
-//! [--load F] [--steps K] [--collapse]`
+//! [--load F] [--dump F] [--steps K] [--collapse]`
 //!
 //! Builds the same settled 4 mm packing as `benches/step.rs` (or loads one saved with `--save`,
-//! bincode of the whole `Sim`), then runs K steps with the cylinder kept (default) or removed
+//! bincode of the whole `Sim`; `--dump` writes it as a LIGGGHTS `dump custom` file), then runs K steps with the cylinder kept (default) or removed
 //! (`--collapse`) and prints one line: `steps K particles N wall_s T p_steps_per_s X rebuilds R`.
 //! The fixed workload makes instruction counts (`valgrind --tool=callgrind`) comparable across
 //! versions of the engine on a busy machine.
@@ -121,6 +121,14 @@ fn main() {
             eprintln!("error: {f}: {e}");
             std::process::exit(1)
         });
+    }
+    if let Some(f) = arg::<String>(&args, "--dump") {
+        let atoms = repose_dem::dump::atoms_of(&sim.particles, |_| true);
+        repose_dem::dump::write_atoms(std::path::Path::new(&f), sim.step_count, &atoms)
+            .unwrap_or_else(|e| {
+                eprintln!("error: {e}");
+                std::process::exit(1)
+            });
     }
     if args.iter().any(|a| a == "--collapse") {
         sim.set_wall_active(1, false);

@@ -101,7 +101,12 @@ pub fn rotate_into_plane(xi: DVec3, n: DVec3) -> DVec3 {
 /// advancing ξt, used for the initial force evaluation).
 #[inline(always)]
 pub fn hertz_mindlin(inp: &ContactInput, hist: &mut ContactHistory, dt: f64) -> ContactOutput {
-    hertz_mindlin_with(inp, hist, dt, tangential_damping_ratio(inp.e_star, inp.g_star))
+    hertz_mindlin_with(
+        inp,
+        hist,
+        dt,
+        tangential_damping_ratio(inp.e_star, inp.g_star),
+    )
 }
 
 /// γt/γn = √(St/Sn) = √(4G*/E*): a constant of the material pair, so the kernel can derive γt

@@ -546,7 +546,9 @@ fn check_packing(p: &Packing, case: &Case, sim_box: &SimBox) -> Result<(), Expor
         let tol = 0.05 * a.radius;
         // the cylinder only matters when it is there at the start (a lift at speed)
         let outside_cyl = case.lift.mode == LiftMode::Speed && rxy + a.radius > r_cyl + tol;
-        if !inside_box || outside_cyl || a.x[2] - a.radius < -tol {
+        // over the plate a grain may not sink into it (past its rim it may hang lower)
+        let in_plate = rxy < 0.5 * case.geometry.plate_diameter && a.x[2] - a.radius < -tol;
+        if !inside_box || outside_cyl || in_plate {
             return Err(err(format!(
                 "atom {} at ({}, {}, {}) m, radius {} m, is not above the plate inside the box{}; \
                  start from a packing settled in this case's cylinder",

@@ -259,6 +259,7 @@ fn plate_edges(
     }
     let sep = (0.08 * lv.contrast()).max(3.0 * lv.noise);
     let (mut ls, mut rs) = (Vec::new(), Vec::new());
+    let (mut off_left, mut off_right) = (0usize, 0usize);
     let half = (w / 20).max(3);
     // rows from the plate top down, while the edges stay where the first rows put them (a
     // pedestal or table below a slab whose bottom was not seen has other edges)
@@ -269,7 +270,14 @@ fn plate_edges(
         let slab = median(&mut mid);
         let bl = row[..6.min(w)].iter().sum::<f64>() / 6.0f64.min(w as f64);
         let br = row[w.saturating_sub(6)..].iter().sum::<f64>() / 6.0f64.min(w as f64);
-        if (slab - bl).abs() < sep || (slab - br).abs() < sep {
+        // the border pixels of a slab row must be background, not slab
+        let need = sep.max(0.5 * (slab - lv.background).abs());
+        if (slab - bl).abs() < need || (slab - br).abs() < need {
+            if (slab - lv.background).abs() >= 2.0 * sep {
+                // a slab that stands out, reaching the border
+                off_left += ((slab - bl).abs() < need) as usize;
+                off_right += ((slab - br).abs() < need) as usize;
+            }
             continue;
         }
         let (Some(l), Some(r)) = (
@@ -299,6 +307,16 @@ fn plate_edges(
             .collect();
         Some(inl.iter().sum::<f64>() / inl.len() as f64)
     };
+    if ls.is_empty() && (off_left > 0 || off_right > 0) {
+        let side = if off_left >= off_right {
+            "left"
+        } else {
+            "right"
+        };
+        return Err(MeasureError::OffImage(format!(
+            "the plate runs off the {side} edge of the image"
+        )));
+    }
     let (l, r) = (robust(&mut ls), robust(&mut rs));
     match (l, r) {
         (Some(l), Some(r)) if l > 1.0 && r < w as f64 - 1.0 => Ok((l, r)),
