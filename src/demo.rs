@@ -69,6 +69,13 @@ fn check_out(out: &Path) -> Result<()> {
         }
         let mut entries =
             std::fs::read_dir(out).with_context(|| format!("{}: cannot list", out.display()))?;
+        if out.join(".partial").is_dir() {
+            bail!(
+                "{}: holds an interrupted run; continue it with `repose simulate --resume {}`, or leave out --out to start a new demo",
+                out.display(),
+                out.display()
+            );
+        }
         if entries.next().is_some() {
             bail!(
                 "{}: is not empty; the demo writes into a new folder (leave out --out to get the next free {DEFAULT_PARENT}/run-NNN)",

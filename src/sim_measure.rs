@@ -269,6 +269,34 @@ mod tests {
     }
 
     #[test]
+    fn a_heap_that_cannot_be_measured_is_a_gap_not_an_error() {
+        let text = "[geometry]\nplate_diameter = 0.05\ncylinder_diameter = 0.04\n[particles]\ncount = 30\nsize = { kind = \"constant\", d = 0.005 }\n";
+        let case = repose_dem::case::Case::from_toml_str(text, "t", &[], false).unwrap();
+        let mut s = Scenario::new(case).unwrap();
+        for x in &mut s.sim.particles.x {
+            x.z = -0.01; // every grain below the plate: nothing to see
+        }
+        let e = history_entry(&s, 5.0);
+        assert_eq!(e.particles_on_plate, 0);
+        assert_eq!(
+            (e.regression_deg, e.triangle_deg, e.height_mm),
+            (None, None, None)
+        );
+        assert!(!e.complete());
+        assert!(
+            e.error
+                .as_deref()
+                .is_some_and(|m| m.contains("8 of 8 views")),
+            "{:?}",
+            e.error
+        );
+        let mut h: Vec<HistoryEntry> = (0..3).map(|k| entry(0.05 * k as f64, 30.0, 40.0)).collect();
+        assert!(angles_settled(&h, 0.1, 0.1, 0.005));
+        h.push(HistoryEntry { t_s: 0.15, ..e });
+        assert!(!angles_settled(&h, 0.1, 0.1, 0.005));
+    }
+
+    #[test]
     fn a_rendered_cone_is_measured_into_an_entry() {
         let spheres =
             repose_vision::render::cone_of_spheres(35.0, 120.0, (0.0015, 0.0015), 6000, 3);

@@ -365,7 +365,15 @@ fn write_snapshot(work: &Path, s: &Scenario, output: &mut OutputState) -> Result
 /// Final files into the work folder, then publish them into the output folder.
 fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) -> Result<()> {
     let work = out.join(PARTIAL);
-    if s.case.output.vtk_interval_s > 0.0 {
+    // Resuming an interrupted publish: the series may already have been moved out; take it back.
+    let (work_vtk, out_vtk) = (work.join("vtk"), out.join("vtk"));
+    if !output.vtk.entries.is_empty() && !work_vtk.exists() && out_vtk.is_dir() {
+        std::fs::rename(&out_vtk, &work_vtk)
+            .with_context(|| format!("{}: cannot take the series back", out_vtk.display()))?;
+    }
+    // The last snapshot, unless one was taken at this very time (angle stop, resumed finish).
+    let last_vtk = output.vtk.entries.last().map(|e| e.0);
+    if s.case.output.vtk_interval_s > 0.0 && last_vtk != Some(s.sim.time) {
         write_snapshot(&work, s, output)?;
     }
     let atoms = s.heap_atoms();

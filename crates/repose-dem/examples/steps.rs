@@ -123,7 +123,9 @@ fn main() {
         });
     }
     if let Some(f) = arg::<String>(&args, "--dump") {
-        let atoms = repose_dem::dump::atoms_of(&sim.particles, |_| true);
+        // LIGGGHTS needs ids ≥ 1; the bench packing numbers its grains from 0
+        let mut atoms = repose_dem::dump::atoms_of(&sim.particles, |_| true);
+        atoms.iter_mut().for_each(|a| a.id += 1);
         repose_dem::dump::write_atoms(std::path::Path::new(&f), sim.step_count, &atoms)
             .unwrap_or_else(|e| {
                 eprintln!("error: {e}");

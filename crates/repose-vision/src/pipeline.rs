@@ -160,6 +160,12 @@ pub fn measure_view(
     let plate_px = plate.right - plate.left;
     let mm_per_px = opts.mm_per_px.unwrap_or(opts.plate_diameter_mm / plate_px);
     let mut warnings = Vec::new();
+    if plate.edges_from_heap {
+        warnings.push(
+            "the plate's edges are not visible: the heap's toe above the given base row was used"
+                .to_string(),
+        );
+    }
     if let Some(s) = opts.mm_per_px {
         let from_plate = opts.plate_diameter_mm / plate_px;
         if (s / from_plate - 1.0).abs() > 0.03 {

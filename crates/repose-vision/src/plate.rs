@@ -24,6 +24,8 @@ pub struct Plate {
     pub apex_col: usize,
     /// the row of the heap's apex (coarse)
     pub apex_row: usize,
+    /// the plate was not visible: its edges are the heap toe's, just above the given base row
+    pub edges_from_heap: bool,
 }
 
 /// For every column, the first row (below the top rows) that starts a run of heap-side pixels
@@ -200,7 +202,15 @@ pub fn find_plate(
     let slab_bottom = first_step(&prof, 10, slab_delta)
         .map(|s| s.pos + y_from as f64)
         .unwrap_or(h as f64);
-    let (left, right) = plate_edges(v, lv, base, slab_bottom, apex_col)?;
+    let (left, right, edges_from_heap) = match plate_edges(v, lv, base, slab_bottom, apex_col) {
+        Ok((l, r)) => (l, r, false),
+        // with the base row given, a plate that cannot be seen is replaced by the heap's toe
+        Err(MeasureError::NoPlate(_)) if base_row.is_some() => {
+            let (l, r) = heap_toe_edges(v, lv, t, base, apex_col)?;
+            (l, r, true)
+        }
+        Err(e) => return Err(e),
+    };
     Ok(Plate {
         base_row: base,
         left,
@@ -208,6 +218,7 @@ pub fn find_plate(
         slab_bottom,
         apex_col,
         apex_row,
+        edges_from_heap,
     })
 }
 
@@ -326,6 +337,48 @@ fn plate_edges(
                 .into(),
         )),
     }
+}
+
+/// The heap's extent 3 px above the base line: where that row leaves the heap on both sides
+/// of the apex column (sub-pixel crossing of `t`).
+fn heap_toe_edges(
+    v: &Luma,
+    lv: &Levels,
+    t: f64,
+    base: f64,
+    apex_col: usize,
+) -> Result<(f64, f64), MeasureError> {
+    let y = (base.floor() as usize).saturating_sub(3);
+    let row: Vec<f64> = v.row(y).iter().map(|&g| g as f64).collect();
+    let w = row.len();
+    let walk = |dir: isize| -> Result<f64, MeasureError> {
+        let mut x = apex_col as isize;
+        while x > 0 && x < w as isize - 1 && lv.heap_side(row[x as usize], t) {
+            x += dir;
+        }
+        if x <= 0 || x >= w as isize - 1 {
+            return Err(MeasureError::OffImage(format!(
+                "the heap's toe reaches the {} edge of the image",
+                if dir < 0 { "left" } else { "right" }
+            )));
+        }
+        let near = if dir < 0 {
+            x as usize
+        } else {
+            (x - 1) as usize
+        };
+        crossing(&row, t, near, 2).ok_or_else(|| {
+            MeasureError::NoPlate("cannot locate the heap's toe on the base row".into())
+        })
+    };
+    let (l, r) = (walk(-1)?, walk(1)?);
+    if r - l < 10.0 {
+        return Err(MeasureError::NoPlate(format!(
+            "the heap is only {:.1} px wide at the given base row",
+            r - l
+        )));
+    }
+    Ok((l, r))
 }
 
 /// Sub-pixel column where `row` leaves the slab level towards the background level `bg`,

@@ -41,6 +41,7 @@ fn drum_interfaces_are_continuous() {
             slab_bottom: h,
             apex_col: (0.5 * w) as usize,
             apex_row: (0.1 * h) as usize,
+            edges_from_heap: false,
         };
         let t = 0.5 * (lv.background + lv.heap);
         let b =

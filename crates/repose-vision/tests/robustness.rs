@@ -225,6 +225,22 @@ fn heap_without_a_visible_plate_is_an_error() {
     let (img, _) = generate(&p);
     let e = measure(&img, &MeasureOptions::default()).unwrap_err();
     assert!(matches!(e, MeasureError::NoPlate(_)), "{e}");
+    // with the base row given, the heap's toe stands in for the plate, with a warning
+    let (_, t) = generate(&p);
+    let given = MeasureOptions {
+        base_row: Some(t.base_row),
+        ..Default::default()
+    };
+    let m = measure(&img, &given).unwrap();
+    assert!(
+        m.warnings.iter().any(|w| w.contains("toe")),
+        "{:?}",
+        m.warnings
+    );
+    assert!(
+        (m.plate_left - t.plate_left).abs() < 1.5 && (m.plate_right - t.plate_right).abs() < 1.5
+    );
+    assert!((m.regression_deg.mean - t.regression_mean_deg).abs() < 0.5);
 }
 
 #[test]
