@@ -16,7 +16,8 @@
 #
 # Differences: repose's collapse run starts from the packing; LIGGGHTS' follows its settled run
 # (STEPS more steps of an already settled bed). Wall-clock figures: the load average is recorded
-# because the machine may be shared.
+# because the machine may be shared; on a busy machine MPIRUN_ARGS="--mca mpi_yield_when_idle 1"
+# keeps Open MPI from busy-polling (the default run uses no extra options).
 set -euo pipefail
 STEPS="${1:-2000}"
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -53,7 +54,7 @@ unfix wcyl
 run $STEPS
 EOF
 echo "running LIGGGHTS (mpirun -np 2)..." >&2
-(cd "$DECK" && mpirun --allow-run-as-root -np 2 liggghts -in in.bench -log log.bench >/dev/null)
+(cd "$DECK" && mpirun --allow-run-as-root ${MPIRUN_ARGS:-} -np 2 liggghts -in in.bench -log log.bench >/dev/null)
 mapfile -t LOOPS < <(grep '^Loop time' "$DECK/log.bench")
 if [ "${#LOOPS[@]}" -lt 2 ]; then
     echo "error: $DECK/log.bench: expected two 'Loop time' lines" >&2

@@ -265,6 +265,23 @@ impl Ctx<'_> {
     }
 }
 
+/// A pair history seen from the other side. The tangential displacement ξt (of i relative to
+/// j) and the epsd spring torque Mk (on i) are both odd under exchanging i and j, since n flips.
+/// Histories are stored across rebuilds in the frame "i = the smaller id"; the spatial re-sort
+/// can swap which particle of a pair comes first, so `flip` converts between the frames.
+#[inline]
+fn oriented(h: ContactHistory, flip: bool) -> ContactHistory {
+    if flip {
+        ContactHistory {
+            xi: -h.xi,
+            mk: -h.mk,
+            touching: h.touching,
+        }
+    } else {
+        h
+    }
+}
+
 fn pair_key(a: u64, b: u64) -> (u64, u64) {
     if a < b {
         (a, b)
@@ -339,7 +356,10 @@ impl Sim {
             .par_iter()
             .zip(&self.pair_hist)
             .filter(|(_, h)| h.touching)
-            .map(|(p, h)| (pair_key(id[p[0] as usize], id[p[1] as usize]), *h))
+            .map(|(p, h)| {
+                let (a, b) = (id[p[0] as usize], id[p[1] as usize]);
+                (pair_key(a, b), oriented(*h, a > b))
+            })
             .collect();
         // keys are unique (ids are), so the unstable parallel sort is deterministic
         old.par_sort_unstable_by_key(|e| e.0);
@@ -379,9 +399,9 @@ impl Sim {
             .pairs
             .par_iter()
             .map(|p| {
-                let key = pair_key(id[p[0] as usize], id[p[1] as usize]);
-                old.binary_search_by_key(&key, |e| e.0)
-                    .map(|k| old[k].1)
+                let (a, b) = (id[p[0] as usize], id[p[1] as usize]);
+                old.binary_search_by_key(&pair_key(a, b), |e| e.0)
+                    .map(|k| oriented(old[k].1, a > b))
                     .unwrap_or_default()
             })
             .collect();
