@@ -1,20 +1,24 @@
 //! `repose`: the command-line tool. One module per subcommand, thin glue over the crates.
 use clap::{Parser, Subcommand};
 
+mod angle_history;
+mod calibrate;
 mod compare;
 mod demo;
 mod export_liggghts;
 mod heatmap;
-mod sweep;
-mod calibrate;
 mod measure;
 mod render;
-mod simulate;
 mod sim_measure;
-mod angle_history;
+mod simulate;
+mod sweep;
 
 #[derive(Parser)]
-#[command(name = "repose", version, about = "Angle of repose of bulk solids: measure heap photographs, simulate the cylinder-lift test with DEM, compare and calibrate")]
+#[command(
+    name = "repose",
+    version,
+    about = "Angle of repose of bulk solids: measure heap photographs, simulate the cylinder-lift test with DEM, compare and calibrate"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

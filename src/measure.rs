@@ -204,12 +204,21 @@ pub fn expand_input(input: &Input) -> Vec<ViewSource> {
             name: p.display().to_string(),
             image: ViewImage::File(p.clone()),
         }],
-        Input::Dump(p) => match crate::render::views_from_dump(p, &repose_vision::render::RenderOptions::default()) {
+        Input::Dump(p) => match crate::render::views_from_dump(
+            p,
+            &repose_vision::render::RenderOptions::default(),
+        ) {
             Ok(v) => v
                 .into_iter()
-                .map(|(n, img)| ViewSource { name: format!("{}:{n}", p.display()), image: ViewImage::Ready(img) })
+                .map(|(n, img)| ViewSource {
+                    name: format!("{}:{n}", p.display()),
+                    image: ViewImage::Ready(img),
+                })
                 .collect(),
-            Err(e) => vec![ViewSource { name: p.display().to_string(), image: ViewImage::Failed(format!("{e:#}")) }],
+            Err(e) => vec![ViewSource {
+                name: p.display().to_string(),
+                image: ViewImage::Failed(format!("{e:#}")),
+            }],
         },
     }
 }

@@ -94,17 +94,39 @@ fn render_writes_views_that_measure_the_cone_angle() {
 fn measure_reads_a_dump_directly() {
     let t = tempfile::tempdir().unwrap();
     let dump = cone_dump(t.path(), "heap.dump", 32.0, 1.0);
-    let out = repose().args(["measure", dump.to_str().unwrap(), "--json"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = repose()
+        .args(["measure", dump.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let m: repose_vision::result::HeapMeasurement = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(m.views.len(), 8, "a dump is rendered into the 8 standard views");
-    assert!(m.views[0].image.contains("heap.dump:view_00"), "{}", m.views[0].image);
+    assert_eq!(
+        m.views.len(),
+        8,
+        "a dump is rendered into the 8 standard views"
+    );
+    assert!(
+        m.views[0].image.contains("heap.dump:view_00"),
+        "{}",
+        m.views[0].image
+    );
     let s = m.summary.unwrap();
-    assert!((s.regression_deg.mean - 32.0).abs() < 0.3, "{}", s.regression_deg.mean);
+    assert!(
+        (s.regression_deg.mean - 32.0).abs() < 0.3,
+        "{}",
+        s.regression_deg.mean
+    );
     // a dump without a radius column fails with the file named, and --json stays valid
     let bad = t.path().join("bad.dump");
     std::fs::write(&bad, "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS ff ff ff\n-1 1\n-1 1\n-1 1\nITEM: ATOMS id type x y z\n1 1 0 0 0\n").unwrap();
-    let out = repose().args(["measure", bad.to_str().unwrap(), "--json"]).output().unwrap();
+    let out = repose()
+        .args(["measure", bad.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let err = j["failures"][0]["error"].as_str().unwrap();

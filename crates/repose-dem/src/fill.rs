@@ -265,7 +265,10 @@ mod tests {
             sizes: vec![0.001, 0.002, 0.008, 0.013],
             fractions: vec![0.8, 0.15, 0.05],
         };
-        let col = Column { radius: 0.05, ..column() };
+        let col = Column {
+            radius: 0.05,
+            ..column()
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let d = draw_diameters(&psd, Amount::Count(3000), &mut rng);
         let p = place(&d, &col, &mut rng);
