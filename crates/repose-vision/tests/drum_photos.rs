@@ -1,4 +1,4 @@
-//! Real instrument images (GranuDrum, /work/shared/photos): not heaps, but real grey
+//! Real instrument images (GranuDrum, the project's shared/photos): not heaps, but real grey
 //! powder/air interfaces. The binarisation and the boundary stage must run on them and give a
 //! continuous interface; `measure_view` must fail with a clear error or succeed, never panic.
 use repose_vision::binarize::detect_levels;
@@ -10,9 +10,19 @@ use std::path::Path;
 
 #[test]
 fn drum_interfaces_are_continuous() {
-    let dir = Path::new("/work/shared/photos");
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        eprintln!("no {} here; skipped", dir.display());
+    // the project's shared/ folder stands beside the checkout (REPOSE_PHOTOS overrides)
+    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let candidates = [
+        std::env::var_os("REPOSE_PHOTOS").map(std::path::PathBuf::from),
+        Some(workspace.join("../shared/photos")),
+        Some(std::path::PathBuf::from("/work/shared/photos")),
+    ];
+    let Some(dir) = candidates.into_iter().flatten().find(|d| d.is_dir()) else {
+        eprintln!("no shared/photos beside the checkout; skipped");
+        return;
+    };
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        eprintln!("cannot read {}; skipped", dir.display());
         return;
     };
     let mut files: Vec<_> = entries
