@@ -39,7 +39,6 @@ use crate::particles::Particles;
 use crate::psd::{Basis, SizeDistribution};
 use crate::scenario::{self, Phase, PhaseRecord, Scenario};
 use crate::sim::Sim;
-use crate::wall::{Wall, WallShape};
 use glam::DVec3;
 use std::collections::HashSet;
 use std::fmt::Write as _;
@@ -989,29 +988,7 @@ pub fn scenario_from_packing(case: Case, dump: &DumpData) -> Result<Scenario, St
         .map(|k| particles.x[k].z + particles.radius[k])
         .fold(0.0, f64::max);
     let d_max = 2.0 * particles.radius.iter().cloned().fold(0.0, f64::max);
-    let g = &case.geometry;
-    let walls = vec![
-        Wall {
-            shape: WallShape::Disc {
-                center: DVec3::ZERO,
-                radius: 0.5 * g.plate_diameter,
-            },
-            material: 1,
-            velocity: DVec3::ZERO,
-            active: true,
-        },
-        Wall {
-            shape: WallShape::Cylinder {
-                center_xy: [0.0, 0.0],
-                radius: 0.5 * g.cylinder_diameter,
-                z_min: 0.0,
-                z_max: g.cylinder_height.max(top + d_max),
-            },
-            material: 1,
-            velocity: DVec3::ZERO,
-            active: true,
-        },
-    ];
+    let walls = scenario::apparatus_walls(&case, top + d_max);
     let n = particles.len();
     let mut sim =
         Sim::new(particles, walls, mats, scenario::sim_params(&case)).map_err(|e| e.to_string())?;

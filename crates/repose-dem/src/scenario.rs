@@ -217,6 +217,34 @@ pub fn materials(case: &Case) -> MaterialTable {
 }
 
 /// The engine's parameters for a case.
+/// The plate (wall [`PLATE`]) and the cylinder (wall [`CYLINDER`]) of the case. The cylinder
+/// reaches at least `top`: it is extended upward while filling so the poured column stays inside.
+pub fn apparatus_walls(case: &Case, top: f64) -> Vec<Wall> {
+    let g = &case.geometry;
+    vec![
+        Wall {
+            shape: WallShape::Disc {
+                center: DVec3::ZERO,
+                radius: 0.5 * g.plate_diameter,
+            },
+            material: 1,
+            velocity: DVec3::ZERO,
+            active: true,
+        },
+        Wall {
+            shape: WallShape::Cylinder {
+                center_xy: [0.0, 0.0],
+                radius: 0.5 * g.cylinder_diameter,
+                z_min: 0.0,
+                z_max: g.cylinder_height.max(top),
+            },
+            material: 1,
+            velocity: DVec3::ZERO,
+            active: true,
+        },
+    ]
+}
+
 pub fn sim_params(case: &Case) -> SimParams {
     let rolling = match case.contact.rolling {
         Rolling::None => RollingModel::None,
@@ -274,31 +302,8 @@ impl Scenario {
             );
         }
         let column_top = placed.iter().map(|p| p.x.z + p.r).fold(0.0, f64::max);
-        let g = &case.geometry;
         let d_max = case.particles.size.d_max();
-        let walls = vec![
-            Wall {
-                shape: WallShape::Disc {
-                    center: DVec3::ZERO,
-                    radius: 0.5 * g.plate_diameter,
-                },
-                material: 1,
-                velocity: DVec3::ZERO,
-                active: true,
-            },
-            Wall {
-                shape: WallShape::Cylinder {
-                    center_xy: [0.0, 0.0],
-                    radius: 0.5 * g.cylinder_diameter,
-                    z_min: 0.0,
-                    // Extended upward while filling so the poured column stays inside.
-                    z_max: g.cylinder_height.max(column_top + d_max),
-                },
-                material: 1,
-                velocity: DVec3::ZERO,
-                active: true,
-            },
-        ];
+        let walls = apparatus_walls(&case, column_top + d_max);
         let sim =
             Sim::new(particles, walls, materials(&case), sim_params(&case)).map_err(|error| {
                 ScenarioError::Sim {
