@@ -175,6 +175,9 @@ fn cross_check_epsd_heaps_agree() {
         cc["repose"]["views_measured"].as_u64() == Some(8)
             && cc["liggghts"]["views_measured"].as_u64() == Some(8)
     );
-    assert!(f("diff_on_plate_rel").abs() < 0.05, "{cc}");
-    assert!(f("diff_triangle_deg").abs() < 3.0, "{cc}");
+    // Issue 5's bounds: grains on the plate within 3 %, the angle within 1.5°. On this small heap
+    // (~5 grains high) the regression angle scatters by several degrees between seeds in either
+    // code, so the bound is checked on the triangle angle; the 4 mm case checks both (README).
+    assert!(f("diff_on_plate_rel").abs() < 0.03, "{cc}");
+    assert!(f("diff_triangle_deg").abs() < 1.5, "{cc}");
 }
