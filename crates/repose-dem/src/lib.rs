@@ -11,6 +11,7 @@ pub mod integrator;
 pub mod liggghts;
 pub mod material;
 pub mod neighbor;
+pub mod packing;
 pub mod particles;
 pub mod psd;
 pub mod rolling;
