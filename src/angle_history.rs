@@ -121,8 +121,10 @@ fn draw(
         .y_label_formatter(&|y| format!("{y:.1}"))
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
-    let blue = RGBColor(31, 100, 200);
-    let orange = RGBColor(230, 120, 20);
+    let (blue, orange) = (
+        repose_vision::plot::REGRESSION_COLOUR,
+        repose_vision::plot::TRIANGLE_COLOUR,
+    );
     for (segs, colour, name) in [
         (reg, blue, "regression"),
         (tri, orange, "equal-area triangle"),

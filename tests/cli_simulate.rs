@@ -5,32 +5,10 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-const TINY: &str = r#"
-name = "tiny"
-[geometry]
-plate_diameter = 0.05
-cylinder_diameter = 0.04
-cylinder_height = 0.05
-[particles]
-count = 160
-size = { kind = "constant", d = 0.005 }
-[settle]
-ke = 1e-8
-min_s = 0.2
-max_s = 0.6
-[rest]
-ke = 1e-8
-min_s = 0.4
-max_s = 1.0
-[output]
-vtk_interval_s = 0.1
-checkpoint_interval_s = 0.1
-"#;
+mod common;
 
 fn case_file(dir: &Path) -> PathBuf {
-    let p = dir.join("tiny.toml");
-    std::fs::write(&p, TINY).unwrap();
-    p
+    common::tiny_case(dir, 0.1, 0.1)
 }
 
 fn simulate(args: &[&str]) -> std::process::Output {

@@ -6,33 +6,10 @@ use repose_dem::sweep::{parse_axis, points, write_csv, Row};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-/// A case of 160 grains of 5 mm that settles and collapses in about a second of simulated time.
-const TINY: &str = r#"
-name = "tiny"
-[geometry]
-plate_diameter = 0.05
-cylinder_diameter = 0.04
-cylinder_height = 0.05
-[particles]
-count = 160
-size = { kind = "constant", d = 0.005 }
-[settle]
-ke = 1e-8
-min_s = 0.2
-max_s = 0.6
-[rest]
-ke = 1e-8
-min_s = 0.4
-max_s = 1.0
-[output]
-vtk_interval_s = 0.0
-checkpoint_interval_s = 0.2
-"#;
+mod common;
 
 fn case_file(dir: &Path) -> PathBuf {
-    let p = dir.join("tiny.toml");
-    std::fs::write(&p, TINY).unwrap();
-    p
+    common::tiny_case(dir, 0.0, 0.2)
 }
 
 fn repose(args: &[&str]) -> Output {

@@ -13,6 +13,11 @@ pub static DEJAVU_SANS: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf")
 /// The family name under which the embedded font is registered with plotters.
 pub const FONT_FAMILY: &str = "sans-serif";
 
+/// Colour of the regression angle in every plot (summary, angle history).
+pub const REGRESSION_COLOUR: RGBColor = RGBColor(31, 100, 200);
+/// Colour of the equal-area triangle angle in every plot.
+pub const TRIANGLE_COLOUR: RGBColor = RGBColor(230, 120, 20);
+
 /// Width and height of the summary picture, pixels.
 pub const SUMMARY_SIZE: (u32, u32) = (1000, 600);
 
@@ -164,8 +169,7 @@ fn draw_summary(m: &HeapMeasurement, buf: &mut [u8], size: (u32, u32)) -> DrawRe
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
 
-    let blue = RGBColor(31, 100, 200);
-    let orange = RGBColor(230, 120, 20);
+    let (blue, orange) = (REGRESSION_COLOUR, TRIANGLE_COLOUR);
     for (s, c) in [(&reg_s, blue), (&tri_s, orange)] {
         let band = [(x0, s.mean - s.std), (x1, s.mean + s.std)];
         chart.draw_series(std::iter::once(Rectangle::new(band, c.mix(0.15).filled())))?;
