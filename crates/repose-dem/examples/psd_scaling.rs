@@ -2,7 +2,7 @@
 //! (issue 6: the 1–13 mm coke case, 262,560 grains).
 //!
 //! `cargo run --release -p repose-dem --example psd_scaling -- --config examples/coke-psd.toml
-//! --count N [--settle-s S] [--collapse-s C] [--set key=value ...]`
+//! --count N [--settle-s S] [--collapse-s C] [--save F] [--set key=value ...]`
 //!
 //! Fills the cylinder (as `repose simulate`), lets the grains settle for S simulated seconds
 //! (default 0.1), then removes the cylinder and runs C more simulated seconds (default 0.02). It
@@ -11,7 +11,8 @@
 //! pairs_per_grain Q contacts_per_grain K rebuild_every R peak_rss_mb M projected_h H`, where the
 //! projection is fill + (settle.min_s + 2 s) at the measured rates: settle.min_s at the settling
 //! rate, the 2 s of collapse and run to rest at the collapse rate (SPEC §4 at the default dt).
-//! Peak memory is the process' VmHWM. Run one count per process so that the figure is its own.
+//! Peak memory is the process' VmHWM. `--save F` writes the settled `Sim` (bincode) for
+//! `examples/steps.rs --load F`. Run one count per process so that the figure is its own.
 
 use std::time::Instant;
 
@@ -99,6 +100,14 @@ fn main() {
     let (s_steps, s_wall, _) = run_for(&mut sc, 0.5 * settle_s, "settle");
     let pairs = sc.sim.pair_count() as f64 / n as f64;
     let contacts = sc.sim.contact_count() as f64 / n as f64;
+    if let Some(f) = arg(&args, "--save") {
+        // the settled bed, for `examples/steps.rs --load F` (profiling at this size)
+        let bytes = bincode::serialize(&sc.sim).expect("serialise");
+        std::fs::write(f, bytes).unwrap_or_else(|e| {
+            eprintln!("error: {f}: {e}");
+            std::process::exit(1)
+        });
+    }
     sc.sim.set_wall_active(CYLINDER, false);
     let (c_steps, c_wall, c_rebuilds) = run_for(&mut sc, collapse_s, "collapse");
     let settle_rate = s_steps as f64 / s_wall;

@@ -41,8 +41,7 @@ pub fn drift(x: &mut [DVec3], v: &[DVec3], x_ref: &[DVec3], dt: f64) -> f64 {
 }
 
 /// First half of a velocity-Verlet step in one pass: half kick (v += F/m·h, ω += T/I·h), then
-/// drift (x += v·dt). Returns the largest squared displacement from `x_ref` and whether a particle
-/// is now below `z_remove`.
+/// drift (x += v·dt). Returns the largest squared displacement from `x_ref`.
 #[allow(clippy::too_many_arguments)]
 pub fn kick_drift(
     x: &mut [DVec3],
@@ -55,8 +54,7 @@ pub fn kick_drift(
     x_ref: &[DVec3],
     h: f64,
     dt: f64,
-    z_remove: f64,
-) -> (f64, bool) {
+) -> f64 {
     x.par_iter_mut()
         .zip(v.par_iter_mut())
         .zip(omega.par_iter_mut())
@@ -66,9 +64,9 @@ pub fn kick_drift(
             *v += force[k] * (h / mass[k]);
             *w += torque[k] * (h / inertia[k]);
             *x += *v * dt;
-            ((*x - x_ref[k]).length_squared(), x.z < z_remove)
+            (*x - x_ref[k]).length_squared()
         })
-        .reduce(|| (0.0, false), |a, b| (a.0.max(b.0), a.1 || b.1))
+        .reduce(|| 0.0, f64::max)
 }
 
 #[cfg(test)]
@@ -85,11 +83,8 @@ mod tests {
         let (mut xb, mut vb, mut wb) = (xa.clone(), va.clone(), wa.clone());
         kick(&mut va, &mut wa, &f, &t, &m, &i, 5e-6);
         let da = drift(&mut xa, &va, &x0, 1e-5);
-        let (db, fell) = kick_drift(
-            &mut xb, &mut vb, &mut wb, &f, &t, &m, &i, &x0, 5e-6, 1e-5, 0.005,
-        );
+        let db = kick_drift(&mut xb, &mut vb, &mut wb, &f, &t, &m, &i, &x0, 5e-6, 1e-5);
         assert_eq!((xa, va, wa, da), (xb, vb, wb, db));
-        assert!(fell, "particle 0 is below z = 0.005");
     }
 
     #[test]

@@ -20,7 +20,8 @@
 //! the baseline target, `portable`, is kept and tested but is not faster there; non-x86 targets
 //! compile it too). `REPOSE_DEM_KERNEL` = `scalar`, `portable`, `avx2` or `avx512` forces a
 //! choice (for benchmarks; an unsupported choice falls back to the best available one).
-//! Synchronized Verlet (`Ctx::sync`) always takes the scalar loop.
+//! Synchronized Verlet (`Ctx::sync`, the half-step normal for the tangential kinematics) is
+//! batched the same way.
 
 use std::sync::OnceLock;
 
@@ -125,8 +126,6 @@ pub(crate) fn pair_forces_with(
     hist: &mut [ContactHistory],
 ) {
     assert!(pairs.len() == out.len() && pairs.len() == hist.len());
-    // synchronized Verlet (issue 6) is implemented in the scalar `Ctx::pair` only
-    let isa = if ctx.sync { Isa::Scalar } else { isa };
     match isa {
         Isa::Scalar => {
             for ((p, o), h) in pairs.iter().zip(out.iter_mut()).zip(hist.iter_mut()) {
@@ -493,6 +492,17 @@ fn gather(src: &[f64], idx: &[usize; LANES]) -> V {
     r
 }
 
+/// `contact::rotate_into_plane` lane-wise: ξ turned into the plane normal to `n`, its length kept.
+#[inline(always)]
+fn rotate_into_plane(xi: V3, n: V3) -> V3 {
+    let len2 = xi.dot(xi);
+    let t = xi.sub(V3::lmul(xi.dot(n), n));
+    let t2 = t.dot(t);
+    let rotated = t.scale(sqrt(div(len2, t2)));
+    let r = V3::sel(cmp(t2, splat(0.0), |a, b| a == b), V3::ZERO, rotated);
+    V3::sel(cmp(len2, splat(0.0), |a, b| a == b), xi, r)
+}
+
 /// `Ctx::pair` on the pairs `lanes` (1 to `LANES` indices into `pairs`, `out`, `hist`),
 /// operation for operation, with the branches as selects.
 #[inline(always)]
@@ -538,16 +548,28 @@ fn batch(
         cmp(dist2, splat(0.0), |a, b| a == b),
     );
     let dist = sqrt(dist2);
-    let n = d.scale(div(splat(1.0), dist));
+    let inv_dist = div(splat(1.0), dist);
+    let n = d.scale(inv_dist);
     let delta = sub(rs, dist);
     let wi = V3::gather(omega, &ii);
     let wj = V3::gather(omega, &jj);
     let half_delta = mul(splat(0.5), delta);
     let ci = sub(ri, half_delta);
     let cj = sub(rj, half_delta);
-    let v_rel = V3::gather(v, &ii)
-        .sub(V3::gather(v, &jj))
-        .sub(V3::lmul(ci, wi).add(V3::lmul(cj, wj)).cross(n));
+    let dv = V3::gather(v, &ii).sub(V3::gather(v, &jj));
+    // synchronized Verlet: the tangential kinematics use the half-step normal
+    // (`contact::half_step_normal`, glam's `normalize_or_zero` as its fallback)
+    let n_kin = if ctx.sync {
+        let m = d.sub(V3::lmul(splat(0.5 * ctx.dt), dv));
+        let l2 = m.dot(m);
+        let unit = m.scale(div(splat(1.0), sqrt(l2)));
+        let ok = cmp(inv_dist, splat(f64::INFINITY), |a, b| a < b);
+        let fallback = V3::sel(ok, n, V3::ZERO);
+        V3::sel(cmp(l2, splat(0.0), |a, b| a > b), unit, fallback)
+    } else {
+        n
+    };
+    let v_rel = dv.sub(V3::lmul(ci, wi).add(V3::lmul(cj, wj)).cross(n_kin));
     let c = Coef::gather(ctx, &ii, &jj);
     let mi = gather(ctx.mass, &ii);
     let mj = gather(ctx.mass, &jj);
@@ -561,23 +583,21 @@ fn batch(
     let kn = mul(mul(splat(4.0 / 3.0), c.e_star), s);
     let gamma_n = mul(c.damping, sqrt(mul(sn, m_eff)));
     let gamma_t = mul(gamma_n, c.gt_ratio);
-    let vn = v_rel.dot(n);
-    let vt = v_rel.sub(V3::lmul(vn, n));
+    let vn = v_rel.dot(n_kin);
+    let vt_kin = v_rel.sub(V3::lmul(vn, n_kin));
     let mut fn_scalar = sub(mul(kn, delta), mul(gamma_n, vn));
     if ctx.model.limit_force {
         let neg_fn = cmp(fn_scalar, splat(0.0), |a, b| a < b);
         fn_scalar = sel(neg_fn, splat(0.0), fn_scalar);
     }
     let fn_mag = abs(fn_scalar);
-    let xi_rot = {
-        let len2 = h_xi.dot(h_xi);
-        let t = h_xi.sub(V3::lmul(h_xi.dot(n), n));
-        let t2 = t.dot(t);
-        let rotated = t.scale(sqrt(div(len2, t2)));
-        let r = V3::sel(cmp(t2, splat(0.0), |a, b| a == b), V3::ZERO, rotated);
-        V3::sel(cmp(len2, splat(0.0), |a, b| a == b), h_xi, r)
+    let (xi, vt) = if ctx.sync {
+        let xi = rotate_into_plane(h_xi, n_kin).add(vt_kin.scale(splat(ctx.dt)));
+        (rotate_into_plane(xi, n), rotate_into_plane(vt_kin, n))
+    } else {
+        let xi = rotate_into_plane(h_xi, n).add(vt_kin.scale(splat(ctx.dt)));
+        (xi, vt_kin)
     };
-    let xi = xi_rot.add(vt.scale(splat(ctx.dt)));
     let fs = V3::lmul(neg(kt), xi);
     let limit = mul(c.mu_s, fn_mag);
     let fs2 = fs.dot(fs);
@@ -795,7 +815,7 @@ mod tests {
         w
     }
 
-    fn ctx<'a>(w: &'a World, model: ContactModel, dt: f64) -> Ctx<'a> {
+    fn ctx<'a>(w: &'a World, model: ContactModel, dt: f64, sync: bool) -> Ctx<'a> {
         Ctx {
             x: &w.x,
             radius: &w.radius,
@@ -807,7 +827,7 @@ mod tests {
             n_mat: w.n_mat,
             model,
             dt,
-            sync: false,
+            sync,
         }
     }
 
@@ -841,7 +861,14 @@ mod tests {
     /// Runs `steps` evaluations on the same world with the scalar reference and with `isa`,
     /// moving the particles a little between them (so contacts last, slide and cap), and
     /// asserts equality bit for bit after each. Returns (sliding, capped, touching) counts seen.
-    fn compare(seed: u64, n_mat: usize, model: ContactModel, isa: Isa, steps: usize) -> [usize; 3] {
+    fn compare(
+        seed: u64,
+        n_mat: usize,
+        model: ContactModel,
+        sync: bool,
+        isa: Isa,
+        steps: usize,
+    ) -> [usize; 3] {
         let mut w = world(seed, 1001, n_mat); // not a multiple of LANES: a padded tail batch
         let mut h_ref = w.hist.clone();
         let mut h_new = w.hist.clone();
@@ -849,7 +876,7 @@ mod tests {
         let mut r = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
         for step in 0..steps {
             let dt = if step == 0 { 0.0 } else { 2e-6 };
-            let c = ctx(&w, model, dt);
+            let c = ctx(&w, model, dt, sync);
             let mut o_ref = vec![PairForce::default(); w.pairs.len()];
             let mut o_new = vec![PairForce::default(); w.pairs.len()];
             pair_forces_with(
@@ -872,7 +899,8 @@ mod tests {
             }
             for k in 0..w.pairs.len() {
                 let (a, b) = (&o_ref[k], &o_new[k]);
-                let ctx_msg = || format!("seed {seed} {model:?} {isa:?} step {step} pair {k}");
+                let ctx_msg =
+                    || format!("seed {seed} {model:?} sync {sync} {isa:?} step {step} pair {k}");
                 assert_eq!(bits(a.f), bits(b.f), "force, {}", ctx_msg());
                 assert_eq!(bits(a.ti), bits(b.ti), "torque i, {}", ctx_msg());
                 assert_eq!(bits(a.tj), bits(b.tj), "torque j, {}", ctx_msg());
@@ -919,9 +947,10 @@ mod tests {
     fn batch_kernel_is_bit_identical_to_scalar_pair() {
         let isas = isas();
         assert!(isas.contains(&Isa::Portable));
-        for (s, model) in models().into_iter().enumerate() {
+        let cases = models().into_iter().flat_map(|m| [(m, false), (m, true)]);
+        for (s, (model, sync)) in cases.enumerate() {
             for (&isa, n_mat) in isas.iter().flat_map(|i| [(i, 1), (i, 3)]) {
-                let seen = compare(100 + s as u64, n_mat, model, isa, 12);
+                let seen = compare(100 + s as u64, n_mat, model, sync, isa, 12);
                 assert!(
                     seen[2] > 5000,
                     "{model:?} {n_mat} materials: too few touching contacts {seen:?}"
@@ -952,8 +981,8 @@ mod tests {
     #[test]
     fn empty_and_single_pair_chunks() {
         let w = world(7, 3, 3);
-        let c = ctx(&w, ContactModel::default(), 1e-6);
-        for isa in isas() {
+        for (isa, sync) in isas().into_iter().flat_map(|i| [(i, false), (i, true)]) {
+            let c = ctx(&w, ContactModel::default(), 1e-6, sync);
             pair_forces_with(isa, &c, &w.v, &w.omega, &[], &mut [], &mut []);
             let mut h_ref = w.hist[..1].to_vec();
             let mut h_new = w.hist[..1].to_vec();

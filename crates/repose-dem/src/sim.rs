@@ -36,7 +36,8 @@ pub struct SimParams {
     pub contact: ContactModel,
     /// Blow-up bound on particle speed, m/s.
     pub max_speed: f64,
-    /// Particles below this z are removed (SPEC: −0.05 m).
+    /// Particles below this z are removed (SPEC: −0.05 m), at the first neighbour rebuild after
+    /// they fell below it (a free-falling grain triggers one within a few steps).
     pub remove_below_z: Option<f64>,
     /// Synchronized velocity Verlet (issue 6; Vyas et al., Comput. Phys. Commun. 310, 109524,
     /// 2025; LAMMPS `synchronized_verlet`): the tangential kinematics use the half-step normal,
@@ -315,8 +316,8 @@ impl Ctx<'_> {
 
 /// A pair history seen from the other side. The tangential displacement ξt (of i relative to
 /// j) and the epsd spring torque Mk (on i) are both odd under exchanging i and j, since n flips.
-/// Histories are stored across rebuilds in the frame "i = the smaller id"; the spatial re-sort
-/// can swap which particle of a pair comes first, so `flip` converts between the frames.
+/// A stored history is in the frame of its pair's i; the spatial re-sort at a rebuild can swap
+/// which particle of a pair comes first, so `flip` converts between the frames.
 #[inline]
 fn oriented(h: ContactHistory, flip: bool) -> ContactHistory {
     if flip {
@@ -330,12 +331,35 @@ fn oriented(h: ContactHistory, flip: bool) -> ContactHistory {
     }
 }
 
-fn pair_key(a: u64, b: u64) -> (u64, u64) {
-    if a < b {
-        (a, b)
-    } else {
-        (b, a)
-    }
+/// Sort key of a pair of particle indices, smaller first.
+#[inline]
+fn index_key(a: u32, b: u32) -> u64 {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    ((lo as u64) << 32) | hi as u64
+}
+
+/// The history of each pair of `pairs` (sorted by (i, j), i < j): the entry of `old` (sorted by
+/// key) with its key, or a fresh one. A merge, parallel over chunks of `pairs`.
+fn carry_histories(pairs: &[[u32; 2]], old: &[(u64, ContactHistory)]) -> Vec<ContactHistory> {
+    const CHUNK: usize = 4096;
+    pairs
+        .par_chunks(CHUNK)
+        .flat_map_iter(|chunk| {
+            let first = index_key(chunk[0][0], chunk[0][1]);
+            let mut k = old.partition_point(|e| e.0 < first);
+            chunk.iter().map(move |p| {
+                let key = index_key(p[0], p[1]);
+                while k < old.len() && old[k].0 < key {
+                    k += 1;
+                }
+                if k < old.len() && old[k].0 == key {
+                    old[k].1
+                } else {
+                    ContactHistory::default()
+                }
+            })
+        })
+        .collect()
 }
 
 impl Sim {
@@ -395,56 +419,63 @@ impl Sim {
     }
 
     /// Rebuild the neighbour list: optionally remove fallen grains, sort spatially, carry the pair
-    /// histories over by particle ids.
+    /// histories over.
+    ///
+    /// The touching histories are re-keyed by the particles' new indices (frame "i = the smaller
+    /// new index") and sorted, so they are matched to the new list, which is sorted by (i, j),
+    /// in one linear merge: no search by id, no random access.
     fn rebuild(&mut self, remove: bool) {
         let stride = self.stride();
-        let id = &self.particles.id;
-        let mut old: Vec<((u64, u64), ContactHistory)> = self
+        let n0 = self.particles.len();
+        let old: Vec<([u32; 2], ContactHistory)> = self
             .pairs
             .par_iter()
             .zip(&self.pair_hist)
             .filter(|(_, h)| h.touching)
-            .map(|(p, h)| {
-                let (a, b) = (id[p[0] as usize], id[p[1] as usize]);
-                (pair_key(a, b), oriented(*h, a > b))
-            })
+            .map(|(p, h)| (*p, *h))
             .collect();
-        // keys are unique (ids are), so the unstable parallel sort is deterministic
-        old.par_sort_unstable_by_key(|e| e.0);
 
-        let mut perm: Vec<u32>;
+        // kept[k] = the index before this rebuild of the particle now at k (after removal)
+        let mut kept: Option<Vec<u32>> = None;
         if let (true, Some(z)) = (remove, self.params.remove_below_z) {
-            perm = (0..self.particles.len() as u32)
+            let perm: Vec<u32> = (0..n0 as u32)
                 .filter(|&k| {
                     let zk = self.particles.x[k as usize].z;
                     zk >= z || zk.is_nan() // a NaN is kept for the blow-up report
                 })
                 .collect();
-            let gone = self.particles.len() - perm.len();
+            let gone = n0 - perm.len();
             if gone > 0 {
                 self.removed += gone as u64;
                 self.particles.permute(&perm);
                 self.wall_hist = permute_strided(&self.wall_hist, &perm, stride);
+                kept = Some(perm);
             }
         }
         // multi-level grid: one level (the single d_max + skin grid) unless the size ratio is ≥ 2
         let (x, r) = (&self.particles.x, &self.particles.radius);
         let grid = MultiGrid::fit(x, r, self.params.skin);
-        perm = grid.spatial_order(x, r, &self.particles.id);
+        let perm = grid.spatial_order(x, r, &self.particles.id);
         self.particles.permute(&perm);
         self.wall_hist = permute_strided(&self.wall_hist, &perm, stride);
         self.pairs = grid.half_list(&self.particles.x, &self.particles.radius, self.params.skin);
-        let id = &self.particles.id;
-        self.pair_hist = self
-            .pairs
+
+        // new index of each index before the rebuild (u32::MAX: removed)
+        let mut new_of = vec![u32::MAX; n0];
+        for (k, &q) in perm.iter().enumerate() {
+            let before = kept.as_ref().map_or(q, |kp| kp[q as usize]);
+            new_of[before as usize] = k as u32;
+        }
+        let mut old: Vec<(u64, ContactHistory)> = old
             .par_iter()
-            .map(|p| {
-                let (a, b) = (id[p[0] as usize], id[p[1] as usize]);
-                old.binary_search_by_key(&pair_key(a, b), |e| e.0)
-                    .map(|k| oriented(old[k].1, a > b))
-                    .unwrap_or_default()
+            .filter_map(|(p, h)| {
+                let (a, b) = (new_of[p[0] as usize], new_of[p[1] as usize]);
+                (a != u32::MAX && b != u32::MAX).then(|| (index_key(a, b), oriented(*h, a > b)))
             })
             .collect();
+        // keys are unique (a pair appears once), so the unstable parallel sort is deterministic
+        old.par_sort_unstable_by_key(|e| e.0);
+        self.pair_hist = carry_histories(&self.pairs, &old);
         self.x_ref.clone_from(&self.particles.x);
         self.rebuilds += 1;
         self.rebuild_scratch();
@@ -572,7 +603,7 @@ impl Sim {
     }
 
     /// One velocity-Verlet step (SPEC §3): half kick and drift (walls move too), neighbour rebuild
-    /// if a particle moved more than skin/2 or one fell below `remove_below_z` (it is removed),
+    /// if a particle moved more than skin/2 (grains below `remove_below_z` are removed then),
     /// forces, half kick, blow-up check.
     pub fn step(&mut self) -> Result<(), SimError> {
         let n = self.particles.len();
@@ -584,9 +615,8 @@ impl Sim {
         }
         let dt = self.params.dt;
         let h = 0.5 * dt;
-        let z_remove = self.params.remove_below_z.unwrap_or(f64::NEG_INFINITY);
         let p = &mut self.particles;
-        let (max_d2, fell) = kick_drift(
+        let max_d2 = kick_drift(
             &mut p.x,
             &mut p.v,
             &mut p.omega,
@@ -597,7 +627,6 @@ impl Sim {
             &self.x_ref,
             h,
             dt,
-            z_remove,
         );
         for w in &mut self.walls {
             if w.velocity != DVec3::ZERO {
@@ -607,8 +636,10 @@ impl Sim {
         self.step_count += 1;
         self.time += dt;
         let half_skin = 0.5 * self.params.skin;
-        if fell || max_d2 > half_skin * half_skin {
-            self.rebuild(fell);
+        // Fallen grains are removed at the next rebuild, not at once: a rebuild costs several
+        // steps, and one per fallen grain made the run to rest rebuild every ~3 steps.
+        if max_d2 > half_skin * half_skin {
+            self.rebuild(true);
         }
         match self.compute_forces(dt, Some(h)) {
             None => Ok(()),
@@ -828,4 +859,104 @@ fn permute_strided(v: &[ContactHistory], perm: &[u32], stride: usize) -> Vec<Con
             v[s..s + stride].iter().copied()
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::{Material, PairProps};
+    use crate::wall::WallShape;
+    use rand::{Rng, SeedableRng};
+    use std::collections::BTreeMap;
+
+    /// Touching histories by (smaller id, larger id), in the frame of the smaller id.
+    fn touching_by_id(sim: &Sim) -> BTreeMap<(u64, u64), ContactHistory> {
+        let id = &sim.particles.id;
+        sim.pairs
+            .iter()
+            .zip(&sim.pair_hist)
+            .filter(|(_, h)| h.touching)
+            .map(|(p, h)| {
+                let (a, b) = (id[p[0] as usize], id[p[1] as usize]);
+                ((a.min(b), a.max(b)), oriented(*h, a > b))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn rebuild_carries_every_touching_history_and_removes_fallen_grains() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut p = Particles::default();
+        for k in 0..400u64 {
+            // a lattice of 5.6 mm with grains of up to 6 mm: many light overlaps
+            let c = DVec3::new((k % 8) as f64, (k / 8 % 8) as f64, (k / 64) as f64);
+            let x = c * 0.0056 + DVec3::new(0.0, 0.0, 0.003);
+            let v = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 0.2 - DVec3::splat(0.1);
+            let r = rng.gen_range(0.0027..0.003);
+            // ids out of index order, so that the re-sort permutes
+            p.push(997 * k % 1009, 0, r, 2120.0, x, v, DVec3::ZERO);
+        }
+        let t = MaterialTable::single(
+            Material {
+                density: 2120.0,
+                youngs_modulus: 5e6,
+                poisson_ratio: 0.3,
+            },
+            PairProps {
+                restitution: 0.3,
+                friction: 0.6,
+                rolling_friction: 0.3,
+                rolling_damping: 0.3,
+            },
+        );
+        let floor = Wall {
+            shape: WallShape::Disc {
+                center: DVec3::ZERO,
+                radius: 0.1,
+            },
+            material: 0,
+            velocity: DVec3::ZERO,
+            active: true,
+        };
+        let mut params = SimParams::new(2e-6, 2e-4);
+        params.contact.rolling = crate::material::RollingModel::Epsd;
+        let mut sim = Sim::new(p, vec![floor], t, params).unwrap();
+        sim.run(300).unwrap();
+        let before = touching_by_id(&sim);
+        assert!(before.len() > 100, "{} touching pairs", before.len());
+        assert!(before.values().any(|h| h.mk != DVec3::ZERO && h.xi != DVec3::ZERO));
+        // one grain with contacts falls below the removal height
+        let (&(gone, _), _) = before.iter().next().unwrap();
+        let k = sim.index_of(gone).unwrap();
+        sim.particles.x[k].z = -0.2;
+        sim.rebuild(true);
+        assert_eq!((sim.removed, sim.particles.len()), (1, 399));
+        assert!(sim.index_of(gone).is_none());
+        let expected: BTreeMap<_, _> = before
+            .into_iter()
+            .filter(|(key, _)| key.0 != gone && key.1 != gone)
+            .collect();
+        assert_eq!(touching_by_id(&sim), expected);
+        assert_eq!(sim.pair_hist.len(), sim.pairs.len());
+        assert!(sim.pairs.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn carry_histories_matches_keys_across_chunks() {
+        let h = |x: f64| ContactHistory {
+            xi: DVec3::splat(x),
+            mk: DVec3::ZERO,
+            touching: true,
+        };
+        let pairs: Vec<[u32; 2]> = (0..10_000u32).map(|k| [k / 3, k / 3 + 1 + k % 3]).collect();
+        let old: Vec<(u64, ContactHistory)> = (0..10_000u32)
+            .filter(|k| k % 7 == 0)
+            .map(|k| (index_key(k / 3 + 1 + k % 3, k / 3), h(k as f64)))
+            .collect();
+        let got = carry_histories(&pairs, &old);
+        for (k, g) in got.iter().enumerate() {
+            let want = if k % 7 == 0 { h(k as f64) } else { ContactHistory::default() };
+            assert_eq!(*g, want, "pair {k}");
+        }
+    }
 }
