@@ -942,6 +942,55 @@ mod tests {
     }
 
     #[test]
+    fn a_falling_grain_is_removed_within_a_few_steps_of_crossing() {
+        // two grains: one at rest on a disc, one falling past the disc's edge from z = −0.04 m
+        let mut p = Particles::default();
+        p.push(1, 0, 0.002, 2120.0, DVec3::new(0.0, 0.0, 0.002), DVec3::ZERO, DVec3::ZERO);
+        p.push(2, 0, 0.002, 2120.0, DVec3::new(0.2, 0.0, -0.04), DVec3::ZERO, DVec3::ZERO);
+        let t = MaterialTable::single(
+            Material {
+                density: 2120.0,
+                youngs_modulus: 5e6,
+                poisson_ratio: 0.3,
+            },
+            PairProps {
+                restitution: 0.3,
+                friction: 0.6,
+                rolling_friction: 0.0,
+                rolling_damping: 0.0,
+            },
+        );
+        let floor = Wall {
+            shape: WallShape::Disc {
+                center: DVec3::ZERO,
+                radius: 0.06,
+            },
+            material: 0,
+            velocity: DVec3::ZERO,
+            active: true,
+        };
+        let mut sim = Sim::new(p, vec![floor], t, SimParams::new(1e-5, 4e-4)).unwrap();
+        let mut crossed_at = None;
+        for step in 0..20_000u64 {
+            sim.step().unwrap();
+            let below = sim.index_of(2).map(|k| sim.particles.x[k].z < -0.05);
+            match (below, crossed_at) {
+                (Some(true), None) => crossed_at = Some(step),
+                (None, Some(c)) => {
+                    // v ≈ 0.44 m/s at the crossing: half the skin (0.2 mm) in ≤ 46 steps
+                    assert!(step - c <= 50, "removed {} steps after crossing", step - c);
+                    assert_eq!((sim.removed, sim.particles.len()), (1, 1));
+                    assert!(sim.index_of(1).is_some());
+                    return;
+                }
+                (None, None) => panic!("removed before it fell below −0.05 m"),
+                _ => {}
+            }
+        }
+        panic!("never removed (crossed at {crossed_at:?})");
+    }
+
+    #[test]
     fn carry_histories_matches_keys_across_chunks() {
         let h = |x: f64| ContactHistory {
             xi: DVec3::splat(x),
