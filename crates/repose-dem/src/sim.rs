@@ -924,7 +924,9 @@ mod tests {
         sim.run(300).unwrap();
         let before = touching_by_id(&sim);
         assert!(before.len() > 100, "{} touching pairs", before.len());
-        assert!(before.values().any(|h| h.mk != DVec3::ZERO && h.xi != DVec3::ZERO));
+        assert!(before
+            .values()
+            .any(|h| h.mk != DVec3::ZERO && h.xi != DVec3::ZERO));
         // one grain with contacts falls below the removal height
         let (&(gone, _), _) = before.iter().next().unwrap();
         let k = sim.index_of(gone).unwrap();
@@ -945,8 +947,24 @@ mod tests {
     fn a_falling_grain_is_removed_within_a_few_steps_of_crossing() {
         // two grains: one at rest on a disc, one falling past the disc's edge from z = −0.04 m
         let mut p = Particles::default();
-        p.push(1, 0, 0.002, 2120.0, DVec3::new(0.0, 0.0, 0.002), DVec3::ZERO, DVec3::ZERO);
-        p.push(2, 0, 0.002, 2120.0, DVec3::new(0.2, 0.0, -0.04), DVec3::ZERO, DVec3::ZERO);
+        p.push(
+            1,
+            0,
+            0.002,
+            2120.0,
+            DVec3::new(0.0, 0.0, 0.002),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
+        p.push(
+            2,
+            0,
+            0.002,
+            2120.0,
+            DVec3::new(0.2, 0.0, -0.04),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
         let t = MaterialTable::single(
             Material {
                 density: 2120.0,
@@ -1004,7 +1022,11 @@ mod tests {
             .collect();
         let got = carry_histories(&pairs, &old);
         for (k, g) in got.iter().enumerate() {
-            let want = if k % 7 == 0 { h(k as f64) } else { ContactHistory::default() };
+            let want = if k % 7 == 0 {
+                h(k as f64)
+            } else {
+                ContactHistory::default()
+            };
             assert_eq!(*g, want, "pair {k}");
         }
     }
