@@ -427,14 +427,6 @@ impl Sim {
     fn rebuild(&mut self, remove: bool) {
         let stride = self.stride();
         let n0 = self.particles.len();
-        let old: Vec<([u32; 2], ContactHistory)> = self
-            .pairs
-            .par_iter()
-            .zip(&self.pair_hist)
-            .filter(|(_, h)| h.touching)
-            .map(|(p, h)| (*p, *h))
-            .collect();
-
         // kept[k] = the index before this rebuild of the particle now at k (after removal)
         let mut kept: Option<Vec<u32>> = None;
         if let (true, Some(z)) = (remove, self.params.remove_below_z) {
@@ -458,7 +450,6 @@ impl Sim {
         let perm = grid.spatial_order(x, r, &self.particles.id);
         self.particles.permute(&perm);
         self.wall_hist = permute_strided(&self.wall_hist, &perm, stride);
-        self.pairs = grid.half_list(&self.particles.x, &self.particles.radius, self.params.skin);
 
         // new index of each index before the rebuild (u32::MAX: removed)
         let mut new_of = vec![u32::MAX; n0];
@@ -466,15 +457,20 @@ impl Sim {
             let before = kept.as_ref().map_or(q, |kp| kp[q as usize]);
             new_of[before as usize] = k as u32;
         }
-        let mut old: Vec<(u64, ContactHistory)> = old
+        // the old list's touching histories, keyed by the new indices
+        let mut old: Vec<(u64, ContactHistory)> = self
+            .pairs
             .par_iter()
+            .zip(&self.pair_hist)
             .filter_map(|(p, h)| {
                 let (a, b) = (new_of[p[0] as usize], new_of[p[1] as usize]);
-                (a != u32::MAX && b != u32::MAX).then(|| (index_key(a, b), oriented(*h, a > b)))
+                (h.touching && a != u32::MAX && b != u32::MAX)
+                    .then(|| (index_key(a, b), oriented(*h, a > b)))
             })
             .collect();
         // keys are unique (a pair appears once), so the unstable parallel sort is deterministic
         old.par_sort_unstable_by_key(|e| e.0);
+        self.pairs = grid.half_list(&self.particles.x, &self.particles.radius, self.params.skin);
         self.pair_hist = carry_histories(&self.pairs, &old);
         self.x_ref.clone_from(&self.particles.x);
         self.rebuilds += 1;
@@ -869,6 +865,36 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use std::collections::BTreeMap;
 
+    /// Coke-like grains (2120 kg/m³, E 5 MPa, ν 0.3), e 0.3, μs 0.6, μr = ηr = `mu_r`.
+    fn coke(mu_r: f64) -> MaterialTable {
+        MaterialTable::single(
+            Material {
+                density: 2120.0,
+                youngs_modulus: 5e6,
+                poisson_ratio: 0.3,
+            },
+            PairProps {
+                restitution: 0.3,
+                friction: 0.6,
+                rolling_friction: mu_r,
+                rolling_damping: mu_r,
+            },
+        )
+    }
+
+    /// A fixed disc of `radius` at z = 0.
+    fn disc(radius: f64) -> Wall {
+        Wall {
+            shape: WallShape::Disc {
+                center: DVec3::ZERO,
+                radius,
+            },
+            material: 0,
+            velocity: DVec3::ZERO,
+            active: true,
+        }
+    }
+
     /// Touching histories by (smaller id, larger id), in the frame of the smaller id.
     fn touching_by_id(sim: &Sim) -> BTreeMap<(u64, u64), ContactHistory> {
         let id = &sim.particles.id;
@@ -896,31 +922,9 @@ mod tests {
             // ids out of index order, so that the re-sort permutes
             p.push(997 * k % 1009, 0, r, 2120.0, x, v, DVec3::ZERO);
         }
-        let t = MaterialTable::single(
-            Material {
-                density: 2120.0,
-                youngs_modulus: 5e6,
-                poisson_ratio: 0.3,
-            },
-            PairProps {
-                restitution: 0.3,
-                friction: 0.6,
-                rolling_friction: 0.3,
-                rolling_damping: 0.3,
-            },
-        );
-        let floor = Wall {
-            shape: WallShape::Disc {
-                center: DVec3::ZERO,
-                radius: 0.1,
-            },
-            material: 0,
-            velocity: DVec3::ZERO,
-            active: true,
-        };
         let mut params = SimParams::new(2e-6, 2e-4);
         params.contact.rolling = crate::material::RollingModel::Epsd;
-        let mut sim = Sim::new(p, vec![floor], t, params).unwrap();
+        let mut sim = Sim::new(p, vec![disc(0.1)], coke(0.3), params).unwrap();
         sim.run(300).unwrap();
         let before = touching_by_id(&sim);
         assert!(before.len() > 100, "{} touching pairs", before.len());
@@ -965,29 +969,7 @@ mod tests {
             DVec3::ZERO,
             DVec3::ZERO,
         );
-        let t = MaterialTable::single(
-            Material {
-                density: 2120.0,
-                youngs_modulus: 5e6,
-                poisson_ratio: 0.3,
-            },
-            PairProps {
-                restitution: 0.3,
-                friction: 0.6,
-                rolling_friction: 0.0,
-                rolling_damping: 0.0,
-            },
-        );
-        let floor = Wall {
-            shape: WallShape::Disc {
-                center: DVec3::ZERO,
-                radius: 0.06,
-            },
-            material: 0,
-            velocity: DVec3::ZERO,
-            active: true,
-        };
-        let mut sim = Sim::new(p, vec![floor], t, SimParams::new(1e-5, 4e-4)).unwrap();
+        let mut sim = Sim::new(p, vec![disc(0.06)], coke(0.0), SimParams::new(1e-5, 4e-4)).unwrap();
         let mut crossed_at = None;
         for step in 0..20_000u64 {
             sim.step().unwrap();
