@@ -35,14 +35,13 @@ fn repose() -> Command {
     Command::cargo_bin("repose").unwrap()
 }
 
-fn liggghts_missing() -> bool {
-    if repose_dem::liggghts::liggghts_available() {
-        return false;
-    }
-    eprintln!(
-        "note: `liggghts` is not on PATH; skipping (apt-get install -y liggghts openmpi-bin)"
-    );
-    true
+/// Whether a LIGGGHTS test must be skipped (visibly; a failure under REPOSE_REQUIRE_EXTERNAL=1).
+fn liggghts_missing(test: &str) -> bool {
+    !repose_testkit::require_program(
+        test,
+        &["liggghts", "mpirun"],
+        "apt-get install -y liggghts openmpi-bin",
+    )
 }
 
 #[test]
@@ -187,7 +186,7 @@ fn cross_check(rolling: &str) -> serde_json::Value {
 /// triangle angle within 3°.
 #[test]
 fn cross_check_epsd_heaps_agree() {
-    if liggghts_missing() {
+    if liggghts_missing("cross_check_epsd_heaps_agree") {
         return;
     }
     let cc = cross_check("epsd");

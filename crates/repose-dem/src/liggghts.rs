@@ -1118,7 +1118,7 @@ pub fn parse_log(text: &str) -> LogSummary {
 /// Whether a `liggghts` executable is on PATH.
 pub fn liggghts_available() -> bool {
     std::process::Command::new("liggghts")
-        .arg("-h")
+        .args(["-log", "none", "-h"])
         .stdin(std::process::Stdio::null())
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())

@@ -1,10 +1,9 @@
-//! Runs exported LIGGGHTS decks to the end and imports their dumps (issue 5). Each test is skipped,
-//! with a note on stderr, when `liggghts` is not on PATH (CI installs Debian's package).
+//! Runs exported LIGGGHTS decks to the end and imports their dumps. Each test is skipped, with a
+//! `SKIPPED` line on stderr, when `liggghts` or `mpirun` is not on PATH, and fails instead under
+//! `REPOSE_REQUIRE_EXTERNAL=1` (CI installs Debian's packages and sets it).
 use repose_dem::case::Case;
 use repose_dem::dump::read_dump;
-use repose_dem::liggghts::{
-    export_deck, liggghts_available, run_deck, write_deck, ExportOptions, Packing,
-};
+use repose_dem::liggghts::{export_deck, run_deck, write_deck, ExportOptions, Packing};
 
 /// A small cylinder-lift case: a few hundred 4 mm grains in a 40 mm cylinder on a 50 mm plate,
 /// short settle and rest phases (dt = 0.15 T_R, the default).
@@ -28,14 +27,13 @@ hold_s = 0.05
 cdt_normalise = "full"
 "#;
 
-fn skip() -> bool {
-    if liggghts_available() {
-        return false;
-    }
-    eprintln!(
-        "note: `liggghts` is not on PATH; skipping (apt-get install -y liggghts openmpi-bin)"
-    );
-    true
+/// Whether a LIGGGHTS test must be skipped (visibly; a failure under REPOSE_REQUIRE_EXTERNAL=1).
+fn skip(test: &str) -> bool {
+    !repose_testkit::require_program(
+        test,
+        &["liggghts", "mpirun"],
+        "apt-get install -y liggghts openmpi-bin",
+    )
 }
 
 /// A scratch folder, removed when dropped; kept (and its path printed) when `REPOSE_KEEP_DECKS`
@@ -70,7 +68,7 @@ fn small(sets: &[&str]) -> Case {
 
 #[test]
 fn exported_deck_runs_to_the_end_and_its_heap_imports() {
-    if skip() {
+    if skip("exported_deck_runs_to_the_end_and_its_heap_imports") {
         return;
     }
     let case = small(&[]);
@@ -120,7 +118,7 @@ fn exported_deck_runs_to_the_end_and_its_heap_imports() {
 
 #[test]
 fn deck_restarts_from_a_given_packing_and_lifts_at_speed() {
-    if skip() {
+    if skip("deck_restarts_from_a_given_packing_and_lifts_at_speed") {
         return;
     }
     // settle once with LIGGGHTS, then start a lift-at-speed deck from that bed
@@ -272,7 +270,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// codes for every rolling model (the plate contact: Hertz, history friction, rolling torque).
 #[test]
 fn micro_a_grain_rolling_on_the_plate_stops_at_the_same_place() {
-    if skip() {
+    if skip("micro_a_grain_rolling_on_the_plate_stops_at_the_same_place") {
         return;
     }
     use repose_dem::dump::DumpAtom;
@@ -313,7 +311,7 @@ fn micro_a_grain_rolling_on_the_plate_stops_at_the_same_place() {
 /// it rolls as far as in LIGGGHTS. epsd is the same in both codes.
 #[test]
 fn micro_spinning_grain_shows_the_cdt_torsion_difference() {
-    if skip() {
+    if skip("micro_spinning_grain_shows_the_cdt_torsion_difference") {
         return;
     }
     use repose_dem::dump::DumpAtom;
@@ -358,7 +356,7 @@ fn micro_spinning_grain_shows_the_cdt_torsion_difference() {
 /// A grain put off-centre on two grains slides and rolls off them: grain–grain contacts agree.
 #[test]
 fn micro_grain_on_two_grains_rolls_off_the_same_way_with_epsd() {
-    if skip() {
+    if skip("micro_grain_on_two_grains_rolls_off_the_same_way_with_epsd") {
         return;
     }
     use repose_dem::dump::DumpAtom;

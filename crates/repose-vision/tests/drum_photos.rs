@@ -1,4 +1,4 @@
-//! Real instrument images (GranuDrum, the project's shared/photos): not heaps, but real grey
+//! Real instrument images (GranuDrum; copies in tests/data/granudrum, see SOURCES.md there): not heaps, but real grey
 //! powder/air interfaces. The binarisation and the boundary stage must run on them and give a
 //! continuous interface; `measure_view` must fail with a clear error or succeed, never panic.
 use repose_vision::binarize::detect_levels;
@@ -10,21 +10,25 @@ use std::path::Path;
 
 #[test]
 fn drum_interfaces_are_continuous() {
-    // the project's shared/ folder stands beside the checkout (REPOSE_PHOTOS overrides)
+    // copies of the project's shared GranuDrum photos are kept in tests/data (REPOSE_PHOTOS
+    // points the test at another folder of drum images)
     let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let candidates = [
+    let candidates: Vec<std::path::PathBuf> = [
         std::env::var_os("REPOSE_PHOTOS").map(std::path::PathBuf::from),
-        Some(workspace.join("../shared/photos")),
-        Some(std::path::PathBuf::from("/work/shared/photos")),
-    ];
-    let Some(dir) = candidates.into_iter().flatten().find(|d| d.is_dir()) else {
-        eprintln!("no shared/photos beside the checkout; skipped");
+        Some(workspace.join("tests/data/granudrum")),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let Some(dir) = repose_testkit::require_path(
+        "drum_interfaces_are_continuous",
+        &candidates,
+        "tests/data/granudrum in the checkout, or REPOSE_PHOTOS=DIR",
+    ) else {
         return;
     };
-    let Ok(entries) = std::fs::read_dir(&dir) else {
-        eprintln!("cannot read {}; skipped", dir.display());
-        return;
-    };
+    let entries = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("cannot read the photo folder {}: {e}", dir.display()));
     let mut files: Vec<_> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
