@@ -21,8 +21,6 @@ hold_s = 0.02
 min_s = 0.3
 max_s = 2.0
 hold_s = 0.05
-[contact]
-cdt_normalise = "full"   # LIGGGHTS' cdt: SPEC's default normalisation cannot be exported
 "#;
 
 fn write_case(dir: &Path, text: &str) -> std::path::PathBuf {
@@ -81,12 +79,13 @@ fn export_writes_a_complete_deck_and_refuses_to_overwrite_it() {
 }
 
 #[test]
-fn spec_cdt_is_refused_naming_the_setting() {
+fn rolling_only_cdt_is_refused_naming_the_setting() {
     let tmp = tempfile::tempdir().unwrap();
-    let case = write_case(tmp.path(), &SMALL.replace("cdt_normalise = \"full\"", ""));
+    let case = write_case(tmp.path(), SMALL);
     repose()
         .args(["export-liggghts", "--config"])
         .arg(&case)
+        .args(["--set", "contact.cdt_normalise=\"rolling-only\""])
         .arg("--out")
         .arg(tmp.path().join("a"))
         .assert()

@@ -100,9 +100,10 @@ pub struct ContactCase {
     pub restitution: f64,
     /// Rolling-resistance model: "cdt" (default, as the source article), "epsd" or "none".
     pub rolling: Rolling,
-    /// What the cdt torque direction is divided by: "rolling" (default, SPEC §2: |ωr|, the
-    /// rolling part of ωᵢ − ωⱼ) or "full" (LIGGGHTS 3.8: |ωᵢ − ωⱼ|, twist included, so a
-    /// contact that also twists resists rolling less). Only "full" can be exported to LIGGGHTS.
+    /// What the cdt torque direction is divided by: "full" (default, SPEC §2 and LIGGGHTS 3.8:
+    /// |ωᵢ − ωⱼ|, twist included, so a contact that also twists resists rolling less) or
+    /// "rolling-only" (|ωr|, the rolling part of ωᵢ − ωⱼ; SPEC's former default, no LIGGGHTS
+    /// equivalent, so it cannot be exported).
     pub cdt_normalise: crate::material::CdtNormalise,
     /// Viscous rolling damping ratio ηr of the epsd model. Default 0.3. Range ≥ 0.
     pub eta_r: f64,
@@ -115,7 +116,7 @@ impl Default for ContactCase {
         ContactCase {
             restitution: 0.1,
             rolling: Rolling::Cdt,
-            cdt_normalise: crate::material::CdtNormalise::Rolling,
+            cdt_normalise: crate::material::CdtNormalise::Full,
             eta_r: 0.3,
             limit_force: false,
         }
@@ -310,12 +311,13 @@ criterion_section!(
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum StopOn {
-    /// The kinetic-energy criterion (`rest.ke` held for `rest.hold_s`).
+    /// The kinetic-energy criterion (`rest.ke` held for `rest.hold_s`; default: the exported
+    /// LIGGGHTS deck ends its run to rest by the same rule).
     Ke,
     /// The measured angles have settled (`measure.settle_tol_deg` over `measure.settle_window_s`;
     /// the measuring is done by the caller of the scenario, e.g. `repose simulate`).
     Angles,
-    /// Whichever of the two comes first (default).
+    /// Whichever of the two comes first.
     Either,
 }
 
@@ -332,7 +334,7 @@ impl StopOn {
 }
 
 /// Run to rest after the lift. `[rest]` Defaults: ke 1e-9 J, min 0.5 s, max 5 s, hold 0.1 s,
-/// stop_on "either".
+/// stop_on "ke".
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct RestCase {
@@ -344,8 +346,8 @@ pub struct RestCase {
     pub max_s: f64,
     /// How long the kinetic energy must stay below `ke`, s. Range ≥ 0.
     pub hold_s: f64,
-    /// What ends the phase before `max_s`: "ke", "angles" (needs `measure.interval_s` > 0) or
-    /// "either" (default, whichever comes first).
+    /// What ends the phase before `max_s`: "ke" (default: the same rule as the exported LIGGGHTS
+    /// deck), "angles" (needs `measure.interval_s` > 0) or "either" (whichever comes first).
     pub stop_on: StopOn,
 }
 
@@ -356,7 +358,7 @@ impl Default for RestCase {
             min_s: 0.5,
             max_s: 5.0,
             hold_s: 0.1,
-            stop_on: StopOn::Either,
+            stop_on: StopOn::Ke,
         }
     }
 }
@@ -958,7 +960,7 @@ mod tests {
     #[test]
     fn stop_on_and_the_measure_section_are_read_and_checked() {
         let c = Case::from_toml_str("", "t", &[], false).unwrap();
-        assert_eq!(c.rest.stop_on, StopOn::Either);
+        assert_eq!(c.rest.stop_on, StopOn::Ke);
         assert_eq!(c.measure, MeasureCase::default());
         let c = Case::from_toml_str(
             "[rest]\nstop_on = \"angles\"\n[measure]\ninterval_s = 0.02\nviews = 4\n",

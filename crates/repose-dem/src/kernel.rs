@@ -615,7 +615,7 @@ fn batch(
             let orel = wi.sub(wj);
             let wr = orel.tangential(n);
             let mag = match ctx.model.cdt_normalise {
-                CdtNormalise::Rolling => sqrt(wr.dot(wr)),
+                CdtNormalise::RollingOnly => sqrt(wr.dot(wr)),
                 CdtNormalise::Full => sqrt(orel.dot(orel)),
             };
             let k = div(mul(mul(mul(neg(c.mu_r), kn), delta), r_eff), mag);
@@ -838,7 +838,7 @@ mod tests {
     fn models() -> Vec<ContactModel> {
         let mut out = vec![];
         for rolling in [RollingModel::None, RollingModel::Cdt, RollingModel::Epsd] {
-            for cdt_normalise in [CdtNormalise::Rolling, CdtNormalise::Full] {
+            for cdt_normalise in [CdtNormalise::RollingOnly, CdtNormalise::Full] {
                 for limit_force in [false, true] {
                     out.push(ContactModel {
                         rolling,

@@ -20,9 +20,11 @@
 //!   uniform and sieve distributions (continuous within each class) are refused unless the user asks
 //!   for a discretisation ([`ExportOptions::discretise`]): each class becomes K sizes of equal number
 //!   fraction, each the volume-mean size of its number quantile, so mass and number are kept.
-//! - rest criteria (`[settle]`, `[rest]`): the mean kinetic energy per grain (translation + rotation)
-//!   is checked every `numerics.check_interval_s`; the phase ends once it stayed below `ke` for
-//!   `hold_s` after at least `min_s`, or at `max_s`.
+//! - rest criteria (`[settle]`, `[rest]`), the same definition as repose's: the mean translational
+//!   kinetic energy per grain — of all grains while settling, of the grains on the plate in the run
+//!   to rest ([`KE_ALL`], [`KE_PLATE`]) — is checked every `numerics.check_interval_s`; the phase
+//!   ends once it stayed below `ke` for `hold_s` after at least `min_s`, or at `max_s`. Only
+//!   `rest.stop_on = "ke"` can be exported (the deck cannot measure angles).
 //! - lift `instant`: the cylinder is a primitive `zcylinder` wall that is unfixed after settling.
 //!   Lift `speed`: a mesh tube as tall as the loose fill column moves up at `lift.speed` until its
 //!   lower edge is `lift.clearance` above the highest grain top; then it stops there, out of reach
@@ -32,7 +34,7 @@
 //!
 //! The random fill of LIGGGHTS (`fix insert/pack`) cannot reproduce repose's; to collapse the same
 //! initial state in both codes, start from a packing ([`ExportOptions::packing`]).
-use crate::case::{Case, LiftMode, RestCriterion, Rolling};
+use crate::case::{Case, LiftMode, RestCriterion, Rolling, StopOn};
 use crate::dump::{DumpAtom, DumpData};
 use crate::material::{CdtNormalise, MaterialTable};
 use crate::particles::Particles;
@@ -581,15 +583,30 @@ pub fn check_model(case: &Case) -> Result<(), ExportError> {
                 .into(),
         });
     }
-    if case.contact.rolling == Rolling::Cdt && case.contact.cdt_normalise == CdtNormalise::Rolling {
+    if case.contact.rolling == Rolling::Cdt
+        && case.contact.cdt_normalise == CdtNormalise::RollingOnly
+    {
         return Err(ExportError::Unsupported {
             setting: "contact.cdt_normalise".into(),
-            message: "\"rolling\" (SPEC's cdt, the default: the torque direction ωr/|ωr| uses the rolling part \
-                      of ωᵢ − ωⱼ only) has no LIGGGHTS equivalent: LIGGGHTS 3.8's cdt divides by the full \
-                      |ωᵢ − ωⱼ|, twist included, which weakens the torque on contacts that also twist (on the 4 mm \
-                      heap: +3.5° and +12 % grains on the plate). Set contact.cdt_normalise = \"full\" (e.g. \
-                      --set contact.cdt_normalise=full) to run LIGGGHTS' cdt in both codes, or use rolling = \"epsd\""
+            message: "\"rolling-only\" (the torque direction ωr/|ωr| uses the rolling part of ωᵢ − ωⱼ only) \
+                      has no LIGGGHTS equivalent: LIGGGHTS 3.8's cdt divides by the full |ωᵢ − ωⱼ|, twist \
+                      included, which weakens the torque on contacts that also twist (on the 4 mm heap: +3.5° \
+                      and +12 % grains on the plate). Remove the setting or set contact.cdt_normalise = \"full\" \
+                      (the default, e.g. --set contact.cdt_normalise=full) to run LIGGGHTS' cdt in both codes, \
+                      or use rolling = \"epsd\""
                 .into(),
+        });
+    }
+    if case.rest.stop_on != StopOn::Ke {
+        return Err(ExportError::Unsupported {
+            setting: "rest.stop_on".into(),
+            message: format!(
+                "{:?} ends repose's run to rest when the heap's angles settle, which the deck cannot \
+                 measure; the deck ends it by kinetic energy only. Set rest.stop_on = \"ke\" (the \
+                 default, e.g. --set rest.stop_on=ke) so both codes stop by the same rule",
+                case.rest.stop_on
+            )
+            .to_lowercase(),
         });
     }
     Ok(())
@@ -678,8 +695,9 @@ fn steps(t: f64, dt: f64) -> u64 {
     }
 }
 
-/// The loop of a rest criterion: chunks of `check_interval_s`, mean KE per grain held below `ke`.
-fn rest_loop(s: &mut String, tag: &str, c: &RestCriterion, case: &Case, dt: f64) {
+/// The loop of a rest criterion: chunks of `check_interval_s`; the mean translational kinetic energy
+/// per grain `ke_var` (a LIGGGHTS equal-style variable: [`KE_ALL`] or [`KE_PLATE`]) held below `ke`.
+fn rest_loop(s: &mut String, tag: &str, ke_var: &str, c: &RestCriterion, case: &Case, dt: f64) {
     let ci = steps(case.numerics.check_interval_s, dt);
     // as repose's scenario: ceil(hold / check), at least one check
     let nhold = ((c.hold_s / case.numerics.check_interval_s).ceil() as u64).max(1);
@@ -690,17 +708,24 @@ fn rest_loop(s: &mut String, tag: &str, c: &RestCriterion, case: &Case, dt: f64)
          variable {tag}_held equal 0\n\
          label {tag}_loop\n\
          run {ci}\n\
-         if \"${{kepp}} < {ke}\" then \"variable {tag}_held equal ${{{tag}_held}}+1\" else \"variable {tag}_held equal 0\"\n\
+         if \"${{{ke_var}}} < {ke}\" then \"variable {tag}_held equal ${{{tag}_held}}+1\" else \"variable {tag}_held equal 0\"\n\
          if \"${{{tag}_el}} >= {nmax}\" then \"jump SELF {tag}_done\"\n\
          if \"${{{tag}_el}} >= {nmin} && ${{{tag}_held}} >= {nhold}\" then \"jump SELF {tag}_done\"\n\
          jump SELF {tag}_loop\n\
          label {tag}_done\n\
-         print \"REPOSE {tag} t=${{simt}} KE_per_grain=${{kepp}} atoms=${{natoms}}\"\n",
+         print \"REPOSE {tag} t=${{simt}} KE_per_grain=${{{ke_var}}} atoms=${{natoms}} on_plate=${{nplate}}\"\n",
         ke = num(c.ke),
         nmax = steps(c.max_s, dt),
         nmin = steps(c.min_s, dt),
     );
 }
+
+/// Deck variable: mean translational kinetic energy per grain over all grains, J (the settle
+/// criterion, as repose's [`Scenario::ke_per_particle`] while settling).
+pub const KE_ALL: &str = "keall";
+/// Deck variable: mean translational kinetic energy per grain over the grains on the plate, J (the
+/// run-to-rest criterion, as repose's [`Scenario::ke_per_particle`] after the lift).
+pub const KE_PLATE: &str = "keplate";
 
 /// Builds the deck of a resolved case.
 pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportError> {
@@ -809,12 +834,22 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
          variable simt equal step*dt\n\
          variable natoms equal atoms\n\
          variable stepnow equal step\n\
-         variable kepp equal (c_ket+c_ker)/(atoms+(atoms==0))\n\
-         thermo_style custom step v_simt atoms c_ket c_ker v_kepp c_ztop cpu\n\
+         # the rest criterion, as repose: mean translational kinetic energy per grain, of all grains\n\
+         # while settling, of the grains on the plate (the heap) in the run to rest\n\
+         # on the plate: centre above the plate top, within the plate radius + own radius\n\
+         variable onp atom (z>0)&&(sqrt(x*x+y*y)<{r_plate}+v_rada)\n\
+         variable kepa atom 0.5*mass*(vx*vx+vy*vy+vz*vz)*v_onp\n\
+         compute kep all reduce sum v_kepa\n\
+         compute np all reduce sum v_onp\n\
+         variable nplate equal c_np\n\
+         variable {KE_ALL} equal c_ket/(atoms+(atoms==0))\n\
+         variable {KE_PLATE} equal c_kep/(c_np+(c_np==0))\n\
+         thermo_style custom step v_simt atoms c_ket c_ker v_{KE_ALL} v_nplate v_{KE_PLATE} c_ztop cpu\n\
          thermo {ci}\n\
          thermo_modify lost ignore norm no\n\
          fix integr all nve/sphere\n\n",
         k_rad = num(3.0 / (4.0 * std::f64::consts::PI * case.material.density)),
+        r_plate = num(r_plate),
     );
     let dump_fmt =
         "dump_modify {ID} sort id format \"%d %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g\"\n";
@@ -855,7 +890,7 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
             plan.n,
             plan.n
         );
-        rest_loop(&mut s, "settle", &case.settle(), case, dt);
+        rest_loop(&mut s, "settle", KE_ALL, &case.settle(), case, dt);
         s.push_str("dump settled all custom 1 settled.dump id type x y z vx vy vz radius\n");
         s.push_str(&dump_fmt.replace("{ID}", "settled"));
         s.push_str("run 0\nundump settled\n\n");
@@ -886,16 +921,14 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
         s.push_str("# ---- remove the cylinder at once\nunfix wcyl\n\n");
     }
     s.push_str("# ---- run to rest\n");
-    rest_loop(&mut s, "rest", &case.rest(), case, dt);
+    rest_loop(&mut s, "rest", KE_PLATE, &case.rest(), case, dt);
     let _ = write!(
         s,
         "\n# ---- the heap: grains above the plate top, centre within the plate radius + own radius\n\
-         variable onp atom (z>0)&&(sqrt(x*x+y*y)<{}+v_rada)\n\
          group onplate variable onp\n\
-         variable nplate equal count(onplate)\n\
-         print \"REPOSE final on_plate=${{nplate}} atoms=${{natoms}}\"\n\
+         variable nheap equal count(onplate)\n\
+         print \"REPOSE final on_plate=${{nheap}} atoms=${{natoms}}\"\n\
          dump heap onplate custom 1 heap.dump id type x y z vx vy vz radius\n",
-        num(r_plate)
     );
     s.push_str(&dump_fmt.replace("{ID}", "heap"));
     s.push_str("run 0\nundump heap\n");
@@ -1173,14 +1206,20 @@ pub fn run_deck(dir: &Path, np: usize) -> Result<LogSummary, ExportError> {
 mod tests {
     use super::*;
 
-    /// A case from TOML text, with LIGGGHTS' cdt normalisation (the exportable one).
+    /// A case from TOML text, with the default (LIGGGHTS') cdt normalisation.
     fn case(extra: &str) -> Case {
-        Case::from_toml_str(extra, "test", &["contact.cdt_normalise=full".into()], false).unwrap()
+        Case::from_toml_str(extra, "test", &[], false).unwrap()
     }
 
     #[test]
-    fn spec_cdt_is_refused_and_liggghts_cdt_is_exported() {
-        let spec = Case::from_toml_str("", "test", &[], false).unwrap();
+    fn rolling_only_cdt_is_refused_and_the_default_cdt_is_exported() {
+        let spec = Case::from_toml_str(
+            "",
+            "test",
+            &["contact.cdt_normalise=rolling-only".into()],
+            false,
+        )
+        .unwrap();
         let e = export_deck(&spec, &ExportOptions::default())
             .unwrap_err()
             .to_string();
@@ -1193,7 +1232,7 @@ mod tests {
         let sync = Case::from_toml_str(
             "[numerics]\nsynchronized_verlet = true\n",
             "test",
-            &["contact.cdt_normalise=full".into()],
+            &[],
             false,
         )
         .unwrap();

@@ -127,14 +127,18 @@ pub enum RollingModel {
 
 /// What the cdt torque direction is normalised by (see [`crate::rolling::cdt_torque`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
 pub enum CdtNormalise {
-    /// SPEC §2: M = −μr kn δn R* ωr/|ωr|, ωr = ωᵢ − ωⱼ without its twist about n (default).
+    /// LIGGGHTS 3.8 `rolling_friction cdt` and SPEC §2 (the default):
+    /// M = −μr kn δn R* ωr/|ωᵢ − ωⱼ|, the direction of the whole relative spin with its twist
+    /// about n removed, so a contact that also twists resists rolling less.
     #[default]
-    Rolling,
-    /// LIGGGHTS 3.8 `rolling_friction cdt`: M = −μr kn δn R* ωr/|ωᵢ − ωⱼ|, i.e. divided by the
-    /// full relative spin, twist included, so contacts that also twist resist rolling less.
+    #[serde(rename = "full")]
     Full,
+    /// Divided by the rolling part only: M = −μr kn δn R* ωr/|ωr|, ωr = ωᵢ − ωⱼ without its twist
+    /// about n, so |M| = μr kn δn R* whenever the contact rolls (SPEC's former default; no
+    /// LIGGGHTS equivalent). Case files may also spell it "rolling".
+    #[serde(rename = "rolling-only", alias = "rolling")]
+    RollingOnly,
 }
 
 /// Choice of contact-model options.
@@ -152,7 +156,7 @@ impl Default for ContactModel {
     fn default() -> Self {
         ContactModel {
             rolling: RollingModel::Cdt,
-            cdt_normalise: CdtNormalise::Rolling,
+            cdt_normalise: CdtNormalise::Full,
             limit_force: false,
         }
     }

@@ -4,10 +4,10 @@
 //! Both use ωr = ωᵢ − ωⱼ with its torsional part along n removed, and return the torque on i
 //! (j receives the opposite). For a wall ωⱼ = 0, R* = Rᵢ.
 //!
-//! Differences from LIGGGHTS noted here: LIGGGHTS `cdt` normalises the full ωᵢ − ωⱼ and removes the
-//! torsional part of the torque afterwards (so the magnitude shrinks when there is spin about n);
-//! SPEC projects ωr first, so |M| = μr kn δn R* whenever ωr ≠ 0. Both are available
-//! ([`CdtNormalise`]); SPEC's is the default. For walls LIGGGHTS
+//! cdt, as LIGGGHTS 3.8 and SPEC §2: normalise the full ωᵢ − ωⱼ and remove the torsional part of the
+//! torque afterwards (so the magnitude shrinks when there is spin about n). The option
+//! [`CdtNormalise::RollingOnly`] projects ωr first, so |M| = μr kn δn R* whenever ωr ≠ 0 (SPEC's
+//! former form; no LIGGGHTS equivalent). For walls LIGGGHTS
 //! `cdt` uses kn·(R − r) as the normal force; the same kn δn here. The epsd spring torque is not
 //! rotated with the contact frame (as in LIGGGHTS).
 
@@ -38,7 +38,7 @@ pub fn cdt_torque(
 ) -> DVec3 {
     let wr = tangential_part(omega_rel, n);
     let mag = match norm {
-        CdtNormalise::Rolling => wr.length(),
+        CdtNormalise::RollingOnly => wr.length(),
         CdtNormalise::Full => omega_rel.length(),
     };
     if mag < CDT_OMEGA_MIN || wr == DVec3::ZERO {
@@ -108,7 +108,7 @@ mod tests {
     #[test]
     fn cdt_opposes_rolling_and_ignores_torsion() {
         let n = DVec3::Z;
-        let r = CdtNormalise::Rolling;
+        let r = CdtNormalise::RollingOnly;
         let m = cdt_torque(n, DVec3::new(0.0, 3.0, 50.0), 1e3, 1e-5, 1e-3, 0.5, r);
         assert!((m - DVec3::new(0.0, -0.5 * 1e3 * 1e-5 * 1e-3, 0.0)).length() < 1e-18);
         assert_eq!(
@@ -123,14 +123,14 @@ mod tests {
         let n = DVec3::Z;
         let w = DVec3::new(0.0, 3.0, 4.0);
         let full = cdt_torque(n, w, 1e3, 1e-5, 1e-3, 0.5, CdtNormalise::Full);
-        let spec = cdt_torque(n, w, 1e3, 1e-5, 1e-3, 0.5, CdtNormalise::Rolling);
+        let spec = cdt_torque(n, w, 1e3, 1e-5, 1e-3, 0.5, CdtNormalise::RollingOnly);
         assert!((full - 0.6 * spec).length() < 1e-20, "{full} vs {spec}");
         assert_eq!(full.z, 0.0, "no twisting torque");
         // without twist both agree exactly
         let w = DVec3::new(1.0, -2.0, 0.0);
         assert_eq!(
             cdt_torque(n, w, 1e3, 1e-5, 1e-3, 0.5, CdtNormalise::Full),
-            cdt_torque(n, w, 1e3, 1e-5, 1e-3, 0.5, CdtNormalise::Rolling)
+            cdt_torque(n, w, 1e3, 1e-5, 1e-3, 0.5, CdtNormalise::RollingOnly)
         );
         assert_eq!(
             cdt_torque(

@@ -338,12 +338,12 @@ impl Scenario {
         ((self.case.numerics.check_interval_s / self.sim.params.dt).round() as u64).max(1)
     }
 
-    /// Translational kinetic energy per grain, J (as LIGGGHTS `compute ke`: spin about a contact
-    /// normal is not resisted by the rolling models and would hold up the criterion forever), of
-    /// the grains the current phase's
-    /// rest criterion looks at: all grains while settling and lifting; the grains on the plate
-    /// (the heap) from the run to rest on, so that grains falling past the rim do not hold it up.
-    /// 0 without such grains.
+    /// The rest criterion's measure: the mean translational kinetic energy per grain, J, of all
+    /// grains while settling and lifting, and of the grains on the plate (the heap) from the run
+    /// to rest on, so that grains falling past the rim do not hold it up; 0 without such grains.
+    /// Rotation is left out: spin about a contact normal is resisted by neither rolling model, so
+    /// a grain twisting in place on a still heap would hold the criterion up. The exported
+    /// LIGGGHTS deck computes the same quantity (`liggghts::KE_ALL`, `liggghts::KE_PLATE`).
     pub fn ke_per_particle(&self) -> f64 {
         let p = &self.sim.particles;
         let heap_only = matches!(self.phase, Phase::RunToRest | Phase::Done);

@@ -23,8 +23,6 @@ hold_s = 0.02
 min_s = 0.2
 max_s = 1.5
 hold_s = 0.05
-[contact]
-cdt_normalise = "full"
 "#;
 
 /// Whether a LIGGGHTS test must be skipped (visibly; a failure under REPOSE_REQUIRE_EXTERNAL=1).
@@ -304,11 +302,11 @@ fn micro_a_grain_rolling_on_the_plate_stops_at_the_same_place() {
     }
 }
 
-/// The same grain also spinning about the vertical (ωz = 300 rad/s): SPEC's cdt
-/// (`cdt_normalise = "rolling"`) ignores the torsion (torque ∝ ωr/|ωr|, ωr in the tangent plane);
-/// LIGGGHTS 3.8's cdt divides by the whole |ω| (rolling_model_cdt.h), so its rolling torque shrinks
-/// by |ωr|/|ω| and the grain rolls much farther. repose's `cdt_normalise = "full"` is LIGGGHTS' cdt:
-/// it rolls as far as in LIGGGHTS. epsd is the same in both codes.
+/// The same grain also spinning about the vertical (ωz = 300 rad/s): the rolling-only cdt
+/// (`cdt_normalise = "rolling-only"`) ignores the torsion (torque ∝ ωr/|ωr|, ωr in the tangent
+/// plane); LIGGGHTS 3.8's cdt divides by the whole |ω| (rolling_model_cdt.h), so its rolling torque
+/// shrinks by |ωr|/|ω| and the grain rolls much farther. repose's default cdt (no setting: "full")
+/// is LIGGGHTS' cdt: it rolls as far as in LIGGGHTS. epsd is the same in both codes.
 #[test]
 fn micro_spinning_grain_shows_the_cdt_torsion_difference() {
     if skip("micro_spinning_grain_shows_the_cdt_torsion_difference") {
@@ -322,18 +320,18 @@ fn micro_spinning_grain_shows_the_cdt_torsion_difference() {
         v: Some([0.3, 0.0, 0.0]),
         radius: 0.002,
     };
-    let spec = "contact.cdt_normalise=rolling";
+    let spec = "contact.cdt_normalise=rolling-only";
     let rp_still = repose_only(&["contact.rolling=cdt", spec], vec![g.clone()], 0.0);
     let rp_spec = repose_only(&["contact.rolling=cdt", spec], vec![g.clone()], 300.0);
     let (rp, lg) = both_from(&["contact.rolling=cdt"], vec![g.clone()], 300.0);
     eprintln!(
-        "cdt spinning: repose (SPEC cdt) stops at {:.4} m, repose (LIGGGHTS cdt) at {:.4} m, \
+        "cdt spinning: repose (rolling-only cdt) stops at {:.4} m, repose (default cdt) at {:.4} m, \
          LIGGGHTS at {:.4} m",
         rp_spec[0].x[0], rp[0].x[0], lg[0].x[0]
     );
     assert!(
         (rp_spec[0].x[0] - rp_still[0].x[0]).abs() < 1e-9,
-        "SPEC's cdt ignores torsion"
+        "the rolling-only cdt ignores torsion"
     );
     assert!(
         lg[0].x[0] > 2.0 * rp_spec[0].x[0],
@@ -341,7 +339,7 @@ fn micro_spinning_grain_shows_the_cdt_torsion_difference() {
     );
     assert!(
         dist(rp[0].x, lg[0].x) < 1e-4,
-        "cdt_normalise = full is LIGGGHTS' cdt: {:?} vs {:?}",
+        "the default cdt is LIGGGHTS' cdt: {:?} vs {:?}",
         rp[0].x,
         lg[0].x
     );
@@ -393,5 +391,68 @@ fn micro_grain_on_two_grains_rolls_off_the_same_way_with_epsd() {
     assert!(
         dist(rp[2].x, [0.0008, 0.0005, 0.0]) > 0.003,
         "the top grain came down"
+    );
+}
+
+/// The rest criterion is one definition in both codes: the mean translational kinetic energy per
+/// grain of the grains on the plate. A grain rolls on the plate (its spin adds 2/5 of its
+/// translational energy if rotation were counted) while another falls beside the plate (far more
+/// energy, which counts if all grains were taken); at the end of the run to rest the deck's value
+/// and repose's must agree to a few per cent, which neither wrong definition comes near.
+#[test]
+fn rest_criterion_is_the_same_quantity_in_the_deck_and_in_repose() {
+    if skip("rest_criterion_is_the_same_quantity_in_the_deck_and_in_repose") {
+        return;
+    }
+    use repose_dem::dump::DumpAtom;
+    use repose_dem::scenario::Control;
+    let rolling = DumpAtom {
+        id: 1,
+        kind: 1,
+        x: [0.0, 0.0, 0.002],
+        v: Some([0.3, 0.0, 0.0]),
+        radius: 0.002,
+    };
+    let falling = DumpAtom {
+        id: 2,
+        kind: 1,
+        // beside the 0.5 m plate (outside its radius + own radius), inside the deck's box
+        x: [0.256, 0.0, 0.3],
+        v: Some([0.0, 0.0, 0.0]),
+        radius: 0.002,
+    };
+    let (case, dump) = micro_case(
+        &["contact.rolling=none", "rest.min_s=0.15", "rest.max_s=0.15"],
+        vec![rolling, falling],
+    );
+    let mut sc = repose_dem::liggghts::scenario_from_packing(case.clone(), &dump).unwrap();
+    sc.advance(|_| Control::Continue).unwrap();
+    let ours = sc.ke_per_particle();
+    // what the wrong definitions would give, from the same state
+    let p = &sc.sim.particles;
+    let k_roll = sc.sim.index_of(1).unwrap();
+    let rot = 0.5 * p.inertia[k_roll] * p.omega[k_roll].length_squared();
+    assert!(
+        rot > 0.3 * ours,
+        "the grain rolls: {rot} J against {ours} J"
+    );
+
+    let dir = Scratch::new();
+    let opts = ExportOptions {
+        discretise: None,
+        packing: Some(Packing {
+            dump,
+            source: "rest criterion".into(),
+        }),
+    };
+    write_deck(&export_deck(&case, &opts).unwrap(), dir.path(), false).unwrap();
+    let log = run_deck(dir.path(), 1).unwrap();
+    let theirs: f64 = log.get("rest", "KE_per_grain").unwrap().parse().unwrap();
+    let on_plate: usize = log.get("rest", "on_plate").unwrap().parse().unwrap();
+    eprintln!("rest criterion: repose {ours:.6e} J, LIGGGHTS {theirs:.6e} J, rotation {rot:.3e} J");
+    assert_eq!(on_plate, 1, "only the rolling grain is on the plate");
+    assert!(
+        (theirs / ours - 1.0).abs() < 0.03,
+        "deck {theirs} J per grain against repose {ours} J"
     );
 }

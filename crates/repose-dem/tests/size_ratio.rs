@@ -553,9 +553,9 @@ fn resist_torque(
     let (n, delta, r_eff, i_r) = geo;
     let (mu_r, eta_r) = (0.3, 0.3);
     match how {
-        Resist::Cdt => cdt_torque(n, w, o.kn, delta, r_eff, mu_r, CdtNormalise::Rolling),
+        Resist::Cdt => cdt_torque(n, w, o.kn, delta, r_eff, mu_r, CdtNormalise::RollingOnly),
         Resist::CdtStop => {
-            let m = cdt_torque(n, w, o.kn, delta, r_eff, mu_r, CdtNormalise::Rolling);
+            let m = cdt_torque(n, w, o.kn, delta, r_eff, mu_r, CdtNormalise::RollingOnly);
             let stop = i_r * tangential_part(w, n).length() / dt;
             let mag = m.length();
             if mag > stop {
