@@ -17,6 +17,7 @@ pub mod neighbor;
 pub mod packing;
 pub mod particles;
 pub mod psd;
+pub mod rest;
 pub mod rolling;
 pub mod scenario;
 pub mod sim;

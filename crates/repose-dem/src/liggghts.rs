@@ -699,8 +699,7 @@ fn steps(t: f64, dt: f64) -> u64 {
 /// per grain `ke_var` (a LIGGGHTS equal-style variable: [`KE_ALL`] or [`KE_PLATE`]) held below `ke`.
 fn rest_loop(s: &mut String, tag: &str, ke_var: &str, c: &RestCriterion, case: &Case, dt: f64) {
     let ci = steps(case.numerics.check_interval_s, dt);
-    // as repose's scenario: ceil(hold / check), at least one check
-    let nhold = ((c.hold_s / case.numerics.check_interval_s).ceil() as u64).max(1);
+    let nhold = crate::rest::checks_to_hold(c, case.numerics.check_interval_s);
     let _ = write!(
         s,
         "variable {tag}_s0 equal ${{stepnow}}\n\

@@ -12,6 +12,7 @@ use crate::error::SimError;
 use crate::fill::{self, Amount, Column};
 use crate::material::{ContactModel, Material, MaterialTable, PairProps, RollingModel};
 use crate::particles::Particles;
+use crate::rest::{self, Verdict};
 use crate::sim::{Sim, SimParams};
 use crate::wall::{Wall, WallShape};
 use glam::DVec3;
@@ -428,19 +429,19 @@ impl Scenario {
                 } else {
                     self.case.rest()
                 };
-                self.calm_checks = if ke < crit.ke {
-                    self.calm_checks + 1
-                } else {
-                    0
-                };
-                let hold = ((crit.hold_s / check).ceil() as u64).max(1);
-                let ke_ends = self.phase == Phase::Settle || self.case.rest.stop_on.on_ke();
-                let calm = ke_ends
-                    && self.calm_checks >= hold
-                    && elapsed >= crit.min_s - 0.5 * self.sim.params.dt;
-                let timeout = elapsed >= crit.max_s - 0.5 * self.sim.params.dt;
-                if calm || timeout {
-                    self.finish_phase(calm);
+                let ke_may_end = self.phase == Phase::Settle || self.case.rest.stop_on.on_ke();
+                let (calm_checks, verdict) = rest::check(
+                    &crit,
+                    ke,
+                    self.calm_checks,
+                    elapsed,
+                    check,
+                    self.sim.params.dt,
+                    ke_may_end,
+                );
+                self.calm_checks = calm_checks;
+                if verdict != Verdict::Continue {
+                    self.finish_phase(verdict == Verdict::AtRest);
                     if self.phase == Phase::Settle {
                         self.fill = Some(self.fill_report());
                         self.start_lift();

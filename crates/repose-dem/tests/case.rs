@@ -184,3 +184,30 @@ fn examples_match_the_source_study() {
     assert!((2000..=3000).contains(&d.particles.count.unwrap()));
     assert_eq!(d.geometry, repose_dem::case::Geometry::default());
 }
+
+#[test]
+fn the_lift_and_crosscheck_examples_are_what_their_headers_say() {
+    // the lab lift: the 4 mm case, only the lift differs
+    let base = Case::load(&example("coke-4mm.toml"), &[], false).unwrap();
+    let mut lift = Case::load(&example("coke-4mm-lift.toml"), &[], false).unwrap();
+    assert_eq!(lift.lift.mode, repose_dem::case::LiftMode::Speed);
+    assert_eq!(lift.lift.speed, 0.005);
+    lift.lift = base.lift.clone();
+    lift.name = base.name.clone();
+    assert_eq!(lift, base);
+
+    // the polydisperse cross-check: 1–13 mm, number-mean volume 12.6 mm³, ~80 mm settled bed
+    // at solid fraction 0.6 in the Ø 100 mm cylinder, and exportable to LIGGGHTS as it stands
+    let p = Case::load(&example("crosscheck-psd.toml"), &[], false).unwrap();
+    let v = p.particles.size.mean_volume();
+    assert!((v * 1e9 - 12.6).abs() < 0.1, "{} mm³", v * 1e9);
+    let n = p.particles.count.unwrap() as f64;
+    let bed = n * v / (0.6 * std::f64::consts::PI * 0.05f64.powi(2));
+    assert!((0.07..0.09).contains(&bed), "{bed} m");
+    assert_eq!(
+        (p.particles.size.d_min(), p.particles.size.d_max()),
+        (0.001, 0.013)
+    );
+    repose_dem::liggghts::check_model(&p).unwrap();
+    repose_dem::liggghts::check_model(&base).unwrap();
+}

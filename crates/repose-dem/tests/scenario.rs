@@ -176,3 +176,42 @@ fn a_lift_at_speed_raises_the_cylinder_until_it_clears_the_bed() {
     assert!(!s.sim.walls[1].active);
     assert!(s.report().particles_on_plate > 20);
 }
+
+/// The rest criterion, end to end: a threshold no heap reaches ends each phase at its `max_s`,
+/// recorded as not at rest; a generous one ends the run to rest at `min_s`, at rest.
+#[test]
+fn phases_end_at_max_s_when_never_at_rest_and_at_min_s_when_always_calm() {
+    let mut c = tiny("");
+    c.settle.ke = 1e-30;
+    c.settle.max_s = 0.25;
+    c.rest.ke = 1e-30;
+    c.rest.max_s = 0.3;
+    let mut s = Scenario::new(c).unwrap();
+    assert_eq!(s.advance(|_| Control::Continue).unwrap(), Outcome::Done);
+    let (settle, rest) = (&s.phases[0], &s.phases[1]);
+    assert_eq!(
+        (settle.phase, rest.phase),
+        (Phase::Settle, Phase::RunToRest)
+    );
+    assert!(!settle.reached_rest && !rest.reached_rest, "{:?}", s.phases);
+    // phases advance in whole check intervals (0.01 s, rounded to whole steps)
+    let within_a_check = |t: f64, want: f64| t >= want - 1e-9 && t < want + 0.0105;
+    assert!(within_a_check(settle.end_s, 0.25), "{settle:?}");
+    assert!(within_a_check(rest.end_s - rest.start_s, 0.3), "{rest:?}");
+
+    // calm from the start (any energy is below 1 J per grain): ends exactly at min_s, at rest
+    let mut c = tiny("");
+    c.settle.ke = 1.0;
+    c.rest.ke = 1.0;
+    c.rest.min_s = 0.05;
+    let mut s = Scenario::new(c).unwrap();
+    s.advance(|_| Control::Continue).unwrap();
+    let (settle, rest) = (&s.phases[0], &s.phases[1]);
+    assert!(settle.reached_rest && rest.reached_rest, "{:?}", s.phases);
+    assert!(
+        within_a_check(settle.end_s, 0.2),
+        "settle.min_s: {settle:?}"
+    );
+    // rest.min_s is 0.05 s, but rest.hold_s (0.1 s) of calm checks is needed too
+    assert!(within_a_check(rest.end_s - rest.start_s, 0.1), "{rest:?}");
+}
