@@ -363,7 +363,7 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
         "--config",
         s(&case),
         "--grid",
-        "mu_s=0.3,0.8",
+        "mu_s,mu_r=0.3,0.8",
         "--out",
         s(&out),
         "--jobs",
@@ -375,7 +375,7 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
     ];
     let o = repose(&args);
     let e = stderr(&o);
-    let runs: Vec<PathBuf> = ["p0000_mu_s=0.3", "p0001_mu_s=0.8"]
+    let runs: Vec<PathBuf> = ["p0000_mu_s=mu_r=0.3", "p0001_mu_s=mu_r=0.8"]
         .iter()
         .map(|n| out.join("points").join(n))
         .collect();
@@ -393,8 +393,8 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
         assert_eq!(
             std::fs::read_to_string(r.join("case.toml"))
                 .unwrap()
-                .contains("mu_s = 0.8"),
-            r.ends_with("p0001_mu_s=0.8")
+                .contains("mu_s = 0.8\nmu_r = 0.8"),
+            r.ends_with("p0001_mu_s=mu_r=0.8")
         );
     }
     assert!(o.status.success(), "{e}");
@@ -402,13 +402,18 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
     assert_eq!(rows.len(), 2, "{e}");
     assert_eq!(rows[1].values, vec![0.8]);
     for r in &rows {
-        assert!(r.regression.0 > 5.0 && r.regression.0 < 70.0, "{r:?}");
-        assert!(r.triangle.0 > 5.0 && r.triangle.0 < 70.0, "{r:?}");
         assert!(
             r.particles_on_plate > 20 && r.particles_on_plate <= 160 && r.height_mm > 0.0,
             "{r:?}"
         );
     }
+    // More friction, a steeper and higher heap. On this ~5-grain-high heap, over seeds 1–5 the
+    // rise from μs = μr = 0.3 to 0.8 was 2.2–6.3° (triangle), 2.2–10.4° (regression) and
+    // 2.4–5.4 mm (height), against a view-to-view std of the triangle angle of 0.4–0.9°.
+    let (lo, hi) = (&rows[0], &rows[1]);
+    assert!(hi.triangle.0 > lo.triangle.0 + 1.5, "{lo:?} {hi:?}");
+    assert!(hi.regression.0 > lo.regression.0, "{lo:?} {hi:?}");
+    assert!(hi.height_mm > lo.height_mm + 1.0, "{lo:?} {hi:?}");
     assert!(out.join("sweep.png").exists() && out.join("sweep.toml").exists());
     assert_eq!(
         e.matches("[1/2]").count() + e.matches("[2/2]").count(),
