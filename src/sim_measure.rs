@@ -309,6 +309,11 @@ mod tests {
         assert!(e.complete(), "{:?}", e.error);
         let reg = e.regression_deg.unwrap();
         assert!((reg - 35.0).abs() < 1.5, "regression {reg}");
-        assert!(e.triangle_deg.unwrap() > 25.0 && e.height_mm.unwrap() > 30.0);
+        // the triangle angle the spheres' exact silhouettes give (computed without pixels)
+        let exact: Vec<([f64; 3], f64)> = spheres.iter().map(|s| (s.center, s.radius)).collect();
+        let want = repose_testkit::silhouette::triangle_angle_deg(&exact, 0.120, 4);
+        let tri = e.triangle_deg.unwrap();
+        assert!((tri - want).abs() < 0.1, "triangle {tri}°, exact {want}°");
+        assert!(e.height_mm.unwrap() > 30.0);
     }
 }

@@ -9,7 +9,12 @@
 //!   standard error. The test harness only captures `print!`/`eprint!` output, so the line is
 //!   shown even though the test counts as passed: a local run without the peers says what it
 //!   did not check.
+//!
+//! [`silhouette`] computes the exact silhouette area of a set of spheres, independently of the
+//! renderer, for the expected triangle angle of a simulated heap.
 #![warn(missing_docs)]
+
+pub mod silhouette;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
