@@ -904,3 +904,92 @@ fn small_grain_rests_on_a_large_one_with_epsd_with_both_schemes() {
         }
     }
 }
+
+/// The saddle test in LIGGGHTS 3.8 (plain velocity Verlet, `fix nve/sphere`): the same three
+/// grains, the fine one integrated and the two large ones still (`fix nve/sphere` on the fine
+/// grain only), Hertz with history friction and no rolling resistance. LIGGGHTS holds the fine
+/// grain on the saddle as long as plain repose does — the size-ratio error belongs to the scheme,
+/// not to repose — at both time steps (README: 82.7° at 0.15 T_R, 76.0° at 0.0375 T_R).
+#[test]
+fn liggghts_leaves_the_saddle_at_the_angle_plain_repose_does() {
+    if !repose_testkit::require_program(
+        "liggghts_leaves_the_saddle_at_the_angle_plain_repose_does",
+        &["liggghts"],
+        "apt-get install -y liggghts",
+    ) {
+        return;
+    }
+    for dt_frac in [0.15, 0.0375] {
+        let r = Run::new(Support::Saddle, 13.0, false, dt_frac);
+        let ours = detach_deg(&run(r, &[]));
+        let theirs = liggghts_saddle_detach_deg(r);
+        eprintln!("saddle ratio 13, dt {dt_frac} T_R: repose {ours:.3}°, LIGGGHTS {theirs:.3}°");
+        // measured: equal to 0.001° (82.678° and 76.044°)
+        assert!(
+            (ours - theirs).abs() < 0.05,
+            "dt {dt_frac} T_R: repose {ours}° vs LIGGGHTS {theirs}°"
+        );
+    }
+}
+
+/// Runs the saddle test of `r` in LIGGGHTS; the angle (°) of the fine grain at the first step
+/// with no contact.
+fn liggghts_saddle_detach_deg(r: Run) -> f64 {
+    let dir = tempfile::tempdir().unwrap();
+    let dt = r.dt_frac * rayleigh_time(R_FINE, RHO, E, NU);
+    let (rb, rho) = (r.rb(), r.rigid().rho);
+    let l = 3.0 * rb;
+    let deck = format!(
+        "atom_style granular\natom_modify map array\nboundary f f f\nnewton off\n\
+         communicate single vel yes\nunits si\n\
+         region domain block {a} {l} {a} {l} {a} {l} units box\ncreate_box 1 domain\n\
+         neighbor {skin:e} bin\nneigh_modify delay 0\n\
+         fix m1 all property/global youngsModulus peratomtype {E:e}\n\
+         fix m2 all property/global poissonsRatio peratomtype {NU}\n\
+         fix m3 all property/global coefficientRestitution peratomtypepair 1 0.5\n\
+         fix m4 all property/global coefficientFriction peratomtypepair 1 {MU}\n\
+         pair_style gran model hertz tangential history\npair_coeff * *\n\
+         timestep {dt:e}\nfix grav all gravity {G} vector 0.0 0.0 -1.0\n\
+         create_atoms 1 single {mrb:e} 0 0 units box\n\
+         create_atoms 1 single {rb:e} 0 0 units box\n\
+         create_atoms 1 single 0 {y:e} {z:e} units box\n\
+         set atom 1 diameter {db:e} density {RHO}\nset atom 2 diameter {db:e} density {RHO}\n\
+         set atom 3 diameter {df:e} density {RHO}\n\
+         group fine id 3\nfix integr fine nve/sphere\n\
+         compute cn all contact/atom\ncompute nc fine reduce max c_cn\n\
+         variable t equal step*dt\nvariable yf equal y[3]\nvariable zf equal z[3]\n\
+         variable ncv equal c_nc\nthermo 1000000\n\
+         fix pr all print 1 \"${{t}} ${{yf}} ${{zf}} ${{ncv}}\" file saddle.txt screen no\n\
+         run {steps}\n",
+        a = -l,
+        skin = 0.2 * R_FINE,
+        mrb = -rb,
+        y = rho * PHI0.sin(),
+        z = rho * PHI0.cos(),
+        db = 2.0 * rb,
+        df = 2.0 * R_FINE,
+        steps = (0.5 / dt) as u64,
+    );
+    std::fs::write(dir.path().join("in.saddle"), deck).unwrap();
+    let out = std::process::Command::new("liggghts")
+        .args(["-log", "none", "-in", "in.saddle"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "LIGGGHTS failed: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let text = std::fs::read_to_string(dir.path().join("saddle.txt")).unwrap();
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        let w: Vec<f64> = line
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect();
+        if w[0] > 0.0 && w[3] == 0.0 {
+            return w[1].atan2(w[2]).to_degrees();
+        }
+    }
+    panic!("the fine grain never left the saddle in LIGGGHTS");
+}
