@@ -94,9 +94,24 @@ fn the_real_demo_case_runs_end_to_end_and_reports_the_pictures() {
         )),
         "{out}"
     );
-    for a in [s.regression_deg.mean, s.triangle_deg.mean] {
-        assert!(a > 20.0 && a < 55.0, "angle {a}");
-    }
+    // Both angles against the heap's exact silhouettes, computed from heap.dump without the
+    // renderer or the pipeline (SPEC §5 on the spheres' projected discs). Measured: triangle
+    // within 0.02°, regression within 0.7° (flanks of 7 mm grains, rough by ±2 mm; the exact
+    // silhouette keeps grains the pipeline drops as separate from the heap).
+    let spheres = repose_testkit::dump_spheres(&run.join("heap.dump"));
+    let tri = repose_testkit::silhouette::triangle_angle_deg(&spheres, 0.120, 8);
+    let reg = repose_testkit::silhouette::regression_angle_deg(&spheres, 0.120, 8, (0.2, 0.8))
+        .expect("both flanks of the demo heap");
+    assert!(
+        (s.triangle_deg.mean - tri).abs() < 0.1,
+        "{} vs exact {tri}",
+        s.triangle_deg.mean
+    );
+    assert!(
+        (s.regression_deg.mean - reg).abs() < 1.0,
+        "{} vs exact {reg}",
+        s.regression_deg.mean
+    );
     // Compared with the realistic fixture photos when the source tree has them.
     let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/photo_like");
     if fixtures.join("truth.json").exists() {

@@ -264,10 +264,21 @@ fn the_final_heap_is_rendered_and_measured_and_the_collapse_recorded() {
         assert!(v.boundary.is_empty());
     }
     let (reg, tri) = summary_angles(&m);
+    // against the heap's exact silhouettes (from heap.dump, without the renderer or the pipeline)
+    let spheres = repose_testkit::dump_spheres(&out.join("heap.dump"));
+    let exact_tri = repose_testkit::silhouette::triangle_angle_deg(&spheres, 0.050, 8);
     assert!(
-        reg > 10.0 && reg < 60.0 && tri > 10.0 && tri < 60.0,
-        "{reg} {tri}"
+        (tri - exact_tri).abs() < 0.15,
+        "triangle {tri} vs exact {exact_tri}"
     );
+    if let Some(exact_reg) =
+        repose_testkit::silhouette::regression_angle_deg(&spheres, 0.050, 8, (0.2, 0.8))
+    {
+        assert!(
+            (reg - exact_reg).abs() < 1.0,
+            "regression {reg} vs exact {exact_reg}"
+        );
+    }
     // The same JSON keys as `repose measure --json`.
     let raw: serde_json::Value = serde_json::from_str(&text).unwrap();
     let keys: Vec<&String> = raw.as_object().unwrap().keys().collect();

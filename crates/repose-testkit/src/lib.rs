@@ -105,3 +105,37 @@ mod tests {
         assert!(require(true, "t", "thing", "hint"));
     }
 }
+
+/// The spheres (centre, radius) of the last snapshot of a LAMMPS/LIGGGHTS `dump custom` file with
+/// columns `x y z radius` (any order, any others), read without repose's own dump reader.
+pub fn dump_spheres(path: &Path) -> Vec<([f64; 3], f64)> {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let start = text
+        .rfind("ITEM: TIMESTEP")
+        .unwrap_or_else(|| panic!("{}: not a dump", path.display()));
+    let mut lines = text[start..].lines();
+    let mut cols: Vec<&str> = vec![];
+    for l in lines.by_ref() {
+        if let Some(c) = l.strip_prefix("ITEM: ATOMS") {
+            cols = c.split_whitespace().collect();
+            break;
+        }
+    }
+    let col = |name: &str| {
+        cols.iter()
+            .position(|c| *c == name)
+            .unwrap_or_else(|| panic!("{}: no column {name}", path.display()))
+    };
+    let (ix, iy, iz, ir) = (col("x"), col("y"), col("z"), col("radius"));
+    lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let w: Vec<f64> = l
+                .split_whitespace()
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect();
+            ([w[ix], w[iy], w[iz]], w[ir])
+        })
+        .collect()
+}
