@@ -111,7 +111,16 @@ fn exported_deck_runs_to_the_end_and_its_heap_imports() {
         rate / 1e6,
         log.procs
     );
-    assert!(rate > 0.0);
+    // the log parser sums the steps of every run: they make up the simulated time the deck printed
+    // at the end of its run to rest (the final dump is a `run 0`), on the ranks it was given
+    let t_end: f64 = log.get("rest", "t").unwrap().parse().unwrap();
+    assert!(
+        (log.steps as f64 * case.dt() - t_end).abs() < 0.5 * case.dt(),
+        "{} steps of {} s against t = {t_end} s",
+        log.steps,
+        case.dt()
+    );
+    assert_eq!(log.procs, 2);
 }
 
 #[test]
