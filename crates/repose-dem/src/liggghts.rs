@@ -543,8 +543,11 @@ fn check_packing(p: &Packing, case: &Case, sim_box: &SimBox) -> Result<(), Expor
         }
         let inside_box = (0..3).all(|k| a.x[k] > sim_box[k][0] && a.x[k] < sim_box[k][1]);
         let rxy = (a.x[0] * a.x[0] + a.x[1] * a.x[1]).sqrt();
-        // resting contacts overlap the walls a little: allow 5 % of the radius
-        let tol = 0.05 * a.radius;
+        // resting contacts overlap the walls: the soft DEM modulus lets a large grain at the
+        // bottom of a tall polydisperse bed sink 6 % of its radius into the plate (seen: a
+        // 3.9 mm grain under 80 mm of 1–13 mm coke, 0.12 mm); a quarter of the radius is no
+        // settled state of this case
+        let tol = 0.25 * a.radius;
         // the cylinder only matters when it is there at the start (a lift at speed)
         let outside_cyl = case.lift.mode == LiftMode::Speed && rxy + a.radius > r_cyl + tol;
         // over the plate a grain may not sink into it (past its rim it may hang lower)
@@ -1459,6 +1462,14 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("atom 3") && e.contains("above the plate"), "{e}");
+        // a heavy grain at the bottom of a tall bed sinks a little into the soft plate: 6 % of its
+        // radius is a settled state, 30 % is not
+        let sunk = |depth: f64| opts(vec![atom(1, 0.0, 0.01), atom(4, 0.01, 0.002 - depth)]);
+        assert!(export_deck(&instant, &sunk(0.06 * 0.002)).is_ok());
+        let e = export_deck(&instant, &sunk(0.3 * 0.002))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("atom 4"), "{e}");
     }
 
     #[test]
