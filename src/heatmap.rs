@@ -21,7 +21,22 @@ pub fn heat_map(
     path: &Path,
 ) -> Result<()> {
     register_font();
-    let root = BitMapBackend::new(path, (900, 730)).into_drawing_area();
+    let size = (900, 730);
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+    draw_heat_map(grid, labels, title, calib, &mut buf, size)?;
+    save_png(buf, size, path)
+}
+
+/// Draws the heat map into an RGB buffer of `size`.
+fn draw_heat_map(
+    grid: &Grid2,
+    labels: (&str, &str),
+    title: &str,
+    calib: Option<(&[CalibrationLine], f64)>,
+    buf: &mut [u8],
+    size: (u32, u32),
+) -> Result<()> {
+    let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     // The legend goes into a strip below the chart, where it hides no cell.
     let (main, foot) = root.split_vertically(700);
@@ -152,9 +167,22 @@ pub fn heat_map(
         Rectangle::new([(0.0, a), (1.0, b)], colour(k as f64 / n as f64).filled())
     }))
     .map_err(|e| anyhow!("{e}"))?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
+}
+
+/// Writes an RGB buffer as a PNG file (through a temporary sibling and a rename).
+pub fn save_png(buf: Vec<u8>, size: (u32, u32), path: &Path) -> Result<()> {
+    let img = image::RgbImage::from_raw(size.0, size.1, buf)
+        .ok_or_else(|| anyhow!("{}: picture buffer of the wrong size", path.display()))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.partial"));
+    img.save_with_format(&tmp, image::ImageFormat::Png)
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Colours of the plotted series (the target is red).
@@ -183,7 +211,23 @@ pub fn line_plot(
         return Err(anyhow!("{}: nothing to plot (no points)", path.display()));
     }
     register_font();
-    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let size = (900, 600);
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+    draw_line_plot(xs, series, xlabel, target, calib, &mut buf, size)?;
+    save_png(buf, size, path)
+}
+
+/// Draws the line plot into an RGB buffer of `size`.
+fn draw_line_plot(
+    xs: &[f64],
+    series: &[(&str, Vec<(f64, f64)>)],
+    xlabel: &str,
+    target: Option<(f64, f64)>,
+    calib: Option<LineCalibration>,
+    buf: &mut [u8],
+    size: (u32, u32),
+) -> Result<()> {
+    let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let all: Vec<f64> = series
         .iter()
@@ -266,7 +310,6 @@ pub fn line_plot(
         .label_font((FONT_FAMILY, 15))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
 }

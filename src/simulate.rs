@@ -355,8 +355,10 @@ fn write_snapshot(work: &Path, s: &Scenario, output: &mut OutputState) -> Result
     let snap = Snapshot {
         x: &p.x,
         v: &p.v,
+        omega: &p.omega,
         radius: &p.radius,
         id: &p.id,
+        walls: &s.sim.walls,
     };
     output.vtk.add(&work.join("vtk"), s.sim.time, &snap)?;
     Ok(())
