@@ -5,7 +5,9 @@ use anyhow::{bail, Context, Result};
 use image::DynamicImage;
 use repose_vision::compare::{compare_measurements, format_table, HeapComparison};
 use repose_vision::result::HeapMeasurement;
-use repose_vision::silhouette_map::{compare_maps, comparison_image, heap_map, map_height_mm};
+use repose_vision::silhouette_map::{
+    common_grid, compare_maps, comparison_image, heap_map, map_height_mm,
+};
 use repose_vision::{load_image, measure_views, MeasureOptions};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -216,13 +218,59 @@ pub fn compare_sides(
             std::fs::rename(&tmp, &path)
                 .with_context(|| format!("cannot write {}", path.display()))?;
             c.map_image = Some(path.display().to_string());
+            let (pa, pb, diff) = common_grid(&ma, &mb)?;
+            for (name, m) in [
+                ("map_a.npy", &pa),
+                ("map_b.npy", &pb),
+                ("map_diff.npy", &diff),
+            ] {
+                crate::npy::write(&dir.join(name), m)?;
+            }
         } else {
             c.notes
                 .push("give --out DIR to write the map picture".into());
         }
         c.map = Some(mc);
     }
+    if let Some(dir) = out {
+        for (s, name) in [(a, "a"), (b, "b")] {
+            write_side(dir, s, name)?;
+        }
+    }
     Ok(c)
+}
+
+/// Writes one side's measurement (`measurement_<name>.json`, boundaries left out) and, when it
+/// has images, its overlays (`overlays_<name>/`), for the report of the comparison.
+fn write_side(dir: &Path, side: &Side, name: &str) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut m = side.measurement.clone();
+    for v in &mut m.views {
+        v.boundary.clear();
+    }
+    let path = dir.join(format!("measurement_{name}.json"));
+    crate::simulate::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())?;
+    if side.views.is_empty() {
+        return Ok(());
+    }
+    let overlays = dir.join(format!("overlays_{name}"));
+    std::fs::create_dir_all(&overlays)
+        .with_context(|| format!("cannot create {}", overlays.display()))?;
+    let names: Vec<String> = side.views.iter().map(|(n, _)| n.clone()).collect();
+    for ((view, img), file) in side.views.iter().zip(crate::measure::overlay_names(&names)) {
+        if let Some(vm) = side.measurement.views.iter().find(|v| &v.image == view) {
+            let path = overlays.join(file);
+            repose_vision::overlay::draw_overlay(img, vm)
+                .save_with_format(&path, image::ImageFormat::Png)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+    }
+    repose_vision::plot::summary_plot(
+        &side.measurement,
+        &overlays.join(crate::measure::SUMMARY_NAME),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {

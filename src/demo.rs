@@ -5,6 +5,7 @@
 //! one is found, and prints a short report with the paths of the pictures. Earlier results are
 //! never touched: without --out each demo goes into the next free ./repose-demo/run-NNN.
 use crate::compare;
+use crate::run_summary::RunSummary;
 use crate::simulate;
 use anyhow::{bail, Context, Result};
 use repose_vision::result::HeapMeasurement;
@@ -173,30 +174,23 @@ fn read_json(path: &Path) -> Result<serde_json::Value> {
 /// The closing report (stdout).
 fn report(
     out: &Path,
-    run: &serde_json::Value,
+    run: &RunSummary,
     m: &HeapMeasurement,
     wall_s: f64,
     comparison: &str,
 ) -> String {
     use std::fmt::Write;
-    let n = |k: &str| run[k].as_f64().unwrap_or(f64::NAN);
     let mut r = String::new();
     let _ = writeln!(r, "\nrepose demo: done in {wall_s:.1} s (wall)");
     let _ = writeln!(
         r,
         "  grains        {} filled, settled fill height {:.1} mm; {} on the plate, {} fell off",
-        n("particles_initial"),
-        n("settled_fill_height_mm"),
-        n("particles_on_plate"),
-        n("fell_off")
+        run.particles_initial, run.settled_fill_height_mm, run.particles_on_plate, run.fell_off
     );
     let _ = writeln!(
         r,
         "  heap          {:.1} mm high; {:.2} s simulated in {} steps; run to rest ended by {}",
-        n("heap_height_mm"),
-        n("simulated_s"),
-        n("steps"),
-        run["stopped_by"].as_str().unwrap_or("?")
+        run.heap_height_mm, run.simulated_s, run.steps, run.stopped_by
     );
     match &m.summary {
         Some(s) => {
@@ -264,11 +258,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
         force: false,
         overwrite: false,
         threads: args.threads,
+        report: false,
     })?;
     if code != ExitCode::SUCCESS {
         return Ok(code);
     }
-    let run_json = read_json(&out.join("run.json"))?;
+    let run_json = RunSummary::read(&out)?;
     let m_path = out.join(crate::sim_measure::MEASUREMENT_JSON);
     let m: HeapMeasurement = serde_json::from_value(read_json(&m_path)?)
         .with_context(|| format!("{}: not a measurement", m_path.display()))?;

@@ -2,13 +2,18 @@
 use clap::{Parser, Subcommand};
 
 mod angle_history;
+mod batch;
 mod calibrate;
 mod compare;
 mod demo;
 mod export_liggghts;
 mod heatmap;
 mod measure;
+mod npy;
 mod render;
+mod report;
+mod run_summary;
+mod schema;
 mod sim_measure;
 mod simulate;
 mod sweep;
@@ -42,6 +47,10 @@ enum Command {
     Sweep(sweep::Args),
     /// Friction parameters consistent with a measured angle, from a sweep
     Calibrate(calibrate::Args),
+    /// One self-contained HTML report of a photo folder, run, comparison or sweep
+    Report(report::Args),
+    /// Write the JSON Schemas of repose's outputs (measurement, run, compare, tables)
+    Schema(schema::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -55,6 +64,8 @@ fn main() -> std::process::ExitCode {
         Command::ExportLiggghts(a) => export_liggghts::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Calibrate(a) => calibrate::run(a),
+        Command::Report(a) => report::run(a),
+        Command::Schema(a) => schema::run(a),
     };
     match result {
         Ok(code) => code,

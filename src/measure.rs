@@ -16,11 +16,15 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Options of `repose measure`.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct Args {
     /// A folder of views (all its .png/.jpg/.jpeg/.tif/.tiff/.bmp images, in name order) or
     /// the view images in azimuth order; view k of n is at azimuth k·180°/n
-    #[arg(required = true, value_name = "DIR | FILE")]
+    #[arg(
+        required_unless_present = "batch",
+        conflicts_with = "batch",
+        value_name = "DIR | FILE"
+    )]
     pub inputs: Vec<PathBuf>,
     /// Diameter of the plate under the heap, mm: sets the scale and the triangle's base
     #[arg(long, value_name = "MM", default_value_t = 120.0, value_parser = parse_positive)]
@@ -50,6 +54,13 @@ pub struct Args {
     /// With --json: include each view's boundary points (column, row) in the output
     #[arg(long, requires = "json")]
     pub boundary: bool,
+    /// Measure every subfolder of ROOT as one heap; write ROOT/heaps.csv (one row per heap)
+    /// and ROOT/views.csv (one row per view)
+    #[arg(long, value_name = "ROOT")]
+    pub batch: Option<PathBuf>,
+    /// Also write one self-contained HTML report (numbers, table, overlays, summary plot)
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
 }
 
 /// File name extensions (lower case) of the images a folder is searched for.
@@ -393,17 +404,17 @@ fn usual_size(sizes: &[Option<(u32, u32)>]) -> Option<(u32, u32)> {
 }
 
 /// Everything measured, plus the messages for stderr, in view order.
-struct Report {
-    heap: HeapMeasurement,
-    messages: Vec<String>,
-    write_errors: usize,
-    total: usize,
+pub(crate) struct Report {
+    pub heap: HeapMeasurement,
+    pub messages: Vec<String>,
+    pub write_errors: usize,
+    pub total: usize,
     /// every view's name, in view order (measured and failed)
-    names: Vec<String>,
+    pub names: Vec<String>,
 }
 
 /// Measures all views of `inputs` in parallel; deterministic whatever the thread count.
-fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
+pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
     let opts = options(args);
     let sources: Vec<ViewSource> = inputs.iter().flat_map(expand_input).collect();
     let n = sources.len();
@@ -630,6 +641,11 @@ fn input_error(e: &anyhow::Error, args: &Args) -> Result<ExitCode> {
 
 /// `repose measure`.
 pub fn run(args: Args) -> Result<ExitCode> {
+    if let Some(root) = &args.batch {
+        return crate::batch::run(&args, root);
+    }
+    // A report needs the overlays: drawn into a temporary folder unless --overlay gives one.
+    let (args, _report_overlays) = crate::report::with_overlays(args)?;
     let collected = match collect_inputs(&args.inputs) {
         Ok(c) => c,
         Err(e) => return input_error(&e, &args),
@@ -668,9 +684,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
     }
     if let Some(dir) = &args.overlay {
-        if measured > 0 {
+        if measured > 0 && _report_overlays.is_none() {
             eprintln!("overlays written to {}", dir.display());
         }
+    }
+    if let Some(file) = &args.report {
+        let dir = args.overlay.as_deref().expect("with_overlays sets it");
+        crate::report::write_measure_report(file, &args.inputs, heap, &report.names, dir)?;
+        eprintln!("report written to {}", file.display());
     }
     Ok(ExitCode::from(exit_code(
         measured,

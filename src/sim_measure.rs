@@ -72,7 +72,7 @@ pub fn shoot(
 
 /// One point of the angle-versus-time history (run.json `angle_history`). The angles are the
 /// means over the measured views; all `None` when no view could be measured (a gap).
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, schemars::JsonSchema)]
 pub struct HistoryEntry {
     /// Simulated time, s.
     pub t_s: f64,

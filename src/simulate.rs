@@ -13,6 +13,7 @@
 //! during the run to rest (angle versus time into run.json and angle_history.png; the angle stop
 //! rule of `rest.stop_on`) and at the end (views/, overlays/, measurement.json). The history is
 //! part of the checkpoint, so a resumed run gives the same measurements too.
+use crate::run_summary::{PhaseSummary, RunSummary};
 use crate::sim_measure::{self, HistoryEntry};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -60,6 +61,9 @@ pub struct Args {
     /// Worker threads (default: all cores); the result does not depend on it
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     pub threads: Option<u32>,
+    /// Also write DIR/report.html: one self-contained HTML report of the run
+    #[arg(long)]
+    pub report: bool,
 }
 
 /// Name of the work folder inside the output folder.
@@ -74,6 +78,7 @@ const RESULTS: &[&str] = &[
     sim_measure::OVERLAYS_DIR,
     sim_measure::MEASUREMENT_JSON,
     ANGLE_HISTORY_PNG,
+    REPORT_HTML,
     checkpoint::FILE_NAME,
 ];
 /// The angle-versus-time picture.
@@ -123,11 +128,21 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .num_threads(threads)
         .build()
         .context("cannot start the worker threads")?;
-    pool.install(|| match &args.resume {
+    let code = pool.install(|| match &args.resume {
         Some(dir) => resume(dir, threads),
         None => start(&args, threads),
-    })
+    })?;
+    if args.report {
+        let dir = args.resume.as_ref().or(args.out.as_ref()).expect("clap");
+        let file = dir.join(REPORT_HTML);
+        crate::report::write_run_report(dir, &file)?;
+        eprintln!("report written to {}", file.display());
+    }
+    Ok(code)
 }
+
+/// The report `--report` writes into the run folder.
+pub const REPORT_HTML: &str = "report.html";
 
 /// A fresh run.
 fn start(args: &Args, threads: usize) -> Result<ExitCode> {
@@ -434,9 +449,9 @@ fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) ->
         r.heap_height_mm,
         s.sim.time,
         s.sim.step_count,
-        json["wall_s"].as_f64().unwrap_or(0.0),
-        json["particle_steps_per_s"].as_f64().unwrap_or(0.0),
-        json["peak_rss_mb"].as_f64().unwrap_or(0.0)
+        json.wall_s,
+        json.particle_steps_per_s,
+        json.peak_rss_mb.unwrap_or(0.0)
     );
     println!("{}", out.join("run.json").display());
     Ok(())
@@ -460,60 +475,66 @@ fn run_json(
     output: &OutputState,
     threads: usize,
     measurement: &repose_vision::result::HeapMeasurement,
-) -> serde_json::Value {
+) -> RunSummary {
     let r = s.report();
     let phase_wall: f64 = s.phases.iter().map(|p| p.wall_s).sum();
     let wall_s = phase_wall + output.fill_wall_s + output.measure_wall_s;
     let summary = measurement.summary.as_ref();
     let fill = s.fill.clone().unwrap_or_else(|| s.fill_report());
-    let phases: Vec<serde_json::Value> = s
+    let phases = s
         .phases
         .iter()
-        .map(|p| {
-            serde_json::json!({
-                "phase": p.phase.name(), "start_s": p.start_s, "end_s": p.end_s, "steps": p.steps,
-                "wall_s": p.wall_s, "reached_rest": p.reached_rest,
-            })
+        .map(|p| PhaseSummary {
+            phase: p.phase.name().into(),
+            start_s: p.start_s,
+            end_s: p.end_s,
+            steps: p.steps,
+            wall_s: p.wall_s,
+            reached_rest: p.reached_rest,
         })
         .collect();
-    serde_json::json!({
-        "repose_version": env!("CARGO_PKG_VERSION"),
-        "case": s.case.name,
-        "seed": s.case.numerics.seed,
-        "particles_initial": r.particles_initial,
-        "particles_on_plate": r.particles_on_plate,
-        "fell_off": r.fell_off,
-        "removed_below_plate": r.removed,
-        "steps": s.sim.step_count,
-        "dt_s": s.sim.params.dt,
-        "rayleigh_time_s": s.case.rayleigh_time(),
-        "simulated_s": s.sim.time,
-        "wall_s": wall_s,
-        "fill_wall_s": output.fill_wall_s,
-        "particle_steps_per_s": if phase_wall > 0.0 { output.particle_steps / phase_wall } else { 0.0 },
-        "heap_height_mm": r.heap_height_mm,
-        "mean_speed_m_s": r.mean_speed_m_s,
-        "ke_per_particle_j": r.ke_per_particle_j,
-        "threads": threads,
-        "peak_rss_mb": repose_dem::memory::process_mb("VmHWM:"),
-        "settled_fill_height_mm": fill.fill_height_m * 1e3,
-        "settled_fill_top_mm": fill.fill_top_m * 1e3,
-        "poured_column_top_mm": fill.column_top_m * 1e3,
-        "grains_above_rim": fill.above_rim,
-        "fill_warning": fill.warning(),
-        "settled": s.phases.first().is_some_and(|p| p.reached_rest),
-        "at_rest": s.phases.last().is_some_and(|p| p.reached_rest),
-        "phases": phases,
-        "stop_on": s.case.rest.stop_on,
-        "stopped_by": stopped_by(s, output),
-        "measure_wall_s": output.measure_wall_s,
-        "views_measured": measurement.views.len(),
-        "views_failed": measurement.failures.len(),
-        "regression_deg": summary.map(|m| &m.regression_deg),
-        "triangle_deg": summary.map(|m| &m.triangle_deg),
-        "measured_height_mm": summary.map(|m| &m.height_mm),
-        "angle_history": &output.history,
-    })
+    RunSummary {
+        repose_version: env!("CARGO_PKG_VERSION").into(),
+        case: s.case.name.clone(),
+        seed: s.case.numerics.seed,
+        particles_initial: r.particles_initial,
+        particles_on_plate: r.particles_on_plate,
+        fell_off: r.fell_off,
+        removed_below_plate: r.removed,
+        steps: s.sim.step_count,
+        dt_s: s.sim.params.dt,
+        rayleigh_time_s: s.case.rayleigh_time(),
+        simulated_s: s.sim.time,
+        wall_s,
+        fill_wall_s: output.fill_wall_s,
+        particle_steps_per_s: if phase_wall > 0.0 {
+            output.particle_steps / phase_wall
+        } else {
+            0.0
+        },
+        heap_height_mm: r.heap_height_mm,
+        mean_speed_m_s: r.mean_speed_m_s,
+        ke_per_particle_j: r.ke_per_particle_j,
+        threads,
+        peak_rss_mb: repose_dem::memory::process_mb("VmHWM:"),
+        settled_fill_height_mm: fill.fill_height_m * 1e3,
+        settled_fill_top_mm: fill.fill_top_m * 1e3,
+        poured_column_top_mm: fill.column_top_m * 1e3,
+        grains_above_rim: fill.above_rim,
+        fill_warning: fill.warning(),
+        settled: s.phases.first().is_some_and(|p| p.reached_rest),
+        at_rest: s.phases.last().is_some_and(|p| p.reached_rest),
+        phases,
+        stop_on: s.case.rest.stop_on,
+        stopped_by: stopped_by(s, output).into(),
+        measure_wall_s: output.measure_wall_s,
+        views_measured: measurement.views.len(),
+        views_failed: measurement.failures.len(),
+        regression_deg: summary.map(|m| m.regression_deg.clone()),
+        triangle_deg: summary.map(|m| m.triangle_deg.clone()),
+        measured_height_mm: summary.map(|m| m.height_mm.clone()),
+        angle_history: output.history.clone(),
+    }
 }
 
 /// Refuses an output folder that holds an earlier run unless `overwrite`; clears a stale work folder.

@@ -130,24 +130,15 @@ pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
             m_path.display()
         )
     })?;
-    let r_path = dir.join("run.json");
-    let text = std::fs::read_to_string(&r_path)
-        .with_context(|| format!("{}: cannot read", r_path.display()))?;
-    let run: serde_json::Value = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not valid JSON", r_path.display()))?;
-    let field = |k: &str| {
-        run[k]
-            .as_f64()
-            .ok_or_else(|| anyhow!("{}: no number `{k}`", r_path.display()))
-    };
+    let run = crate::run_summary::RunSummary::read(dir)?;
     let row = Row {
         index: point.index,
         values: point.values.clone(),
         regression: (s.regression_deg.mean, s.regression_deg.std),
         triangle: (s.triangle_deg.mean, s.triangle_deg.std),
         height_mm: s.height_mm.mean,
-        particles_on_plate: field("particles_on_plate")? as u64,
-        wall_s: field("wall_s")?,
+        particles_on_plate: run.particles_on_plate as u64,
+        wall_s: run.wall_s,
     };
     let finite = [
         row.regression.0,

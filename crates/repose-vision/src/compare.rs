@@ -5,10 +5,11 @@
 use crate::result::HeapMeasurement;
 use crate::silhouette_map::MapComparison;
 use crate::stats::{welch, Sample, Welch};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// One method (or quantity) compared.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct MethodComparison {
     /// "regression_deg", "triangle_deg" or "height_mm"
     pub method: String,
@@ -20,7 +21,7 @@ pub struct MethodComparison {
 }
 
 /// The whole comparison: what `repose compare --json` prints.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct HeapComparison {
     pub a: String,
     pub b: String,

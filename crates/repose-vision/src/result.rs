@@ -1,9 +1,10 @@
 //! The measurement results shared by the pipeline, the CLI (`--json`), overlays and `compare`.
 //! The JSON form of `HeapMeasurement` is the contract of `repose measure --json` (issue 2).
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Angle of the two flanks of one view, by linear regression over the height band.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct FlankAngles {
     pub left: f64,
     pub right: f64,
@@ -12,7 +13,7 @@ pub struct FlankAngles {
 
 /// A fitted straight line h = slope * x + intercept in image pixel coordinates
 /// (x: column, h: height above the base line in pixels, positive up).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct Line {
     pub slope: f64,
     pub intercept: f64,
@@ -25,7 +26,7 @@ pub struct Line {
 }
 
 /// Everything measured on one view; enough to draw the overlay.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct ViewMeasurement {
     pub image: String,
     pub azimuth_deg: f64,
@@ -51,14 +52,14 @@ pub struct ViewMeasurement {
     pub warnings: Vec<String>,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct MeanStd {
     pub mean: f64,
     /// sample standard deviation (n − 1); 0 for one view
     pub std: f64,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct Summary {
     pub views: usize,
     pub regression_deg: MeanStd,
@@ -67,14 +68,14 @@ pub struct Summary {
 }
 
 /// A view that could not be measured.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct ViewFailure {
     pub image: String,
     pub error: String,
 }
 
 /// The whole heap: what `repose measure --json` prints and `measurement.json` holds.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct HeapMeasurement {
     pub views: Vec<ViewMeasurement>,
     #[serde(default)]

@@ -13,24 +13,25 @@ use crate::image_io::{to_luma8, Luma};
 use crate::pipeline::MeasureOptions;
 use crate::result::{HeapMeasurement, ViewMeasurement};
 use image::{DynamicImage, Rgb, RgbImage};
+use ndarray::{s, Array2};
 use serde::{Deserialize, Serialize};
 
-/// Mean binary map of a heap: `values[r * cols + c]` is the fraction of views in which the cell
-/// is heap. Column c covers x ∈ [−D/2 + c·cell, −D/2 + (c+1)·cell] (mm, plate centre 0); row r
-/// covers heights [(rows−1−r)·cell, (rows−r)·cell] above the plate top (row 0 at the top).
+/// Mean binary map of a heap: `values[[r, c]]` is the fraction of views in which the cell is
+/// heap. Column c covers x ∈ [−D/2 + c·cell, −D/2 + (c+1)·cell] (mm, plate centre 0); row r
+/// covers heights [(rows−1−r)·cell, (rows−r)·cell] above the plate top (row 0 at the top, as in
+/// an image).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SilhouetteMap {
     pub cell_mm: f64,
     pub plate_diameter_mm: f64,
-    pub cols: usize,
-    pub rows: usize,
     /// number of views averaged
     pub views: usize,
-    pub values: Vec<f32>,
+    /// rows × columns
+    pub values: Array2<f32>,
 }
 
 /// Pixel RMSE and IoU between two maps.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct MapComparison {
     /// root mean square of the cell differences over the common grid (plate width × the taller
     /// map's height), 0…1
@@ -82,7 +83,7 @@ pub fn view_mask(
     cell_mm: f64,
     cols: usize,
     rows: usize,
-) -> Result<Vec<f32>, MeasureError> {
+) -> Result<Array2<f32>, MeasureError> {
     let luma = to_luma8(img);
     let v = Luma::new(&luma);
     let lv = detect_levels(&v, opts.polarity)?;
@@ -93,7 +94,7 @@ pub fn view_mask(
     let centre = 0.5 * (m.plate_left + m.plate_right);
     let half = opts.plate_diameter_mm / 2.0;
     let px = 1.0 / m.mm_per_px;
-    let mut out = vec![0f32; cols * rows];
+    let mut out = Array2::<f32>::zeros((rows, cols));
     for r in 0..rows {
         let z = (rows - r) as f64 * cell_mm - 0.5 * cell_mm;
         let y = m.base_row - z * px;
@@ -102,7 +103,7 @@ pub fn view_mask(
             let x = centre + xmm * px;
             if let Some(g) = sample(&v, x, y) {
                 if lv.heap_side(g, t) {
-                    out[r * cols + c] = 1.0;
+                    out[[r, c]] = 1.0;
                 }
             }
         }
@@ -148,7 +149,7 @@ pub fn heap_map(
             "a {cols} × {rows} cell map is not reasonable"
         )));
     }
-    let mut sum = vec![0f32; cols * rows];
+    let mut sum = Array2::<f32>::zeros((rows, cols));
     let mut n = 0usize;
     for m in &measured.views {
         let Some((_, img)) = views.iter().find(|(name, _)| *name == m.image) else {
@@ -159,67 +160,89 @@ pub fn heap_map(
                 image: m.image.clone(),
                 source,
             })?;
-        for (s, k) in sum.iter_mut().zip(mask) {
-            *s += k;
-        }
+        sum += &mask;
         n += 1;
     }
     if n == 0 {
         return Err(MapError::NoViews);
     }
-    for s in &mut sum {
-        *s /= n as f32;
-    }
+    sum /= n as f32;
     Ok(SilhouetteMap {
         cell_mm,
         plate_diameter_mm: opts.plate_diameter_mm,
-        cols,
-        rows,
         views: n,
         values: sum,
     })
 }
 
 impl SilhouetteMap {
+    /// Rows of the map (heights).
+    pub fn rows(&self) -> usize {
+        self.values.nrows()
+    }
+
+    /// Columns of the map (across the plate).
+    pub fn cols(&self) -> usize {
+        self.values.ncols()
+    }
+
     /// The value of cell (c, row counted from the bottom), 0 above the map's top.
     pub fn from_bottom(&self, c: usize, rb: usize) -> f32 {
-        if rb >= self.rows {
+        if rb >= self.rows() {
             0.0
         } else {
-            self.values[(self.rows - 1 - rb) * self.cols + c]
+            self.values[[self.rows() - 1 - rb, c]]
         }
     }
+
+    /// The map on `rows` rows (≥ its own), aligned at the plate top: empty rows added on top.
+    pub fn padded(&self, rows: usize) -> Array2<f32> {
+        let mut out = Array2::<f32>::zeros((rows.max(self.rows()), self.cols()));
+        let top = out.nrows() - self.rows();
+        out.slice_mut(s![top.., ..]).assign(&self.values);
+        out
+    }
+}
+
+/// Maps A and B on their common grid (the taller one's rows, aligned at the plate top) and
+/// their difference B − A, rows × columns with row 0 at the top.
+pub fn common_grid(
+    a: &SilhouetteMap,
+    b: &SilhouetteMap,
+) -> Result<(Array2<f32>, Array2<f32>, Array2<f32>), MapError> {
+    if a.cell_mm != b.cell_mm {
+        return Err(MapError::Mismatch("cell size"));
+    }
+    if a.cols() != b.cols() {
+        return Err(MapError::Mismatch("plate diameter (width)"));
+    }
+    let rows = a.rows().max(b.rows());
+    let (pa, pb) = (a.padded(rows), b.padded(rows));
+    let diff = &pb - &pa;
+    Ok((pa, pb, diff))
 }
 
 /// Compares two maps on their common grid (aligned at the plate top; the shorter map is empty
 /// above its top).
 pub fn compare_maps(a: &SilhouetteMap, b: &SilhouetteMap) -> Result<MapComparison, MapError> {
-    if a.cell_mm != b.cell_mm {
-        return Err(MapError::Mismatch("cell size"));
-    }
-    if a.cols != b.cols {
-        return Err(MapError::Mismatch("plate diameter (width)"));
-    }
-    let rows = a.rows.max(b.rows);
-    let (mut se, mut inter, mut union) = (0.0f64, 0usize, 0usize);
-    for rb in 0..rows {
-        for c in 0..a.cols {
-            let (p, q) = (a.from_bottom(c, rb), b.from_bottom(c, rb));
-            se += ((p - q) as f64).powi(2);
-            let (ip, iq) = (p >= 0.5, q >= 0.5);
-            inter += (ip && iq) as usize;
-            union += (ip || iq) as usize;
-        }
-    }
+    let (pa, pb, diff) = common_grid(a, b)?;
+    let se: f64 = diff.iter().map(|&d| (d as f64).powi(2)).sum();
+    let (mut inter, mut union) = (0usize, 0usize);
+    ndarray::Zip::from(&pa).and(&pb).for_each(|&p, &q| {
+        let (ip, iq) = (p >= 0.5, q >= 0.5);
+        inter += (ip && iq) as usize;
+        union += (ip || iq) as usize;
+    });
+    let (rows, cols) = diff.dim();
     Ok(MapComparison {
-        rmse: (se / (rows * a.cols) as f64).sqrt(),
+        rmse: (se / diff.len() as f64).sqrt(),
         iou: if union == 0 {
             1.0
         } else {
             inter as f64 / union as f64
         },
         cell_mm: a.cell_mm,
-        cols: a.cols,
+        cols,
         rows,
     })
 }
@@ -333,19 +356,11 @@ mod tests {
     use super::*;
 
     fn map(rows: usize, cols: usize, f: impl Fn(usize, usize) -> f32) -> SilhouetteMap {
-        let mut values = vec![0.0; rows * cols];
-        for r in 0..rows {
-            for c in 0..cols {
-                values[r * cols + c] = f(c, rows - 1 - r);
-            }
-        }
         SilhouetteMap {
             cell_mm: 1.0,
             plate_diameter_mm: cols as f64,
-            cols,
-            rows,
             views: 1,
-            values,
+            values: Array2::from_shape_fn((rows, cols), |(r, c)| f(c, rows - 1 - r)),
         }
     }
 
@@ -363,6 +378,12 @@ mod tests {
         let b = map(5, 4, |_, rb| (rb < 3) as u8 as f32);
         let cmp = compare_maps(&a, &b).unwrap();
         assert_eq!(cmp.rows, 5);
+        // on the common grid A gets an empty top row and B − A is 1 on B's third row only
+        let (pa, _, diff) = common_grid(&a, &b).unwrap();
+        assert_eq!(pa.dim(), (5, 4));
+        assert_eq!(pa.row(0).sum(), 0.0);
+        assert_eq!(diff.row(2).sum(), 4.0);
+        assert_eq!(diff.sum(), 4.0);
         // 4 differing cells of 20
         assert!((cmp.rmse - (4.0f64 / 20.0).sqrt()).abs() < 1e-12);
         assert!((cmp.iou - 8.0 / 12.0).abs() < 1e-12);

@@ -2,10 +2,11 @@
 //! means, its confidence interval with the Welch–Satterthwaite degrees of freedom, and the
 //! Student t distribution it needs (CDF through the regularised incomplete beta function,
 //! quantile by bisection).
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Mean, sample standard deviation (n − 1) and size of a sample.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Sample {
     pub mean: f64,
     /// sample standard deviation; 0 when n = 1
@@ -31,7 +32,7 @@ impl Sample {
 }
 
 /// The outcome of Welch's test of B − A.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Welch {
     /// mean of B − mean of A
     pub difference: f64,
