@@ -12,7 +12,21 @@ fn colour(t: f64) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
 
-/// Heat map of `grid` (title names the method), with the calibration lines drawn when given.
+/// What a heat map shows: the colour bar's label and the decimals written in the cells.
+#[derive(Clone, Copy, Debug)]
+pub struct Quantity<'a> {
+    pub label: &'a str,
+    pub decimals: usize,
+}
+
+/// An angle in degrees, one decimal.
+pub const ANGLE: Quantity<'static> = Quantity {
+    label: "angle (°)",
+    decimals: 1,
+};
+
+/// Heat map of an angle over `grid` (title names the method), with the calibration lines drawn
+/// when given.
 pub fn heat_map(
     grid: &Grid2,
     labels: (&str, &str),
@@ -20,10 +34,22 @@ pub fn heat_map(
     calib: Option<(&[CalibrationLine], f64)>,
     path: &Path,
 ) -> Result<()> {
+    heat_map_of(grid, labels, title, calib, ANGLE, path)
+}
+
+/// Heat map of any quantity over `grid`.
+pub fn heat_map_of(
+    grid: &Grid2,
+    labels: (&str, &str),
+    title: &str,
+    calib: Option<(&[CalibrationLine], f64)>,
+    quantity: Quantity,
+    path: &Path,
+) -> Result<()> {
     register_font();
     let size = (900, 730);
     let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
-    draw_heat_map(grid, labels, title, calib, &mut buf, size)?;
+    draw_heat_map(grid, labels, title, calib, quantity, &mut buf, size)?;
     save_png(buf, size, path)
 }
 
@@ -33,6 +59,7 @@ fn draw_heat_map(
     labels: (&str, &str),
     title: &str,
     calib: Option<(&[CalibrationLine], f64)>,
+    quantity: Quantity,
     buf: &mut [u8],
     size: (u32, u32),
 ) -> Result<()> {
@@ -81,7 +108,7 @@ fn draw_heat_map(
         for (j, _) in grid.y.iter().enumerate() {
             let (a, b) = half(&grid.x, i);
             let (c, d) = half(&grid.y, j);
-            let z = grid.z[i][j];
+            let z = grid.z[[i, j]];
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [(a, c), (b, d)],
@@ -95,7 +122,7 @@ fn draw_heat_map(
             };
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("{z:.1}"),
+                    format!("{z:.*}", quantity.decimals),
                     (
                         (a + b) / 2.0 - (b - a) * 0.22,
                         (c + d) / 2.0 + (d - c) * 0.12,
@@ -154,7 +181,7 @@ fn draw_heat_map(
     bar.configure_mesh()
         .disable_x_axis()
         .disable_mesh()
-        .y_desc("angle (°)")
+        .y_desc(quantity.label)
         .label_style((FONT_FAMILY, 14))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;

@@ -10,6 +10,7 @@ mod export_liggghts;
 mod heatmap;
 mod measure;
 mod npy;
+mod reference;
 mod render;
 mod report;
 mod run_summary;
@@ -17,6 +18,7 @@ mod schema;
 mod sim_measure;
 mod simulate;
 mod sweep;
+mod sweep_maps;
 
 #[derive(Parser)]
 #[command(

@@ -11,7 +11,6 @@
 //! [`read_row`], [`Sweep::collect_rows`], [`Sweep::write_table`], [`Sweep::write_plots`]) so that
 //! other commands (e.g. `repose demo`) can reuse them.
 use anyhow::{anyhow, bail, Context, Result};
-use repose_dem::calibrate::{calibrate_2d, CalibrationLine, Grid2};
 use repose_dem::case::Case;
 use repose_dem::checkpoint;
 use repose_dem::sweep::{self as grid, Axis, Point, Row, Shard};
@@ -57,6 +56,10 @@ pub struct Args {
     /// Accept a time step above 0.5 T_R (passed to every `repose simulate`)
     #[arg(long)]
     pub force: bool,
+    /// A folder of photos of the real heap: add each point's silhouette RMSE and IoU against
+    /// them to sweep.csv and draw an RMSE heat map
+    #[arg(long, value_name = "DIR")]
+    pub reference: Option<PathBuf>,
 }
 
 /// Extra help: layout of the sweep folder and cluster use.
@@ -66,7 +69,10 @@ Layout of the sweep folder:
   DIR/points/<point>/         one `repose simulate` run folder per point (run.json, measurement.json, ...)
   DIR/points/<point>.log      that run's messages
   DIR/sweep.csv               one row per finished point (rewritten after each)
-  DIR/heatmap_regression.png, DIR/heatmap_triangle.png   (2 axes)  or  DIR/sweep.png (1 axis)
+  DIR/heatmap_regression.png, DIR/heatmap_triangle.png   (2 axes)  or  DIR/sweep.png (1 axis);
+                              with 3+ axes one per slice: heatmap_regression_<axis>=<value>.png
+  DIR/heatmap_silhouette_rmse*.png                         (with --reference)
+  DIR/sweep_<quantity>.npy, DIR/sweep_axis<k>_<label>.npy  the table as N-d grids for NumPy
 
 Rerunning the same command resumes: finished points are skipped, interrupted ones continue from
 their last checkpoint. Exit code 0: every point of this shard finished; 1: some failed (the
@@ -139,6 +145,7 @@ pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
         height_mm: s.height_mm.mean,
         particles_on_plate: run.particles_on_plate as u64,
         wall_s: run.wall_s,
+        silhouette: None,
     };
     let finite = [
         row.regression.0,
@@ -189,6 +196,8 @@ pub struct Sweep {
     pub force: bool,
     /// The sweep folder.
     pub out: PathBuf,
+    /// The reference photo set every point's silhouette is scored against (`--reference`).
+    pub reference: Option<std::sync::Arc<crate::reference::Reference>>,
     base: Case,
 }
 
@@ -214,6 +223,7 @@ impl Sweep {
             set: set.to_vec(),
             force,
             out: out.to_path_buf(),
+            reference: None,
             base,
         };
         for p in sweep.points() {
@@ -226,6 +236,20 @@ impl Sweep {
             })?;
         }
         Ok(sweep)
+    }
+
+    /// The plate diameter of the base case, mm.
+    pub fn plate_diameter_mm(&self) -> f64 {
+        self.base.geometry.plate_diameter * 1e3
+    }
+
+    /// A finished point's row, scored against the reference photos when there are some.
+    pub fn row(&self, dir: &Path, p: &Point) -> Result<Row> {
+        let mut row = read_row(dir, p)?;
+        if let Some(r) = &self.reference {
+            row.silhouette = Some(r.score(dir)?);
+        }
+        Ok(row)
     }
 
     /// A short reminder of the grid for error messages.
@@ -320,7 +344,7 @@ impl Sweep {
         let mut cmd = Command::new(exe);
         cmd.arg("simulate");
         match &status {
-            PointStatus::Finished => return read_row(&dir, p),
+            PointStatus::Finished => return self.row(&dir, p),
             PointStatus::Unusable(why) => bail!("{why}"),
             PointStatus::Interrupted => {
                 cmd.arg("--resume").arg(&dir);
@@ -358,7 +382,7 @@ impl Sweep {
             );
         }
         match point_status(&dir) {
-            PointStatus::Finished => read_row(&dir, p),
+            PointStatus::Finished => self.row(&dir, p),
             PointStatus::Unusable(why) => bail!("{why}"),
             _ => bail!(
                 "{}: `repose simulate` ended without writing run.json",
@@ -376,7 +400,7 @@ impl Sweep {
             }
             let dir = self.point_dir(&p);
             if point_status(&dir) == PointStatus::Finished {
-                if let Ok(row) = read_row(&dir, &p) {
+                if let Ok(row) = self.row(&dir, &p) {
                     cache.insert(p.index, row);
                 }
             }
@@ -391,87 +415,18 @@ impl Sweep {
         Ok(path)
     }
 
-    /// Draws the sweep: a heat map per method over a complete 2-axis grid (with the target's
-    /// contour when given), the angles against the parameter for 1 axis. Returns the pictures
-    /// written and notes on what could not be drawn.
+    /// Draws the sweep (`crate::sweep_maps::pictures`: the angles against the parameter for 1
+    /// axis, heat maps per method for 2 axes and per slice of the further axes, with the target's
+    /// contour when given, and the silhouette RMSE with `--reference`) and writes its grids as
+    /// .npy files. Returns the files written and notes on what could not be drawn.
     pub fn write_plots(
         &self,
         rows: &[Row],
         target: Option<(f64, f64)>,
     ) -> Result<(Vec<PathBuf>, Vec<String>)> {
-        let (mut written, mut notes) = (Vec::new(), Vec::new());
-        let total = self.points().len();
-        match self.axes.len() {
-            1 => {
-                if rows.is_empty() {
-                    notes.push("no finished point: no plot".into());
-                    return Ok((written, notes));
-                }
-                let mut sorted: Vec<&Row> = rows.iter().collect();
-                sorted.sort_by(|a, b| a.values[0].total_cmp(&b.values[0]));
-                let xs: Vec<f64> = sorted.iter().map(|r| r.values[0]).collect();
-                let series = [
-                    (
-                        "regression",
-                        sorted.iter().map(|r| r.regression).collect::<Vec<_>>(),
-                    ),
-                    (
-                        "triangle",
-                        sorted.iter().map(|r| r.triangle).collect::<Vec<_>>(),
-                    ),
-                ];
-                let path = self.out.join("sweep.png");
-                crate::heatmap::line_plot(
-                    &xs,
-                    &series,
-                    &self.axes[0].label(),
-                    target,
-                    None,
-                    &path,
-                )?;
-                written.push(path);
-            }
-            2 => {
-                if rows.len() < total {
-                    notes.push(format!(
-                        "heat maps wait for the whole grid ({} of {total} points finished)",
-                        rows.len()
-                    ));
-                    return Ok((written, notes));
-                }
-                for (method, pick) in METHODS {
-                    let pts: Vec<(f64, f64, f64)> = rows
-                        .iter()
-                        .map(|r| (r.values[0], r.values[1], pick(r).0))
-                        .collect();
-                    let g = Grid2::from_points(&pts)?;
-                    let calib: Option<(Vec<CalibrationLine>, f64)> = match target {
-                        Some((t, sd)) => match calibrate_2d(&g, t, sd, 4) {
-                            Ok(lines) => Some((lines, t)),
-                            Err(e) => {
-                                notes.push(format!("{method}: {e}"));
-                                None
-                            }
-                        },
-                        None => None,
-                    };
-                    let path = self.out.join(format!("heatmap_{method}.png"));
-                    let labels = (self.axes[0].label(), self.axes[1].label());
-                    let title = format!("angle of repose, {method} method (°)");
-                    crate::heatmap::heat_map(
-                        &g,
-                        (&labels.0, &labels.1),
-                        &title,
-                        calib.as_ref().map(|(l, t)| (l.as_slice(), *t)),
-                        &path,
-                    )?;
-                    written.push(path);
-                }
-            }
-            n => notes.push(format!(
-                "{n} axes: no picture (heat maps need 2 axes, line plots 1)"
-            )),
-        }
+        let (mut written, notes) =
+            crate::sweep_maps::pictures(&self.out, &self.axes, rows, target)?;
+        written.extend(crate::sweep_maps::write_npy(&self.out, &self.axes, rows)?);
         Ok((written, notes))
     }
 }
@@ -574,7 +529,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if args.sd < 0.0 {
         bail!("--sd {} must be ≥ 0", args.sd);
     }
-    let sweep = Sweep::new(&args.config, &args.grid, &args.set, args.force, &args.out)?;
+    let mut sweep = Sweep::new(&args.config, &args.grid, &args.set, args.force, &args.out)?;
+    if let Some(dir) = &args.reference {
+        let r = crate::reference::Reference::load(dir, sweep.plate_diameter_mm())?;
+        sweep.reference = Some(std::sync::Arc::new(r));
+    }
     sweep.prepare()?;
     let exe =
         std::env::current_exe().context("cannot find the repose executable to run the points")?;
@@ -592,7 +551,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         let dir = sweep.point_dir(p);
         let name = p.dir_name(&sweep.axes);
         match point_status(&dir) {
-            PointStatus::Finished => match read_row(&dir, p) {
+            PointStatus::Finished => match sweep.row(&dir, p) {
                 Ok(row) => {
                     done += 1;
                     eprintln!(

@@ -41,6 +41,7 @@ fn write_table(dir: &Path, grid: &[&str], f: impl Fn(&[f64]) -> f64, g: impl Fn(
             height_mm: 30.0,
             particles_on_plate: 1000,
             wall_s: 10.0,
+            silhouette: None,
         })
         .collect();
     std::fs::create_dir_all(dir).unwrap();

@@ -144,6 +144,7 @@ nav { margin: 0.8em 0 1.2em; font-size: 0.95em; }
 nav a { margin-right: 1.2em; color: #0a58a8; }
 section { border-top: 1px solid #ddd; padding-top: 0.4em; margin-top: 1.2em; }
 h2 { font-size: 1.3em; }
+.wide { overflow-x: auto; }
 table { border-collapse: collapse; margin: 0.6em 0 1em; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; vertical-align: top; }
 th { background: #f0f3f7; }
@@ -217,7 +218,7 @@ fn block_html(out: &mut String, b: &Block) {
             out.push_str("</dl>\n");
         }
         Block::Table { head, rows } => {
-            out.push_str("<table>\n<thead><tr>");
+            out.push_str("<div class=\"wide\"><table>\n<thead><tr>");
             for h in head {
                 let _ = write!(out, "<th>{}</th>", esc(h));
             }
@@ -241,7 +242,7 @@ fn block_html(out: &mut String, b: &Block) {
                 }
                 out.push_str("</tr>\n");
             }
-            out.push_str("</tbody>\n</table>\n");
+            out.push_str("</tbody>\n</table></div>\n");
         }
         Block::Gallery(figs) => {
             out.push_str("<div class=\"gallery\">\n");

@@ -79,15 +79,15 @@ pub fn band(xs: &[f64], ys: &[f64], lo: f64, hi: f64) -> Vec<(f64, f64)> {
     out
 }
 
-/// A 2-D grid of angles: `z[i][j]` at (`x[i]`, `y[j]`).
+/// A 2-D grid of angles: `z[[i, j]]` at (`x[i]`, `y[j]`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Grid2 {
     /// First axis values, ascending.
     pub x: Vec<f64>,
     /// Second axis values, ascending.
     pub y: Vec<f64>,
-    /// Angles, degrees.
-    pub z: Vec<Vec<f64>>,
+    /// Angles, degrees: `x.len()` × `y.len()`.
+    pub z: ndarray::Array2<f64>,
 }
 
 impl Grid2 {
@@ -100,19 +100,17 @@ impl Grid2 {
         };
         let x = uniq(points.iter().map(|p| p.0).collect());
         let y = uniq(points.iter().map(|p| p.1).collect());
-        let mut z = vec![vec![f64::NAN; y.len()]; x.len()];
+        let mut z = ndarray::Array2::from_elem((x.len(), y.len()), f64::NAN);
         for &(px, py, pz) in points {
             let i = x.iter().position(|&v| v == px).unwrap();
             let j = y.iter().position(|&v| v == py).unwrap();
-            z[i][j] = pz;
+            z[[i, j]] = pz;
         }
-        for (i, row) in z.iter().enumerate() {
-            if let Some(j) = row.iter().position(|v| !v.is_finite()) {
-                return Err(CalibrateError::NotAGrid(format!(
-                    "no finished point at ({}, {})",
-                    x[i], y[j]
-                )));
-            }
+        if let Some(((i, j), _)) = z.indexed_iter().find(|(_, v)| !v.is_finite()) {
+            return Err(CalibrateError::NotAGrid(format!(
+                "no finished point at ({}, {})",
+                x[i], y[j]
+            )));
         }
         Ok(Grid2 { x, y, z })
     }
@@ -121,7 +119,7 @@ impl Grid2 {
     pub fn at(&self, px: f64, py: f64) -> f64 {
         let (i, tx) = locate(&self.x, px);
         let (j, ty) = locate(&self.y, py);
-        let z = |a: usize, b: usize| self.z[a][b];
+        let z = |a: usize, b: usize| self.z[[a, b]];
         let (i1, j1) = ((i + 1).min(self.x.len() - 1), (j + 1).min(self.y.len() - 1));
         (1.0 - tx) * ((1.0 - ty) * z(i, j) + ty * z(i, j1))
             + tx * ((1.0 - ty) * z(i1, j) + ty * z(i1, j1))
@@ -129,10 +127,9 @@ impl Grid2 {
 
     /// Smallest and largest angle.
     pub fn range(&self) -> (f64, f64) {
-        let all = self.z.iter().flatten();
         (
-            all.clone().copied().fold(f64::INFINITY, f64::min),
-            all.copied().fold(f64::NEG_INFINITY, f64::max),
+            self.z.iter().copied().fold(f64::INFINITY, f64::min),
+            self.z.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         )
     }
 }

@@ -220,95 +220,134 @@ pub struct Row {
     pub particles_on_plate: u64,
     /// Wall time of the run, s.
     pub wall_s: f64,
+    /// Silhouette RMSE and IoU against a reference photo set (`repose sweep --reference`).
+    pub silhouette: Option<(f64, f64)>,
 }
 
-/// The CSV header for the given axes.
-pub fn csv_header(axes: &[Axis]) -> String {
-    let mut h = String::from("index");
-    for a in axes {
-        let _ = write!(h, ",{}", a.label());
+/// The columns after the axes, in order.
+const FIXED: [&str; 7] = [
+    "regression_deg",
+    "regression_std_deg",
+    "triangle_deg",
+    "triangle_std_deg",
+    "height_mm",
+    "particles_on_plate",
+    "wall_s",
+];
+/// The silhouette columns, written when a row has them.
+const SILHOUETTE: [&str; 2] = ["silhouette_rmse", "silhouette_iou"];
+
+/// The CSV header for the given axes (and the silhouette columns when `silhouette`).
+pub fn csv_header(axes: &[Axis], silhouette: bool) -> Vec<String> {
+    let mut h = vec!["index".to_string()];
+    h.extend(axes.iter().map(Axis::label));
+    h.extend(FIXED.iter().map(|s| s.to_string()));
+    if silhouette {
+        h.extend(SILHOUETTE.iter().map(|s| s.to_string()));
     }
-    h.push_str(",regression_deg,regression_std_deg,triangle_deg,triangle_std_deg,height_mm,particles_on_plate,wall_s");
     h
 }
 
-/// Writes the table (rows sorted by index).
+/// Writes the table (rows sorted by index); the silhouette columns appear when any row has them
+/// (empty for the others).
 pub fn write_csv(axes: &[Axis], rows: &[Row]) -> String {
     let mut rows: Vec<&Row> = rows.iter().collect();
     rows.sort_by_key(|r| r.index);
-    let mut s = csv_header(axes);
-    s.push('\n');
+    let silhouette = rows.iter().any(|r| r.silhouette.is_some());
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let record = |w: &mut csv::Writer<Vec<u8>>, fields: Vec<String>| {
+        w.write_record(&fields).expect("writing to memory");
+    };
+    record(&mut w, csv_header(axes, silhouette));
     for r in rows {
-        let _ = write!(s, "{}", r.index);
-        for v in &r.values {
-            let _ = write!(s, ",{v}");
+        let mut f = vec![r.index.to_string()];
+        f.extend(r.values.iter().map(|v| v.to_string()));
+        f.extend([
+            format!("{:.4}", r.regression.0),
+            format!("{:.4}", r.regression.1),
+            format!("{:.4}", r.triangle.0),
+            format!("{:.4}", r.triangle.1),
+            format!("{:.3}", r.height_mm),
+            r.particles_on_plate.to_string(),
+            format!("{:.1}", r.wall_s),
+        ]);
+        if silhouette {
+            match r.silhouette {
+                Some((rmse, iou)) => f.extend([format!("{rmse:.5}"), format!("{iou:.5}")]),
+                None => f.extend([String::new(), String::new()]),
+            }
         }
-        let _ = writeln!(
-            s,
-            ",{:.4},{:.4},{:.4},{:.4},{:.3},{},{:.1}",
-            r.regression.0,
-            r.regression.1,
-            r.triangle.0,
-            r.triangle.1,
-            r.height_mm,
-            r.particles_on_plate,
-            r.wall_s
-        );
+        record(&mut w, f);
     }
-    s
+    String::from_utf8(w.into_inner().expect("writing to memory")).expect("CSV of UTF-8 text")
 }
 
 /// Reads a `sweep.csv` back: the axis labels and the rows. Errors name the line.
 pub fn read_csv(text: &str) -> Result<(Vec<String>, Vec<Row>), String> {
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or("empty file")?
-        .split(',')
-        .map(str::trim)
-        .collect();
-    let fixed = 7;
-    if header.len() < fixed + 2
-        || header[0] != "index"
-        || header[header.len() - fixed] != "regression_deg"
-    {
-        return Err(
-            "line 1: not a repose sweep.csv header (index,<axes...>,regression_deg,...)".into(),
-        );
-    }
-    let n_axes = header.len() - 1 - fixed;
-    let labels = header[1..1 + n_axes]
+    let mut r = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let header: Vec<String> = r
+        .headers()
+        .map_err(|e| format!("line 1: {e}"))?
         .iter()
-        .map(|s| s.to_string())
+        .map(String::from)
         .collect();
+    if header.is_empty() || header.iter().all(String::is_empty) {
+        return Err("empty file".into());
+    }
+    let bad_header =
+        || "line 1: not a repose sweep.csv header (index,<axes...>,regression_deg,...)".to_string();
+    let first_fixed = header
+        .iter()
+        .position(|h| h == FIXED[0])
+        .ok_or_else(bad_header)?;
+    let n_axes = first_fixed.saturating_sub(1);
+    let tail: Vec<&str> = header[first_fixed..].iter().map(String::as_str).collect();
+    let silhouette = tail.len() == FIXED.len() + SILHOUETTE.len();
+    if header[0] != "index"
+        || n_axes == 0
+        || tail[..FIXED.len().min(tail.len())] != FIXED[..]
+        || !(tail.len() == FIXED.len() || (silhouette && tail[FIXED.len()..] == SILHOUETTE[..]))
+    {
+        return Err(bad_header());
+    }
+    let labels = header[1..first_fixed].to_vec();
     let mut rows = Vec::new();
-    for (k, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let lno = k + 2;
-        if f.len() != header.len() {
-            return Err(format!(
-                "line {lno}: {} fields, expected {}",
-                f.len(),
-                header.len()
-            ));
-        }
+    for rec in r.records() {
+        let rec = rec.map_err(|e| {
+            let line = e.position().map_or(0, |p| p.line());
+            match e.kind() {
+                csv::ErrorKind::UnequalLengths {
+                    expected_len, len, ..
+                } => format!("line {line}: {len} fields, expected {expected_len}"),
+                _ => format!("line {line}: {e}"),
+            }
+        })?;
+        let lno = rec.position().map_or(0, |p| p.line());
         let num = |i: usize| -> Result<f64, String> {
-            match f[i].parse::<f64>() {
+            match rec[i].parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(v),
                 _ => Err(format!(
                     "line {lno}: `{}` (column {}) is not a finite number",
-                    f[i], header[i]
+                    &rec[i], header[i]
                 )),
             }
         };
         let values = (1..=n_axes).map(num).collect::<Result<Vec<_>, _>>()?;
-        let b = 1 + n_axes;
-        let index: usize = f[0]
+        let b = first_fixed;
+        let index: usize = rec[0]
             .parse()
-            .map_err(|_| format!("line {lno}: bad index `{}`", f[0]))?;
+            .map_err(|_| format!("line {lno}: bad index `{}`", &rec[0]))?;
         if rows.iter().any(|r: &Row| r.index == index) {
             return Err(format!("line {lno}: grid point {index} appears twice"));
         }
+        let sil = b + FIXED.len();
+        let silhouette = if silhouette && !rec[sil].is_empty() {
+            Some((num(sil)?, num(sil + 1)?))
+        } else {
+            None
+        };
         rows.push(Row {
             index,
             values,
@@ -317,6 +356,7 @@ pub fn read_csv(text: &str) -> Result<(Vec<String>, Vec<Row>), String> {
             height_mm: num(b + 4)?,
             particles_on_plate: num(b + 5)? as u64,
             wall_s: num(b + 6)?,
+            silhouette,
         });
     }
     Ok((labels, rows))
@@ -393,6 +433,7 @@ mod tests {
                 height_mm: 40.0,
                 particles_on_plate: 9000,
                 wall_s: 12.0,
+                silhouette: Some((0.125, 0.75)),
             },
             Row {
                 index: 0,
@@ -402,6 +443,7 @@ mod tests {
                 height_mm: 30.0,
                 particles_on_plate: 8000,
                 wall_s: 11.0,
+                silhouette: None,
             },
         ];
         let text = write_csv(&axes, &rows);
@@ -410,6 +452,29 @@ mod tests {
         assert_eq!(back.len(), 2);
         assert_eq!(back[0].index, 0);
         assert_eq!(back[1].regression, (35.5, 0.5));
+        assert_eq!(
+            (back[0].silhouette, back[1].silhouette),
+            (None, Some((0.125, 0.75)))
+        );
+        // without silhouettes the columns are left out
+        let plain: Vec<Row> = back
+            .iter()
+            .cloned()
+            .map(|r| Row {
+                silhouette: None,
+                ..r
+            })
+            .collect();
+        let text2 = write_csv(&axes, &plain);
+        assert!(
+            !text2.contains("silhouette")
+                && text
+                    .lines()
+                    .next()
+                    .unwrap()
+                    .ends_with(",silhouette_rmse,silhouette_iou")
+        );
+        assert_eq!(read_csv(&text2).unwrap().1, plain);
         assert!(read_csv("index,a\n").is_err());
         let nan = text.replace("35.5000", "NaN");
         assert!(read_csv(&nan)
