@@ -102,8 +102,45 @@ pub struct MethodResult {
     pub range_deg: (f64, f64),
     /// The answer.
     pub calibration: Calibration,
+    /// The quadratic response surface fitted to the table and its target iso-line with the 95 %
+    /// band (None when the sweep has too few points; `surface_note` says why).
+    pub surface: Option<SurfaceResult>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub surface_note: Option<String>,
     /// The picture written.
     pub picture: PathBuf,
+}
+
+/// The response surface of one method.
+#[derive(Serialize, Debug, Clone)]
+pub struct SurfaceResult {
+    #[serde(flatten)]
+    pub fit: crate::response_surface::Surface,
+    /// Per first-parameter value (2 axes; one entry with x null for 1 axis), the second
+    /// parameter's values on the target iso-line and the intervals of its 95 % band.
+    pub iso_line: Vec<crate::response_surface::IsoPoint>,
+}
+
+/// Fits the response surface of one method and its iso-line at `refine` steps per grid interval.
+fn surface_of(rows: &[Row], pick: Pick, labels: &[String], goal: Goal) -> Result<SurfaceResult> {
+    let points: Vec<Vec<f64>> = rows.iter().map(|r| r.values.clone()).collect();
+    let angles: Vec<f64> = rows.iter().map(|r| pick(r).0).collect();
+    let fit = crate::response_surface::fit(labels, &points, &angles)?;
+    let ranges: Vec<(f64, f64)> = (0..labels.len())
+        .map(|k| {
+            let v = points.iter().map(|p| p[k]);
+            (
+                v.clone().fold(f64::INFINITY, f64::min),
+                v.fold(f64::NEG_INFINITY, f64::max),
+            )
+        })
+        .collect();
+    let mut first: Vec<f64> = points.iter().map(|p| p[0]).collect();
+    first.sort_by(f64::total_cmp);
+    first.dedup();
+    let steps = (first.len().saturating_sub(1) * goal.refine).max(1);
+    let iso_line = crate::response_surface::iso_line(&fit, &ranges, goal.target, steps);
+    Ok(SurfaceResult { fit, iso_line })
 }
 
 /// Reads `DIR/sweep.csv`: axis labels and rows; errors name the file and the line.
@@ -144,6 +181,10 @@ pub fn calibrate_method(
     picture: &Path,
 ) -> Result<MethodResult> {
     let Goal { target, sd, refine } = goal;
+    let (surface, surface_note) = match surface_of(rows, pick, labels, goal) {
+        Ok(s) => (Some(s), None),
+        Err(e) => (None, Some(format!("{e:#}"))),
+    };
     let angles: Vec<f64> = rows.iter().map(|r| pick(r).0).collect();
     let range = (
         angles.iter().copied().fold(f64::INFINITY, f64::min),
@@ -177,11 +218,24 @@ pub fn calibrate_method(
             let lines =
                 calibrate_2d(&grid, target, sd, refine).map_err(|e| anyhow!("{method}: {e}"))?;
             let title = format!("{method}: target {target:.1} ± {sd:.1}°");
+            let surface_lines: Vec<CalibrationLine> = surface
+                .iter()
+                .flat_map(|s| &s.iso_line)
+                .map(|p| CalibrationLine {
+                    x: p.x,
+                    hits: p.hits.clone(),
+                    consistent: p.band.clone(),
+                })
+                .collect();
             crate::heatmap::heat_map(
                 &grid,
                 (&labels[0], &labels[1]),
                 &title,
-                Some((&lines, target)),
+                Some(crate::heatmap::Contours {
+                    interpolated: &lines,
+                    surface: &surface_lines,
+                    target,
+                }),
                 picture,
             )?;
             Calibration::Grid {
@@ -194,6 +248,8 @@ pub fn calibrate_method(
         method: method.into(),
         range_deg: range,
         calibration,
+        surface,
+        surface_note,
         picture: picture.to_path_buf(),
     })
 }
@@ -261,7 +317,57 @@ pub fn format_result(labels: &[String], r: &MethodResult, target: f64, sd: f64) 
             }
         }
     }
+    match (&r.surface, &r.surface_note) {
+        (Some(sf), _) => s += &format_surface(labels, sf),
+        (None, Some(note)) => s += &format!("  response surface: not fitted: {note}\n"),
+        (None, None) => {}
+    }
     s += &format!("  picture: {}\n", r.picture.display());
+    s
+}
+
+/// The response surface's lines of the table.
+fn format_surface(labels: &[String], sf: &SurfaceResult) -> String {
+    let f = &sf.fit;
+    let terms: Vec<String> = f
+        .terms
+        .iter()
+        .zip(&f.coefficients)
+        .zip(&f.std_errors)
+        .map(|((t, c), e)| format!("{c:+.3} ({e:.3}) {t}"))
+        .collect();
+    let mut s = format!(
+        "  response surface (least squares, standard errors in brackets): angle = {}\n  R² {:.4}, residual sd {:.2}°, {} dof\n",
+        terms.join(" "),
+        f.r_squared,
+        f.residual_sd_deg,
+        f.dof
+    );
+    match labels {
+        [a] => {
+            let p = &sf.iso_line[0];
+            s += &format!(
+                "  {a} at target (surface): {}; 95 % band: {}\n",
+                list(&p.hits),
+                intervals(&p.band)
+            );
+        }
+        [a, b] => {
+            s += &format!(
+                "  {a:>8}  {:<24}  {b} in the 95 % band (surface)\n",
+                format!("{b} at target (surface)")
+            );
+            for p in &sf.iso_line {
+                s += &format!(
+                    "  {:>8.4}  {:<24}  {}\n",
+                    p.x,
+                    list(&p.hits),
+                    intervals(&p.band)
+                );
+            }
+        }
+        _ => {}
+    }
     s
 }
 
@@ -295,16 +401,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if results.is_empty() {
         bail!("{}", errors.join("\n"));
     }
+    let j = serde_json::json!({
+        "sweep": args.sweep.join("sweep.csv"),
+        "target_deg": args.target,
+        "sd_deg": args.sd,
+        "axes": labels,
+        "points": rows.len(),
+        "methods": results,
+        "errors": errors,
+    });
+    let json_path = args.sweep.join("calibration.json");
+    crate::sweep::write_atomic(&json_path, serde_json::to_string_pretty(&j)?.as_bytes())?;
     if args.json {
-        let j = serde_json::json!({
-            "sweep": args.sweep.join("sweep.csv"),
-            "target_deg": args.target,
-            "sd_deg": args.sd,
-            "axes": labels,
-            "points": rows.len(),
-            "methods": results,
-            "errors": errors,
-        });
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         println!(

@@ -12,6 +12,16 @@ fn colour(t: f64) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
 
+/// The calibration drawn on a heat map: the lines of the interpolated grid (hits and the
+/// intervals within target ± sd) and, optionally, those of the fitted response surface (its
+/// target iso-line and 95 % band).
+#[derive(Clone, Copy, Debug)]
+pub struct Contours<'a> {
+    pub interpolated: &'a [CalibrationLine],
+    pub surface: &'a [CalibrationLine],
+    pub target: f64,
+}
+
 /// What a heat map shows: the colour bar's label and the decimals written in the cells.
 #[derive(Clone, Copy, Debug)]
 pub struct Quantity<'a> {
@@ -31,7 +41,7 @@ pub fn heat_map(
     grid: &Grid2,
     labels: (&str, &str),
     title: &str,
-    calib: Option<(&[CalibrationLine], f64)>,
+    calib: Option<Contours>,
     path: &Path,
 ) -> Result<()> {
     heat_map_of(grid, labels, title, calib, ANGLE, path)
@@ -42,7 +52,7 @@ pub fn heat_map_of(
     grid: &Grid2,
     labels: (&str, &str),
     title: &str,
-    calib: Option<(&[CalibrationLine], f64)>,
+    calib: Option<Contours>,
     quantity: Quantity,
     path: &Path,
 ) -> Result<()> {
@@ -58,7 +68,7 @@ fn draw_heat_map(
     grid: &Grid2,
     labels: (&str, &str),
     title: &str,
-    calib: Option<(&[CalibrationLine], f64)>,
+    calib: Option<Contours>,
     quantity: Quantity,
     buf: &mut [u8],
     size: (u32, u32),
@@ -66,7 +76,7 @@ fn draw_heat_map(
     let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     // The legend goes into a strip below the chart, where it hides no cell.
-    let (main, foot) = root.split_vertically(700);
+    let (main, foot) = root.split_vertically(690);
     let (zmin, zmax) = grid.range();
     let span = (zmax - zmin).max(1e-9);
     let half = |axis: &[f64], k: usize| -> (f64, f64) {
@@ -132,7 +142,38 @@ fn draw_heat_map(
                 .map_err(|e| anyhow!("{e}"))?;
         }
     }
-    if let Some((lines, target)) = calib {
+    if let Some(Contours {
+        interpolated: lines,
+        surface,
+        target,
+    }) = calib
+    {
+        // The response surface: its 95 % band as thin dark bars, its iso-line as a black line.
+        chart
+            .draw_series(surface.iter().flat_map(|l| {
+                l.consistent.iter().map(move |&(a, b)| {
+                    PathElement::new([(l.x, a), (l.x, b)], RGBColor(40, 40, 40).stroke_width(1))
+                })
+            }))
+            .map_err(|e| anyhow!("{e}"))?;
+        let iso: Vec<(f64, f64)> = surface
+            .iter()
+            .filter_map(|l| l.hits.first().map(|&y| (l.x, y)))
+            .collect();
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                iso,
+                BLACK.stroke_width(2),
+            )))
+            .map_err(|e| anyhow!("{e}"))?;
+        if !surface.is_empty() {
+            foot.draw(&Text::new(
+                "black: quadratic response surface at the target, thin bars its 95 % band",
+                (80, 24),
+                (FONT_FAMILY, 14),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+        }
         // The band consistent with target ± sd: a white bar along each calibration line.
         let band: Vec<(f64, f64, f64)> = lines
             .iter()

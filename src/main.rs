@@ -13,6 +13,7 @@ mod npy;
 mod reference;
 mod render;
 mod report;
+mod response_surface;
 mod run_summary;
 mod schema;
 mod sim_measure;

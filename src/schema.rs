@@ -23,7 +23,6 @@ pub struct Args {
 /// (named by the axis label, e.g. `mu_s`), both angles with their standard deviation over the
 /// views, the heap, and, with `--reference`, the silhouette comparison with the reference photos.
 #[derive(Serialize, JsonSchema)]
-#[schemars(deny_unknown_fields)]
 pub struct SweepRecord {
     /// Position of the point in the full grid (last axis fastest).
     pub index: u64,

@@ -185,7 +185,11 @@ pub fn pictures(
                 &g2,
                 (&labels.0, &labels.1),
                 &title,
-                calib.as_ref().map(|(l, t)| (l.as_slice(), *t)),
+                calib.as_ref().map(|(l, t)| crate::heatmap::Contours {
+                    interpolated: l,
+                    surface: &[],
+                    target: *t,
+                }),
                 quantity,
                 &path,
             )?;
@@ -226,14 +230,14 @@ mod tests {
         let mut all = rows(&axes, f);
         let g = grid(&axes, &all, |r| Some(r.regression.0));
         assert_eq!(g.shape(), [2, 3, 2]);
-        for ((i, j, k), &axv) in [((1, 2, 0), 0.5), ((0, 1, 1), 0.9)] {
+        for ((i, j, k), axv) in [((1, 2, 0), 0.5), ((0, 1, 1), 0.9)] {
             let want = f(&[axes[0].values[i], axes[1].values[j], axv]);
             assert_eq!(g[[i, j, k]], want);
         }
         // one slice per value of the third axis, each the 2-D grid at that value
         let s = slices(&axes, &g);
         assert_eq!(s.len(), 2);
-        assert_eq!(s[1].0, "_e=0.9");
+        assert_eq!(s[1].0, "_restitution=0.9");
         assert_eq!(s[1].2[[1, 0]], f(&[0.5, 0.1, 0.9]));
         // a missing point is NaN and its slice is not a complete grid
         all.retain(|r| r.index != 3);

@@ -580,7 +580,11 @@ fn fake_point(dir: &Path, regression: f64, triangle: f64, on_plate: u64) {
         }
     });
     std::fs::write(dir.join("measurement.json"), m.to_string()).unwrap();
-    let r = serde_json::json!({"particles_on_plate": on_plate, "wall_s": 12.5});
+    // a complete run.json (the committed one of the full case), with this point's numbers
+    let mut r: serde_json::Value =
+        serde_json::from_str(include_str!("../benches/results/coke-psd-full/run.json")).unwrap();
+    r["particles_on_plate"] = on_plate.into();
+    r["wall_s"] = 12.5.into();
     std::fs::write(dir.join("run.json"), r.to_string()).unwrap();
 }
 

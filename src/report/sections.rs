@@ -539,7 +539,9 @@ pub fn sweep(dir: &Path) -> Result<Vec<Section>> {
     if json.is_file() {
         let text = std::fs::read_to_string(&json)
             .with_context(|| format!("{}: cannot read", json.display()))?;
-        calib.push(Block::Code(text));
+        let j: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{}: not JSON", json.display()))?;
+        calib.extend(calibration_blocks(&j));
     }
     for p in pictures(dir, &["calibration_"]) {
         let name = p.file_name().unwrap_or_default().to_string_lossy();
@@ -612,4 +614,99 @@ pub fn batch_table(heaps: &[HeapResult]) -> Section {
             rows,
         }],
     )
+}
+
+/// The calibration.json of `repose calibrate`: per method, the target, the response surface's
+/// coefficients and its iso-line with the 95 % band.
+fn calibration_blocks(j: &serde_json::Value) -> Vec<Block> {
+    let num = |v: &serde_json::Value| v.as_f64().map_or("–".into(), |x| format!("{x:.4}"));
+    let list = |v: &serde_json::Value| {
+        let items: Vec<String> = v.as_array().into_iter().flatten().map(num).collect();
+        if items.is_empty() {
+            "–".into()
+        } else {
+            items.join(", ")
+        }
+    };
+    let intervals = |v: &serde_json::Value| {
+        let items: Vec<String> = v
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|p| format!("{} – {}", num(&p[0]), num(&p[1])))
+            .collect();
+        if items.is_empty() {
+            "–".into()
+        } else {
+            items.join(", ")
+        }
+    };
+    let axes: Vec<String> = j["axes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|a| a.as_str().map(String::from))
+        .collect();
+    let mut out = vec![Block::Text(format!(
+        "target {}° ± {}° over {} points",
+        num(&j["target_deg"]),
+        num(&j["sd_deg"]),
+        j["points"]
+    ))];
+    for m in j["methods"].as_array().into_iter().flatten() {
+        let name = m["method"].as_str().unwrap_or("?");
+        let sf = &m["surface"];
+        if sf.is_null() {
+            out.push(Block::Note(format!(
+                "{name}: response surface not fitted: {}",
+                m["surface_note"].as_str().unwrap_or("")
+            )));
+            continue;
+        }
+        out.push(Block::Facts(vec![
+            ("method".into(), name.into()),
+            ("R²".into(), num(&sf["r_squared"])),
+            (
+                "residual sd".into(),
+                format!("{}°", num(&sf["residual_sd_deg"])),
+            ),
+            ("degrees of freedom".into(), sf["dof"].to_string()),
+        ]));
+        let rows = sf["terms"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .zip(sf["coefficients"].as_array().into_iter().flatten())
+            .zip(sf["std_errors"].as_array().into_iter().flatten())
+            .map(|((t, c), e)| Row {
+                cells: vec![t.as_str().unwrap_or("").into(), num(c), num(e)],
+                warn: false,
+            })
+            .collect();
+        out.push(Block::Table {
+            head: ["term", "coefficient", "standard error"]
+                .map(String::from)
+                .to_vec(),
+            rows,
+        });
+        let second = axes.last().cloned().unwrap_or_default();
+        let rows = sf["iso_line"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|p| Row {
+                cells: vec![num(&p["x"]), list(&p["hits"]), intervals(&p["band"])],
+                warn: p["hits"].as_array().is_none_or(|h| h.is_empty()),
+            })
+            .collect();
+        out.push(Block::Table {
+            head: vec![
+                axes.first().cloned().unwrap_or_default(),
+                format!("{second} at the target (surface)"),
+                format!("{second} in the 95 % band"),
+            ],
+            rows,
+        });
+    }
+    out
 }
