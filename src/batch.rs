@@ -6,6 +6,7 @@
 use crate::measure::{collect_inputs, measure_all, Args, Report};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use repose_vision::flank_uncertainty::HeapIntervals;
 use repose_vision::result::HeapMeasurement;
 use schemars::JsonSchema;
 use serde::Serialize;
@@ -36,6 +37,11 @@ pub struct HeapRow {
     /// Heap height: mean and sample standard deviation over the views, mm.
     pub height_mm_mean: Option<f64>,
     pub height_mm_std: Option<f64>,
+    /// 95 % intervals of the mean angles over the views (`summary.intervals`), °.
+    pub regression_ci95_deg_low: Option<f64>,
+    pub regression_ci95_deg_high: Option<f64>,
+    pub triangle_ci95_deg_low: Option<f64>,
+    pub triangle_ci95_deg_high: Option<f64>,
     /// Why the heap could not be measured at all (empty otherwise).
     pub error: Option<String>,
 }
@@ -61,6 +67,15 @@ pub struct ViewRow {
     pub plate_left: Option<f64>,
     pub plate_right: Option<f64>,
     pub area_mm2: Option<f64>,
+    /// 95 % interval of the view's regression angle (`uncertainty.regression_ci95_deg`), °.
+    pub regression_ci95_deg_low: Option<f64>,
+    pub regression_ci95_deg_high: Option<f64>,
+    /// Standard errors of the flank angles (`uncertainty.left.angle_se_deg`, ...), °.
+    pub left_angle_se_deg: Option<f64>,
+    pub right_angle_se_deg: Option<f64>,
+    /// R² of the flank fits.
+    pub left_r_squared: Option<f64>,
+    pub right_r_squared: Option<f64>,
     /// The view's warnings, joined by "; ".
     pub warnings: Option<String>,
     /// Why the view could not be measured.
@@ -70,6 +85,11 @@ pub struct ViewRow {
 /// The heap row of a measurement (or of a heap that could not be measured: `error`).
 pub fn heap_row(heap: &str, m: Option<&HeapMeasurement>, error: Option<String>) -> HeapRow {
     let s = m.and_then(|m| m.summary.as_ref());
+    let ci = |f: fn(&HeapIntervals) -> Option<[f64; 2]>, k: usize| {
+        s.and_then(|s| s.intervals.as_ref())
+            .and_then(f)
+            .map(|c| c[k])
+    };
     HeapRow {
         heap: heap.into(),
         views: m.map_or(0, |m| m.views.len()),
@@ -80,6 +100,10 @@ pub fn heap_row(heap: &str, m: Option<&HeapMeasurement>, error: Option<String>) 
         triangle_deg_std: s.map(|s| s.triangle_deg.std),
         height_mm_mean: s.map(|s| s.height_mm.mean),
         height_mm_std: s.map(|s| s.height_mm.std),
+        regression_ci95_deg_low: ci(|i| i.regression_ci95_deg, 0),
+        regression_ci95_deg_high: ci(|i| i.regression_ci95_deg, 1),
+        triangle_ci95_deg_low: ci(|i| i.triangle_ci95_deg, 0),
+        triangle_ci95_deg_high: ci(|i| i.triangle_ci95_deg, 1),
         error,
     }
 }
@@ -109,6 +133,12 @@ pub fn view_rows(heap: &str, m: &HeapMeasurement, names: &[String]) -> Vec<ViewR
                 plate_left: None,
                 plate_right: None,
                 area_mm2: None,
+                regression_ci95_deg_low: None,
+                regression_ci95_deg_high: None,
+                left_angle_se_deg: None,
+                right_angle_se_deg: None,
+                left_r_squared: None,
+                right_r_squared: None,
                 warnings: None,
                 error: None,
             };
@@ -125,6 +155,14 @@ pub fn view_rows(heap: &str, m: &HeapMeasurement, names: &[String]) -> Vec<ViewR
                 row.plate_left = Some(v.plate_left);
                 row.plate_right = Some(v.plate_right);
                 row.area_mm2 = Some(v.area_mm2);
+                if let Some(u) = &v.uncertainty {
+                    row.regression_ci95_deg_low = u.regression_ci95_deg.map(|c| c[0]);
+                    row.regression_ci95_deg_high = u.regression_ci95_deg.map(|c| c[1]);
+                    row.left_angle_se_deg = u.left.angle_se_deg;
+                    row.right_angle_se_deg = u.right.angle_se_deg;
+                    row.left_r_squared = Some(u.left.r_squared);
+                    row.right_r_squared = Some(u.right.r_squared);
+                }
                 row.warnings = (!v.warnings.is_empty()).then(|| v.warnings.join("; "));
             } else if let Some(f) = m.failures.iter().find(|f| &f.image == name) {
                 row.error = Some(f.error.clone());

@@ -908,6 +908,7 @@ mod tests {
             right_fit: line,
             boundary: vec![],
             warnings: vec![],
+            uncertainty: None,
         }
     }
 
@@ -925,6 +926,7 @@ mod tests {
                 regression_deg: ms(35.0615),
                 triangle_deg: ms(33.5),
                 height_mm: ms(40.25),
+                intervals: None,
             }),
         };
         let names: Vec<String> = ["d/a.png", "d/b.png", "d/c.png"].map(String::from).to_vec();

@@ -70,6 +70,31 @@ fn a_batch_gives_one_row_per_heap_and_per_view_with_the_json_numbers() {
         v3["regression_deg_left"].as_f64(),
         jv["regression_deg"]["left"].as_f64()
     );
+    // honest 95 % intervals: the heap's over its views, each view's from its flank fits
+    let f = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap();
+    assert_eq!(
+        [
+            f(h, "regression_ci95_deg_low"),
+            f(h, "regression_ci95_deg_high")
+        ],
+        [
+            sm["intervals"]["regression_ci95_deg"][0].as_f64().unwrap(),
+            sm["intervals"]["regression_ci95_deg"][1].as_f64().unwrap()
+        ]
+    );
+    assert!(f(h, "regression_ci95_deg_low") < f(h, "regression_deg_mean"));
+    assert!(f(h, "triangle_ci95_deg_high") > f(h, "triangle_deg_mean"));
+    for v in &views[..16] {
+        let m = f(v, "regression_deg_mean");
+        assert!(
+            f(v, "regression_ci95_deg_low") < m && m < f(v, "regression_ci95_deg_high"),
+            "{v}"
+        );
+        assert!(
+            f(v, "left_angle_se_deg") > 0.0 && f(v, "right_r_squared") > 0.9,
+            "{v}"
+        );
+    }
     // the steeper heap measures steeper
     assert!(heaps[1]["regression_deg_mean"].as_f64() > heaps[0]["regression_deg_mean"].as_f64());
     // the broken view and the empty folder are rows that say why

@@ -27,8 +27,12 @@ fn short(name: &str) -> String {
         .map_or(name.to_string(), |s| s.to_string_lossy().into_owned())
 }
 
-/// "lo – hi" of the 95 % confidence interval of the mean of `s` (Student t over the views).
-fn mean_ci(s: &Sample, unit: &str) -> String {
+/// "lo – hi" of the 95 % interval of the mean: `given` (the measurement's own) or the Student t
+/// interval over the views.
+fn mean_ci(s: &Sample, unit: &str, given: Option<[f64; 2]>) -> String {
+    if let Some([lo, hi]) = given {
+        return format!("{lo:.2}{unit} – {hi:.2}{unit}");
+    }
     if s.n < 2 {
         return "one view: no interval".into();
     }
@@ -41,13 +45,24 @@ fn summary_table(m: &HeapMeasurement) -> Block {
     let per = |f: fn(&repose_vision::result::ViewMeasurement) -> f64| {
         Sample::of(&m.views.iter().map(f).collect::<Vec<_>>())
     };
+    let iv = m.summary.as_ref().and_then(|s| s.intervals.as_ref());
     let rows = [
-        ("regression angle", per(|v| v.regression_deg.mean), "°"),
-        ("triangle angle", per(|v| v.triangle_deg), "°"),
-        ("heap height", per(|v| v.height_mm), " mm"),
+        (
+            "regression angle",
+            per(|v| v.regression_deg.mean),
+            "°",
+            iv.and_then(|i| i.regression_ci95_deg),
+        ),
+        (
+            "triangle angle",
+            per(|v| v.triangle_deg),
+            "°",
+            iv.and_then(|i| i.triangle_ci95_deg),
+        ),
+        ("heap height", per(|v| v.height_mm), " mm", None),
     ]
     .into_iter()
-    .filter_map(|(what, s, unit)| {
+    .filter_map(|(what, s, unit, given)| {
         let s = s?;
         Some(Row {
             cells: vec![
@@ -55,7 +70,7 @@ fn summary_table(m: &HeapMeasurement) -> Block {
                 format!("{:.2}{unit}", s.mean),
                 format!("{:.2}{unit}", s.std),
                 s.n.to_string(),
-                mean_ci(&s, unit),
+                mean_ci(&s, unit, given),
             ],
             warn: false,
         })
@@ -75,6 +90,20 @@ fn summary_table(m: &HeapMeasurement) -> Block {
     }
 }
 
+/// A view's 95 % interval of the regression angle, with the flanks' R².
+fn view_interval(v: &repose_vision::result::ViewMeasurement) -> String {
+    match &v.uncertainty {
+        Some(u) => match u.regression_ci95_deg {
+            Some([lo, hi]) => format!(
+                "{lo:.2}° – {hi:.2}° (R² {:.3}, {:.3})",
+                u.left.r_squared, u.right.r_squared
+            ),
+            None => "too few independent boundary points".into(),
+        },
+        None => "–".into(),
+    }
+}
+
 /// The per-view table: every view in order, measured or not, with its warnings.
 fn views_table(m: &HeapMeasurement, names: &[String]) -> Block {
     let mut rows = Vec::new();
@@ -88,6 +117,7 @@ fn views_table(m: &HeapMeasurement, names: &[String]) -> Block {
                     deg(v.regression_deg.left),
                     deg(v.regression_deg.right),
                     deg(v.regression_deg.mean),
+                    view_interval(v),
                     deg(v.triangle_deg),
                     format!("{:.2}", v.height_mm),
                     v.warnings.join("; "),
@@ -103,7 +133,7 @@ fn views_table(m: &HeapMeasurement, names: &[String]) -> Block {
                     format!("not measured: {}", f.error)
                 });
             let mut cells = vec![(k + 1).to_string(), short(name)];
-            cells.extend(std::iter::repeat_n("–".to_string(), 6));
+            cells.extend(std::iter::repeat_n("–".to_string(), 7));
             cells.push(why);
             rows.push(Row { cells, warn: true });
         }
@@ -116,6 +146,7 @@ fn views_table(m: &HeapMeasurement, names: &[String]) -> Block {
             "left flank",
             "right flank",
             "regression",
+            "95 % interval (flank fits)",
             "triangle",
             "height mm",
             "warnings",

@@ -7,6 +7,7 @@ pub mod boundary;
 pub mod compare;
 pub mod error;
 pub mod fit;
+pub mod flank_uncertainty;
 pub mod image_io;
 pub mod overlay;
 pub mod pipeline;

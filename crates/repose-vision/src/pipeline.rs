@@ -157,6 +157,7 @@ pub fn measure_view(
         )));
     }
     let (lf, rf) = flank_fits(&b, opts.band, height_px, apex_i)?;
+    let uncertainty = crate::flank_uncertainty::view_uncertainty(&b, apex_i, &lf, &rf);
     let plate_px = plate.right - plate.left;
     let mm_per_px = opts.mm_per_px.unwrap_or(opts.plate_diameter_mm / plate_px);
     let mut warnings = Vec::new();
@@ -214,6 +215,7 @@ pub fn measure_view(
         right_fit: rf,
         boundary,
         warnings,
+        uncertainty: Some(uncertainty),
     };
     let nums = [
         m.regression_deg.mean,
@@ -296,5 +298,6 @@ pub fn summarize(views: &[ViewMeasurement]) -> Option<Summary> {
         regression_deg: mean_std(&reg),
         triangle_deg: mean_std(&tri),
         height_mm: mean_std(&hgt),
+        intervals: Some(crate::flank_uncertainty::heap_intervals(views)),
     })
 }

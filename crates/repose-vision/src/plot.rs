@@ -266,6 +266,7 @@ mod tests {
             right_fit: line(),
             boundary: vec![],
             warnings: vec![],
+            uncertainty: None,
         }
     }
 
@@ -289,6 +290,7 @@ mod tests {
                 mean: 40.0,
                 std: 0.0,
             },
+            intervals: None,
         };
         HeapMeasurement {
             views,

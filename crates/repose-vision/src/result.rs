@@ -50,6 +50,9 @@ pub struct ViewMeasurement {
     /// anything the user should know (e.g. "plate edge found on one side only")
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// standard errors and R² of the flank fits, 95 % interval of the regression angle
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<crate::flank_uncertainty::ViewUncertainty>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
@@ -65,6 +68,9 @@ pub struct Summary {
     pub regression_deg: MeanStd,
     pub triangle_deg: MeanStd,
     pub height_mm: MeanStd,
+    /// 95 % intervals of the mean angles over the views
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intervals: Option<crate::flank_uncertainty::HeapIntervals>,
 }
 
 /// A view that could not be measured.
