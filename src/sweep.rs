@@ -247,7 +247,11 @@ impl Sweep {
     pub fn row(&self, dir: &Path, p: &Point) -> Result<Row> {
         let mut row = read_row(dir, p)?;
         if let Some(r) = &self.reference {
-            row.silhouette = Some(r.score(dir)?);
+            // A heap that cannot be mapped keeps its angles; its silhouette cells stay empty.
+            match r.score(dir) {
+                Ok(score) => row.silhouette = Some(score),
+                Err(e) => eprintln!("warning: no silhouette score: {e:#}"),
+            }
         }
         Ok(row)
     }

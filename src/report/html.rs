@@ -202,6 +202,17 @@ const BODY_SCRIPT: &str = r#"
 })();
 "#;
 
+/// One `<figure>` (the picture opens full size on click; its caption is also its alt text).
+fn figure_html(out: &mut String, f: &Figure, class: &str) {
+    let _ = writeln!(
+        out,
+        "<figure{class}><img class=\"pic\" src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
+        f.uri,
+        esc(&f.caption),
+        esc(&f.caption)
+    );
+}
+
 fn block_html(out: &mut String, b: &Block) {
     match b {
         Block::Text(t) => {
@@ -247,25 +258,11 @@ fn block_html(out: &mut String, b: &Block) {
         Block::Gallery(figs) => {
             out.push_str("<div class=\"gallery\">\n");
             for f in figs {
-                let _ = writeln!(
-                    out,
-                    "<figure><img class=\"pic\" src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
-                    f.uri,
-                    esc(&f.caption),
-                    esc(&f.caption)
-                );
+                figure_html(out, f, "");
             }
             out.push_str("</div>\n");
         }
-        Block::Figure(f) => {
-            let _ = writeln!(
-                out,
-                "<figure class=\"large\"><img class=\"pic\" src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
-                f.uri,
-                esc(&f.caption),
-                esc(&f.caption)
-            );
-        }
+        Block::Figure(f) => figure_html(out, f, " class=\"large\""),
         Block::Code(t) => {
             let _ = writeln!(out, "<pre>{}</pre>", esc(t));
         }
