@@ -200,7 +200,7 @@ fn killed_after_checkpoint_resumes_bit_for_bit(
     // The ParaView series continues seamlessly too.
     let pvd = |d: &Path| std::fs::read_to_string(d.join("vtk/heap.pvd")).unwrap();
     assert_eq!(pvd(&a), pvd(&b));
-    let n = pvd(&a).matches("<DataSet").count();
+    let n = pvd(&a).matches("part=\"0\"").count(); // part 0: the grains, part 1: the walls
     let last = format!("vtk/heap_{:06}.vtu", n - 1);
     assert!(std::fs::read(a.join(&last)).unwrap() == std::fs::read(b.join(&last)).unwrap());
     let o = simulate(&["--resume", s(&b)]);
