@@ -67,7 +67,13 @@ fn a_three_axis_sweep_against_reference_photos() {
         .iter()
         .zip(&rows)
     {
-        assert_eq!(g[&idx[..]], rmse(r));
+        // sweep.csv rounds to 5 decimals, the .npy keeps every digit
+        assert!(
+            (g[&idx[..]] - rmse(r)).abs() <= 5e-6,
+            "{} vs {}",
+            g[&idx[..]],
+            rmse(r)
+        );
         let t = r["triangle_deg"].as_f64().unwrap();
         assert!((tri[&idx[..]] - t).abs() < 1e-4, "{} vs {t}", tri[&idx[..]]);
     }
