@@ -28,8 +28,11 @@ fn walls(z_min: f64) -> Vec<Wall> {
     ]
 }
 
+/// Centres, velocities, angular velocities, radii and ids of some grains.
+type Grains = (Vec<DVec3>, Vec<DVec3>, Vec<DVec3>, Vec<f64>, Vec<u64>);
+
 /// Awkward values: tiny, negative, many digits.
-fn grains(n: usize) -> (Vec<DVec3>, Vec<DVec3>, Vec<DVec3>, Vec<f64>, Vec<u64>) {
+fn grains(n: usize) -> Grains {
     let f = |i: usize, k: f64| ((i as f64 + 1.0) * k).sin() * 0.0123456789012345;
     let x = (0..n)
         .map(|i| DVec3::new(f(i, 1.1), f(i, 2.3), f(i, 3.7).abs()))

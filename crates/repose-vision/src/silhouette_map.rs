@@ -204,12 +204,12 @@ impl SilhouetteMap {
     }
 }
 
+/// Maps A and B on one grid, and B − A.
+pub type CommonGrid = (Array2<f32>, Array2<f32>, Array2<f32>);
+
 /// Maps A and B on their common grid (the taller one's rows, aligned at the plate top) and
 /// their difference B − A, rows × columns with row 0 at the top.
-pub fn common_grid(
-    a: &SilhouetteMap,
-    b: &SilhouetteMap,
-) -> Result<(Array2<f32>, Array2<f32>, Array2<f32>), MapError> {
+pub fn common_grid(a: &SilhouetteMap, b: &SilhouetteMap) -> Result<CommonGrid, MapError> {
     if a.cell_mm != b.cell_mm {
         return Err(MapError::Mismatch("cell size"));
     }
