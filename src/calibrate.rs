@@ -305,16 +305,16 @@ pub fn run(args: Args) -> Result<ExitCode> {
             "methods": results,
             "errors": errors,
         });
-        println!("{}", serde_json::to_string_pretty(&j)?);
+        crate::stdout::line(serde_json::to_string_pretty(&j)?)?;
     } else {
-        println!(
+        crate::stdout::line(format_args!(
             "calibration from {} ({} points over {})",
             args.sweep.join("sweep.csv").display(),
             rows.len(),
             labels.join(" × ")
-        );
+        ))?;
         for r in &results {
-            print!("{}", format_result(&labels, r, args.target, args.sd));
+            crate::stdout::print(&format_result(&labels, r, args.target, args.sd))?;
         }
     }
     for e in &errors {

@@ -54,9 +54,17 @@ pub struct Side {
     pub note: Option<String>,
 }
 
-/// Images of a folder, in name order (overlays and summary plots skipped).
+/// Images of a folder, in name order (overlays and summary plots skipped); a folder without
+/// any is an error that says what was looked for.
 fn folder_images(dir: &Path) -> Result<Vec<PathBuf>> {
     let (images, _skipped) = crate::measure::list_images(dir)?;
+    if images.is_empty() {
+        bail!(
+            "{}: no images in this folder (looked for {}), and it is not a run folder (no views/, heap.dump or measurement.json)",
+            dir.display(),
+            crate::measure::IMAGE_EXTENSIONS.join(", ")
+        );
+    }
     Ok(images)
 }
 
@@ -151,10 +159,13 @@ pub fn load_side(path: &Path, args: &Args, mopts: &MeasureOptions) -> Result<Sid
         let imgs = folder_images(path)?;
         return measured(load_all(&imgs)?, None);
     }
-    if !path.is_file() {
+    if !path.exists() {
         bail!("{label}: no such file or folder");
     }
-    if crate::measure::looks_like_dump(path) {
+    if matches!(
+        crate::measure::classify_file(path),
+        crate::measure::Input::Dump(_)
+    ) {
         return measured(render(path)?, Some(format!("{label}: rendered the dump")));
     }
     if starts_with_brace(path) {
@@ -249,9 +260,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         std::fs::write(&path, &json).with_context(|| format!("cannot write {}", path.display()))?;
     }
     if args.json {
-        println!("{json}");
+        crate::stdout::line(&json)?;
     } else {
-        print!("{}", format_table(&c));
+        crate::stdout::print(&format_table(&c))?;
     }
     Ok(ExitCode::SUCCESS)
 }

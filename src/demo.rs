@@ -5,6 +5,7 @@
 //! one is found, and prints a short report with the paths of the pictures. Earlier results are
 //! never touched: without --out each demo goes into the next free ./repose-demo/run-NNN.
 use crate::compare;
+use crate::run_dir::{self, RunDir, RunState};
 use crate::simulate;
 use anyhow::{bail, Context, Result};
 use repose_vision::result::HeapMeasurement;
@@ -69,7 +70,10 @@ fn check_out(out: &Path) -> Result<()> {
         }
         let mut entries =
             std::fs::read_dir(out).with_context(|| format!("{}: cannot list", out.display()))?;
-        if out.join(".partial").is_dir() {
+        if matches!(
+            RunDir::new(out).state(),
+            RunState::Started | RunState::Interrupted
+        ) {
             bail!(
                 "{}: holds an interrupted run; continue it with `repose simulate --resume {}`, or leave out --out to start a new demo",
                 out.display(),
@@ -160,7 +164,7 @@ fn compare_with_photos(run: &Path, photos: &Path) -> Result<String> {
     let b = compare::load_side(&args.b, &args, &mopts)?;
     let c = compare::compare_sides(&a, &b, &mopts, args.cell_mm, args.out.as_deref())?;
     let path = run.join("compare").join("compare.json");
-    simulate::write_atomic(&path, serde_json::to_string_pretty(&c)?.as_bytes())?;
+    run_dir::write_atomic(&path, serde_json::to_string_pretty(&c)?.as_bytes())?;
     Ok(repose_vision::compare::format_table(&c))
 }
 
@@ -220,21 +224,28 @@ fn report(
     }
     let _ = writeln!(r, "{comparison}");
     let _ = writeln!(r, "pictures and data:");
-    let p = |rel: &str| out.join(rel).display().to_string();
-    for (what, rel) in [
-        ("views", "views/"),
-        ("overlays", "overlays/summary.png"),
-        ("angle history", "angle_history.png"),
-        ("measurement", "measurement.json"),
-        ("run summary", "run.json"),
-        ("ParaView", "vtk/heap.pvd"),
+    let run = RunDir::new(out);
+    let views = format!("{}/", run.path(run_dir::VIEWS).display());
+    for (what, path) in [
+        ("views", run.path(run_dir::VIEWS)),
+        ("overlays", run.path(run_dir::OVERLAYS).join("summary.png")),
+        ("angle history", run.path(run_dir::ANGLE_HISTORY_PNG)),
+        ("measurement", run.path(run_dir::MEASUREMENT_JSON)),
+        ("run summary", run.path(run_dir::RUN_JSON)),
+        ("ParaView", run.path(run_dir::VTK).join("heap.pvd")),
     ] {
-        if out.join(rel).exists() {
-            let _ = writeln!(r, "  {what:<14}{}", p(rel));
+        if path.exists() {
+            let shown = if path.is_dir() {
+                views.clone()
+            } else {
+                path.display().to_string()
+            };
+            let _ = writeln!(r, "  {what:<14}{shown}");
         }
     }
-    if out.join("compare/compare_map.png").exists() {
-        let _ = writeln!(r, "  {:<14}{}", "comparison", p("compare/compare_map.png"));
+    let map = out.join("compare").join("compare_map.png");
+    if map.exists() {
+        let _ = writeln!(r, "  {:<14}{}", "comparison", map.display());
     }
     r
 }
@@ -268,8 +279,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if code != ExitCode::SUCCESS {
         return Ok(code);
     }
-    let run_json = read_json(&out.join("run.json"))?;
-    let m_path = out.join(crate::sim_measure::MEASUREMENT_JSON);
+    let run = RunDir::new(&out);
+    let run_json = read_json(&run.path(run_dir::RUN_JSON))?;
+    let m_path = run.path(run_dir::MEASUREMENT_JSON);
     let m: HeapMeasurement = serde_json::from_value(read_json(&m_path)?)
         .with_context(|| format!("{}: not a measurement", m_path.display()))?;
     let photos = args
@@ -283,16 +295,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
             Err(e) => format!("comparison with {}: not possible: {e:#}", dir.display()),
         },
     };
-    print!(
-        "{}",
-        report(
-            &out,
-            &run_json,
-            &m,
-            started.elapsed().as_secs_f64(),
-            &comparison
-        )
-    );
+    crate::stdout::print(&report(
+        &out,
+        &run_json,
+        &m,
+        started.elapsed().as_secs_f64(),
+        &comparison,
+    ))?;
     Ok(ExitCode::SUCCESS)
 }
 

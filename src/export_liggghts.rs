@@ -74,11 +74,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let deck = liggghts::export_deck(&case, &opts)?;
     liggghts::write_deck(&deck, &a.out, a.overwrite)?;
     for f in &deck.files {
-        println!("{}", a.out.join(&f.name).display());
+        crate::stdout::line(a.out.join(&f.name).display())?;
     }
     if let Some(np) = a.run {
         let log = liggghts::run_deck(&a.out, np)?;
-        print_run(&a.out, &log);
+        print_run(&a.out, &log)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -102,8 +102,8 @@ fn load_packing(path: &Path) -> anyhow::Result<Packing> {
     Ok(Packing { dump, source: file })
 }
 
-fn print_run(dir: &Path, log: &LogSummary) {
-    println!(
+fn print_run(dir: &Path, log: &LogSummary) -> anyhow::Result<()> {
+    crate::stdout::line(format_args!(
         "LIGGGHTS: {} grains on the plate ({}), {} steps, {:.1} s, {:.2} M particle-steps/s on {} rank(s)",
         log.get("final", "on_plate").unwrap_or("?"),
         dir.join("heap.dump").display(),
@@ -111,7 +111,7 @@ fn print_run(dir: &Path, log: &LogSummary) {
         log.loop_seconds,
         log.throughput() / 1e6,
         log.procs
-    );
+    ))
 }
 
 /// One heap as measured for the cross-check.
@@ -284,7 +284,7 @@ fn cross_check(
     let deck = liggghts::export_deck(case, &opts)?;
     liggghts::write_deck(&deck, &a.out, true)?;
     let log = liggghts::run_deck(&a.out, np)?;
-    print_run(&a.out, &log);
+    print_run(&a.out, &log)?;
     let lg_heap = read_dump(&a.out.join("heap.dump"))?;
     let lg_t: f64 = log
         .get("rest", "t")
@@ -338,7 +338,7 @@ fn cross_check(
     let json = a.out.join("crosscheck.json");
     std::fs::write(&json, serde_json::to_string_pretty(&cc)?)
         .with_context(|| format!("{}: cannot write", json.display()))?;
-    println!(
+    crate::stdout::line(format_args!(
         "cross-check ({} grains, rolling {}):\n  {:<9} {:>9} {:>14} {:>12} {:>10} {:>8} {:>14}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>8.3} {:>14.2}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>8.3} {:>14.2}\n  difference: regression {:+.2}°, triangle {:+.2}°, on plate {:+.2} %",
         cc.grains,
         cc.rolling,
@@ -366,7 +366,7 @@ fn cross_check(
         cc.diff_regression_deg,
         cc.diff_triangle_deg,
         100.0 * cc.diff_on_plate_rel
-    );
-    println!("{}", json.display());
+    ))?;
+    crate::stdout::line(json.display())?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,16 +1,19 @@
 //! `repose`: the command-line tool. One module per subcommand, thin glue over the crates.
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 mod angle_history;
 mod calibrate;
+mod children;
 mod compare;
 mod demo;
 mod export_liggghts;
 mod heatmap;
 mod measure;
 mod render;
+mod run_dir;
 mod sim_measure;
 mod simulate;
+mod stdout;
 mod sweep;
 
 #[derive(Parser)]
@@ -44,8 +47,39 @@ enum Command {
     Calibrate(calibrate::Args),
 }
 
+/// The command line, with negative numbers accepted as option values everywhere, so that
+/// `--plate-diameter-mm -5` reaches the option's own check ("not a number greater than 0")
+/// instead of clap's advice to write `-- -5`.
+fn command() -> clap::Command {
+    Cli::command().mut_subcommands(|sub| {
+        sub.mut_args(|a| {
+            if a.get_action().takes_values() && !a.is_positional() {
+                a.allow_negative_numbers(true)
+            } else {
+                a
+            }
+        })
+    })
+}
+
+/// The error and its causes, each cause only when it adds to what was said (a message that
+/// already quotes its cause is not followed by it again).
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&c);
+        }
+    }
+    text
+}
+
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
+    let cli = Cli::from_arg_matches(&command().get_matches()).unwrap_or_else(|e| e.exit());
     let result = match cli.command {
         Command::Measure(a) => measure::run(a),
         Command::Simulate(a) => simulate::run(a),
@@ -59,8 +93,27 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             std::process::ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn causes_already_quoted_are_not_repeated() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "gone (os error 2)");
+        let e = anyhow::Error::new(io).context("a.toml: cannot read: gone (os error 2)");
+        assert_eq!(error_text(&e), "a.toml: cannot read: gone (os error 2)");
+        let e = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(error_text(&e), "outer: inner");
+    }
+
+    #[test]
+    fn the_command_line_is_valid() {
+        command().debug_assert();
     }
 }

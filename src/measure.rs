@@ -4,6 +4,7 @@
 //! measure every view in parallel (view k of n at azimuth k·180°/n), draw overlays, then
 //! print a table or one JSON object. Exit code 0: all views measured; 1: some failed;
 //! 2: none could be measured, or no input.
+use crate::run_dir::{self, RunDir};
 use anyhow::{bail, Context, Result};
 use image::DynamicImage;
 use rayon::prelude::*;
@@ -26,7 +27,7 @@ pub struct Args {
     #[arg(long, value_name = "MM", default_value_t = 120.0, value_parser = parse_positive)]
     pub plate_diameter_mm: f64,
     /// Scale in mm per pixel; overrides the scale taken from the plate width in the image
-    #[arg(long, value_name = "MM", value_parser = parse_positive)]
+    #[arg(long, value_name = "MM", value_parser = parse_scale)]
     pub mm_per_px: Option<f64>,
     /// Height band of the flank fits: fractions (0.2,0.8) or percent (20,80) of the heap height
     #[arg(long, value_name = "LOW,HIGH", default_value = "0.2,0.8", value_parser = parse_band, allow_hyphen_values = true)]
@@ -65,43 +66,84 @@ pub enum Input {
     Dump(PathBuf),
 }
 
-/// The result of collecting the inputs: the inputs in order, and notes for the user.
+/// The result of collecting the inputs: the inputs in order, and notes and warnings for the
+/// user.
 #[derive(Debug, Default)]
 pub struct Collected {
     pub inputs: Vec<Input>,
     pub notes: Vec<String>,
+    pub warnings: Vec<String>,
 }
 
 /// Classifies every command-line argument, in order: a folder becomes its images in name
-/// order (our own `*_overlay.png` and `summary.png` are skipped, with a note); a file with
-/// an image extension is an image; another file that starts like a LAMMPS dump is a dump;
-/// anything else is tried as an image (the loader then says what is wrong with it).
-/// Errors: a path that does not exist, or a folder without images.
+/// order (our own `*_overlay.png` and `summary.png` are skipped, with a note; so are entries
+/// that are not files, such as broken symbolic links or FIFOs, with a warning, since they
+/// change the number of views and so the azimuths); a run folder of `repose simulate` becomes
+/// the images of its `views/` (or its `heap.dump` when it has no views); a file with an image
+/// extension is an image; a `.dump` file, or another file that starts like a LAMMPS dump, is a
+/// dump; anything else is tried as an image (the loader then says what is wrong with it).
+/// Errors: a path that does not exist, a device, or a folder without images.
 pub fn collect_inputs(args: &[PathBuf]) -> Result<Collected> {
     let mut out = Collected::default();
     for arg in args {
         let meta = std::fs::metadata(arg).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound if arg.is_symlink() => anyhow::anyhow!(
+                "{}: a broken symbolic link (its target does not exist)",
+                arg.display()
+            ),
             std::io::ErrorKind::NotFound => {
                 anyhow::anyhow!("{}: no such file or folder", arg.display())
             }
             _ => anyhow::anyhow!("{}: {e}", arg.display()),
         })?;
         if meta.is_dir() {
-            let (images, skipped) = list_images(arg)?;
-            for s in skipped {
+            let run = RunDir::new(arg);
+            let is_run =
+                run.path(run_dir::RUN_JSON).is_file() || run.path(run_dir::HEAP_DUMP).is_file();
+            let views = run.path(run_dir::VIEWS);
+            if is_run && !views.is_dir() && run.path(run_dir::HEAP_DUMP).is_file() {
+                out.notes.push(format!(
+                    "{} is a run folder without views/: measuring its {}",
+                    arg.display(),
+                    run_dir::HEAP_DUMP
+                ));
+                out.inputs.push(Input::Dump(run.path(run_dir::HEAP_DUMP)));
+                continue;
+            }
+            let dir = if is_run && views.is_dir() {
+                out.notes.push(format!(
+                    "{} is a run folder: measuring its views ({})",
+                    arg.display(),
+                    views.display()
+                ));
+                views
+            } else {
+                arg.clone()
+            };
+            let listing = list_folder(&dir)?;
+            for s in listing.own_outputs {
                 out.notes.push(format!(
                     "skipping {}: it looks like an output of `repose measure --overlay`",
                     s.display()
                 ));
             }
-            if images.is_empty() {
+            for (p, what) in listing.not_files {
+                out.warnings.push(format!(
+                    "skipping {}: {what}, not an image file (the views are numbered without it)",
+                    p.display()
+                ));
+            }
+            if listing.images.is_empty() {
                 bail!(
                     "no images in {} (looked for {})",
-                    arg.display(),
+                    dir.display(),
                     IMAGE_EXTENSIONS.join(", ")
                 );
             }
-            out.inputs.extend(images.into_iter().map(Input::Image));
+            out.inputs
+                .extend(listing.images.into_iter().map(Input::Image));
+        } else if let Some(kind) = repose_dem::dump::not_readable_kind(&meta) {
+            bail!("{}: is {kind}, not an image or dump file", arg.display());
         } else {
             out.inputs.push(classify_file(arg));
         }
@@ -125,30 +167,68 @@ pub fn is_own_output(path: &Path) -> bool {
 
 /// The images of a folder in name order, and the skipped own outputs.
 pub fn list_images(dir: &Path) -> Result<(Vec<PathBuf>, Vec<PathBuf>)> {
+    let l = list_folder(dir)?;
+    Ok((l.images, l.own_outputs))
+}
+
+/// What a folder holds under image names.
+#[derive(Debug, Default)]
+pub struct Listing {
+    /// The image files, in name order.
+    pub images: Vec<PathBuf>,
+    /// Our own `--overlay` outputs (skipped).
+    pub own_outputs: Vec<PathBuf>,
+    /// Entries with an image name that are not files (broken links, FIFOs, devices), with
+    /// what they are.
+    pub not_files: Vec<(PathBuf, &'static str)>,
+}
+
+/// Lists the entries of `dir` with an image extension (see [`Listing`]). Sub-folders are
+/// ignored; nothing is opened, so a FIFO cannot block the listing.
+pub fn list_folder(dir: &Path) -> Result<Listing> {
     let entries = std::fs::read_dir(dir)
         .with_context(|| format!("cannot read the folder {}", dir.display()))?;
-    let mut images = Vec::new();
-    let mut skipped = Vec::new();
+    let mut l = Listing::default();
     for e in entries {
         let e = e.with_context(|| format!("cannot read the folder {}", dir.display()))?;
         let path = e.path();
-        if !path.is_file() || !has_image_extension(&path) {
+        if !has_image_extension(&path) {
             continue;
         }
-        if is_own_output(&path) {
-            skipped.push(path);
-        } else {
-            images.push(path);
+        match std::fs::metadata(&path) {
+            Err(_) if path.is_symlink() => l.not_files.push((path, "a broken symbolic link")),
+            Err(_) => l.not_files.push((path, "unreadable")),
+            Ok(m) if m.is_dir() => {}
+            Ok(m) if !m.is_file() => l.not_files.push((path, special_kind(&m))),
+            Ok(_) if is_own_output(&path) => l.own_outputs.push(path),
+            Ok(_) => l.images.push(path),
         }
     }
-    images.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
-    skipped.sort();
-    Ok((images, skipped))
+    l.images.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+    l.own_outputs.sort();
+    l.not_files.sort();
+    Ok(l)
+}
+
+/// What a path that is neither a file nor a folder is.
+fn special_kind(m: &std::fs::Metadata) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    let t = m.file_type();
+    if t.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if t.is_socket() {
+        "a socket"
+    } else {
+        "a device"
+    }
 }
 
 /// Classifies one file argument (see [`collect_inputs`]).
 pub fn classify_file(path: &Path) -> Input {
-    if !has_image_extension(path) && looks_like_dump(path) {
+    let dump_name = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("dump"));
+    if !has_image_extension(path) && (dump_name || looks_like_dump(path)) {
         Input::Dump(path.to_path_buf())
     } else {
         Input::Image(path.to_path_buf())
@@ -215,10 +295,16 @@ pub fn expand_input(input: &Input) -> Vec<ViewSource> {
                     image: ViewImage::Ready(img),
                 })
                 .collect(),
-            Err(e) => vec![ViewSource {
-                name: p.display().to_string(),
-                image: ViewImage::Failed(format!("{e:#}")),
-            }],
+            Err(e) => {
+                // The view is named after the file: the message need not repeat it.
+                let name = p.display().to_string();
+                let msg = format!("{e:#}");
+                let msg = msg.strip_prefix(&format!("{name}: ")).unwrap_or(&msg);
+                vec![ViewSource {
+                    image: ViewImage::Failed(msg.to_string()),
+                    name,
+                }]
+            }
         },
     }
 }
@@ -289,6 +375,22 @@ pub fn parse_positive(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("'{s}' is not a number greater than 0")),
+    }
+}
+
+/// The plausible scales of a heap photo, mm per pixel: from a microscope's 0.1 µm to a 100-px
+/// picture of a 10 m stockpile.
+pub const SCALE_RANGE_MM_PER_PX: (f64, f64) = (1e-4, 100.0);
+
+/// Parses `--mm-per-px`: a number in [`SCALE_RANGE_MM_PER_PX`].
+pub fn parse_scale(s: &str) -> Result<f64, String> {
+    let (lo, hi) = SCALE_RANGE_MM_PER_PX;
+    match s.trim().parse::<f64>() {
+        Ok(v) if (lo..=hi).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "'{s}' is not a plausible scale: give the millimetres per pixel, between {lo} and {hi} \
+             (e.g. 0.1 for 10 px/mm)"
+        )),
     }
 }
 
@@ -636,6 +738,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     for note in &collected.notes {
         eprintln!("note: {note}");
+    }
+    for w in &collected.warnings {
+        eprintln!("warning: {w}");
     }
     if let Some(dir) = &args.overlay {
         if let Err(e) = std::fs::create_dir_all(dir)

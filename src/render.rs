@@ -63,7 +63,8 @@ pub fn dump_path(input: &Path) -> Result<PathBuf> {
             );
         }
         Ok(p)
-    } else if input.is_file() {
+    } else if input.exists() {
+        // Files and pipes; the dump reader refuses devices (`/dev/zero`) with what they are.
         Ok(input.to_path_buf())
     } else {
         bail!("{}: no such file or folder", input.display())
@@ -174,7 +175,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .map(|(n, img)| (n, DynamicImage::ImageLuma8(img)))
         .collect();
     write_views(&args.out, &views)?;
-    println!(
+    crate::stdout::line(format_args!(
         "rendered {} spheres of {} into {} views of {}×{} px at {} px/mm (plate top at row {}, plate {} mm) in {}",
         spheres.len(),
         dump.display(),
@@ -185,7 +186,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
         lay.base_row,
         opts.plate_diameter_mm,
         args.out.display()
-    );
-    println!("measure them with: repose measure {}", args.out.display());
+    ))?;
+    crate::stdout::line(format_args!(
+        "measure them with: repose measure {}",
+        args.out.display()
+    ))?;
     Ok(ExitCode::SUCCESS)
 }

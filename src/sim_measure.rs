@@ -213,7 +213,7 @@ pub fn write_final(work: &Path, s: &Scenario) -> Result<HeapMeasurement> {
         v.boundary.clear();
     }
     let json = serde_json::to_string_pretty(&m)?;
-    crate::simulate::write_atomic(&work.join(MEASUREMENT_JSON), format!("{json}\n").as_bytes())?;
+    crate::run_dir::write_atomic(&work.join(MEASUREMENT_JSON), format!("{json}\n").as_bytes())?;
     Ok(m)
 }
 

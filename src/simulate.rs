@@ -3,16 +3,19 @@
 //! `repose simulate --config FILE [--set key=value ...] --out DIR [--force] [--overwrite] [--threads N]`
 //! `repose simulate --resume DIR [--threads N]`
 //!
-//! Everything is written into `DIR/.partial/` while the run goes on (case.toml at once, then
-//! ParaView snapshots and checkpoints at their intervals); when the test is done heap.dump,
-//! run.json and the last snapshot are written there and the results are moved into DIR, each
-//! file replacing its predecessor atomically and run.json last. An interrupted run (even by
-//! SIGKILL) continues from its last checkpoint with `--resume DIR`, to the same heap bit for bit.
+//! The run folder (`crate::run_dir`) is locked while the run writes it. Everything is written
+//! into its work folder while the run goes on (case.toml at once, then ParaView snapshots and
+//! checkpoints at their intervals); when the test is done heap.dump, run.json and the last
+//! snapshot are written there and the results are published into DIR, each step crash-safe. An
+//! interrupted run (even by SIGKILL, at any moment) continues from its last checkpoint with
+//! `--resume DIR`, to the same heap bit for bit; one killed before its first checkpoint starts
+//! again from its case.
 //!
 //! The heap is measured with the photo pipeline (`crate::sim_measure`): at `measure.interval_s`
 //! during the run to rest (angle versus time into run.json and angle_history.png; the angle stop
 //! rule of `rest.stop_on`) and at the end (views/, overlays/, measurement.json). The history is
 //! part of the checkpoint, so a resumed run gives the same measurements too.
+use crate::run_dir::{self, crash_point, RunDir, RunState};
 use crate::sim_measure::{self, HistoryEntry};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -62,22 +65,11 @@ pub struct Args {
     pub threads: Option<u32>,
 }
 
-/// Name of the work folder inside the output folder.
-const PARTIAL: &str = ".partial";
-/// Files and folders a run writes; their presence marks an earlier run.
-const RESULTS: &[&str] = &[
-    "case.toml",
-    "run.json",
-    "heap.dump",
-    "vtk",
-    sim_measure::VIEWS_DIR,
-    sim_measure::OVERLAYS_DIR,
-    sim_measure::MEASUREMENT_JSON,
-    ANGLE_HISTORY_PNG,
-    checkpoint::FILE_NAME,
-];
 /// The angle-versus-time picture.
-pub const ANGLE_HISTORY_PNG: &str = "angle_history.png";
+pub const ANGLE_HISTORY_PNG: &str = run_dir::ANGLE_HISTORY_PNG;
+/// Memory a simulated grain needs, bytes: the 1–13 mm case peaked at 522 MB for 262,560 grains
+/// (particles, neighbour lists, contact histories, fill), about 2.0 kB each.
+const BYTES_PER_GRAIN: f64 = 2000.0;
 
 /// Output bookkeeping that must survive a resume (part of the checkpoint).
 #[derive(Serialize, Deserialize, Clone, Debug)]
@@ -136,11 +128,16 @@ fn start(args: &Args, threads: usize) -> Result<ExitCode> {
         args.out.as_ref().expect("clap requires --out"),
     );
     let case = Case::load(config, &args.set, args.force)?;
-    prepare_out_dir(out, args.overwrite)?;
-    let work = out.join(PARTIAL);
-    std::fs::create_dir_all(&work)
-        .with_context(|| format!("{}: cannot create the work folder", work.display()))?;
-    write_atomic(&work.join("case.toml"), case.to_toml().as_bytes())?;
+    check_memory(&case)?;
+    let run = RunDir::new(out);
+    let _lock = run.lock()?;
+    prepare_out_dir(&run, args.overwrite)?;
+    begin(&run, case, threads)
+}
+
+/// Starts the run of `case` in `run` (locked, work folder empty).
+fn begin(run: &RunDir, case: Case, threads: usize) -> Result<ExitCode> {
+    run.write_work_file(run_dir::CASE_TOML, case.to_toml().as_bytes())?;
     let t0 = Instant::now();
     let scenario = Scenario::new(case)?;
     let output = OutputState {
@@ -159,9 +156,10 @@ fn start(args: &Args, threads: usize) -> Result<ExitCode> {
         scenario.particles_initial,
         scenario.column_top_m * 1e3,
         scenario.sim.params.dt,
-        out.display()
+        run.root().display()
     );
     let mut state = State { scenario, output };
+    let work = run.work();
     let interval = state.scenario.case.output.vtk_interval_s;
     if interval > 0.0 {
         write_snapshot(&work, &state.scenario, &mut state.output)?;
@@ -174,39 +172,102 @@ fn start(args: &Args, threads: usize) -> Result<ExitCode> {
             output: &state.output,
         },
     )?;
-    drive(out, state, threads)
+    crash_point("checkpoint");
+    drive(run, state, threads)
 }
 
-/// Continues an interrupted run.
+/// Refuses a case whose grains would not fit into this machine's memory, before any is made.
+fn check_memory(case: &Case) -> Result<()> {
+    let grains = case.estimated_grains();
+    let need = grains * BYTES_PER_GRAIN;
+    let what = match case.particles.fill_height {
+        Some(h) => format!("particles.fill_height = {h} m (about {grains:.3e} grains)"),
+        None => format!("particles.count = {grains}"),
+    };
+    if let Some(available) = available_memory_bytes() {
+        if need > available {
+            bail!(
+                "{what}: the grains need about {:.1} GB of memory (≈ {:.1} kB per grain), \
+                 but this machine has {:.1} GB available; use fewer grains (particles.count or \
+                 particles.fill_height), or run the case on a cluster (`repose export-liggghts`)",
+                need / 1e9,
+                BYTES_PER_GRAIN / 1e3,
+                available / 1e9
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `MemAvailable` of /proc/meminfo, bytes (None where unknown).
+fn available_memory_bytes() -> Option<f64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// Continues an interrupted run: from its checkpoint (the previous one if the newest is
+/// damaged), or from its case when it was stopped before the first checkpoint; completes the
+/// clean-up of a run killed after its results were published.
 fn resume(dir: &Path, threads: usize) -> Result<ExitCode> {
-    let work = dir.join(PARTIAL);
-    if !checkpoint::path_in(&work).exists() {
-        if dir.join("run.json").exists() {
+    if !dir.is_dir() {
+        bail!("{}: no such run folder", dir.display());
+    }
+    let run = RunDir::new(dir);
+    let _lock = run.lock()?;
+    let work = run.work();
+    match run.state() {
+        RunState::Interrupted => {
+            let restored = checkpoint::load(&work, |s: &State| s.scenario.check_restored())?;
+            if let Some(why) = &restored.fallback {
+                eprintln!("warning: {why}");
+            }
+            let state = restored.state;
+            eprintln!(
+                "repose simulate: resuming {} at t = {:.4} s (phase {}), {threads} thread(s)",
+                dir.display(),
+                state.scenario.sim.time,
+                state.scenario.phase.name()
+            );
+            drive(&run, state, threads)
+        }
+        RunState::Started => {
+            let path = run.work_path(run_dir::CASE_TOML);
+            let case = Case::load(&path, &[], false)?;
+            eprintln!(
+                "repose simulate: {} was stopped before its first checkpoint; starting it again from {}",
+                dir.display(),
+                path.display()
+            );
+            run.clear_work()?;
+            begin(&run, case, threads)
+        }
+        RunState::Finished => {
+            if run.remove_leftovers()? {
+                eprintln!(
+                    "repose simulate: {}: the run had finished; removed what its clean-up left behind",
+                    dir.display()
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
             bail!(
                 "{}: this run is complete (run.json exists); nothing to resume",
                 dir.display()
-            );
+            )
         }
-        bail!(
+        RunState::Empty => bail!(
             "{}: no interrupted run to resume (no {}/{})",
             dir.display(),
-            PARTIAL,
+            run_dir::PARTIAL,
             checkpoint::FILE_NAME
-        );
+        ),
     }
-    let state: State = checkpoint::resume(&work)?;
-    eprintln!(
-        "repose simulate: resuming {} at t = {:.4} s (phase {}), {threads} thread(s)",
-        dir.display(),
-        state.scenario.sim.time,
-        state.scenario.phase.name()
-    );
-    drive(dir, state, threads)
 }
 
 /// Runs the scenario to the end with progress, snapshots and checkpoints, then publishes.
-fn drive(out: &Path, mut state: State, threads: usize) -> Result<ExitCode> {
-    let work = out.join(PARTIAL);
+fn drive(run: &RunDir, mut state: State, threads: usize) -> Result<ExitCode> {
+    let work = run.work();
     let mut progress = Progress::new(&state.scenario);
     let mut failure: Option<anyhow::Error> = None;
     let mut warned_fill = state.scenario.fill.is_some();
@@ -254,7 +315,7 @@ fn drive(out: &Path, mut state: State, threads: usize) -> Result<ExitCode> {
         Outcome::Stopped => bail!("the run stopped before the end"),
         Outcome::Done => {}
     }
-    finish(out, scenario, output, threads)?;
+    finish(run, scenario, output, threads)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -271,6 +332,7 @@ fn observe(
     let eps = 0.5 * s.sim.params.dt;
     if o.vtk_interval_s > 0.0 && s.sim.time + eps >= output.next_vtk_s && s.phase != Phase::Done {
         write_snapshot(work, s, output)?;
+        crash_point("snapshot");
         while output.next_vtk_s <= s.sim.time + eps {
             output.next_vtk_s += o.vtk_interval_s;
         }
@@ -292,6 +354,7 @@ fn observe(
                 output,
             },
         )?;
+        crash_point("checkpoint");
         progress.note_checkpoint(s, &path);
     }
     Ok(Control::Continue)
@@ -363,10 +426,10 @@ fn write_snapshot(work: &Path, s: &Scenario, output: &mut OutputState) -> Result
 }
 
 /// Final files into the work folder, then publish them into the output folder.
-fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) -> Result<()> {
-    let work = out.join(PARTIAL);
+fn finish(run: &RunDir, s: &Scenario, output: &mut OutputState, threads: usize) -> Result<()> {
+    let work = run.work();
     // Resuming an interrupted publish: the series may already have been moved out; take it back.
-    let (work_vtk, out_vtk) = (work.join("vtk"), out.join("vtk"));
+    let (work_vtk, out_vtk) = (run.work_path(run_dir::VTK), run.path(run_dir::VTK));
     if !output.vtk.entries.is_empty() && !work_vtk.exists() && out_vtk.is_dir() {
         std::fs::rename(&out_vtk, &work_vtk)
             .with_context(|| format!("{}: cannot take the series back", out_vtk.display()))?;
@@ -376,10 +439,15 @@ fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) ->
     if s.case.output.vtk_interval_s > 0.0 && last_vtk != Some(s.sim.time) {
         write_snapshot(&work, s, output)?;
     }
+    // Every result is made again from the state, so that a publishing interrupted at any step
+    // is redone in full (the case too: it may have been moved out already).
+    run.write_work_file(run_dir::CASE_TOML, s.case.to_toml().as_bytes())?;
     let atoms = s.heap_atoms();
-    repose_dem::dump::write_atoms(&work.join("heap.dump"), s.sim.step_count, &atoms)?;
+    repose_dem::dump::write_atoms(&run.work_path(run_dir::HEAP_DUMP), s.sim.step_count, &atoms)?;
+    crash_point("finish");
     let started = Instant::now();
     let measurement = sim_measure::write_final(&work, s)?;
+    crash_point("finish");
     let plot = work.join(ANGLE_HISTORY_PNG);
     if !output.history.is_empty() {
         if let Err(e) =
@@ -406,12 +474,14 @@ fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) ->
             output,
         },
     )?;
+    crash_point("finish");
     let json = run_json(s, output, threads, &measurement);
-    write_atomic(
-        &work.join("run.json"),
+    run.write_work_file(
+        run_dir::RUN_JSON,
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
-    publish(&work, out)?;
+    crash_point("finish");
+    run.publish()?;
     let r = s.report();
     if let Some(m) = &measurement.summary {
         eprintln!(
@@ -436,8 +506,7 @@ fn finish(out: &Path, s: &Scenario, output: &mut OutputState, threads: usize) ->
         json["particle_steps_per_s"].as_f64().unwrap_or(0.0),
         json["peak_rss_mb"].as_f64().unwrap_or(0.0)
     );
-    println!("{}", out.join("run.json").display());
-    Ok(())
+    crate::stdout::line(run.path(run_dir::RUN_JSON).display())
 }
 
 /// What ended the run to rest: "angles" (the angle stop rule), "ke" (the kinetic-energy
@@ -514,81 +583,20 @@ fn run_json(
     })
 }
 
-/// Refuses an output folder that holds an earlier run unless `overwrite`; clears a stale work folder.
-fn prepare_out_dir(out: &Path, overwrite: bool) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        bail!(
-            "{}: the output path exists and is not a folder",
-            out.display()
-        );
-    }
-    let earlier: Vec<&str> = RESULTS
-        .iter()
-        .copied()
-        .chain([PARTIAL])
-        .filter(|n| out.join(n).exists())
-        .collect();
+/// Refuses a run folder that holds an earlier run unless `overwrite`; empties the work folder
+/// (the caller holds the lock).
+fn prepare_out_dir(run: &RunDir, overwrite: bool) -> Result<()> {
+    let earlier = run.earlier_results();
     if !earlier.is_empty() && !overwrite {
         bail!(
             "{}: holds an earlier run ({}); use --overwrite to replace it (it is replaced only when the new run finishes), or --resume {} to continue an interrupted one",
-            out.display(),
+            run.root().display(),
             earlier.join(", "),
-            out.display()
+            run.root().display()
         );
     }
-    let work = out.join(PARTIAL);
-    if work.exists() {
-        std::fs::remove_dir_all(&work)
-            .with_context(|| format!("{}: cannot remove the old work folder", work.display()))?;
-    }
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-    Ok(())
-}
-
-/// Moves the finished results from `work` into `out`: each file replaces its predecessor by an
-/// atomic rename, the vtk folder is swapped, then run.json, then the checkpoint; then `work` is
-/// removed. Until the checkpoint has moved, an interrupted publish is redone by `--resume`.
-fn publish(work: &Path, out: &Path) -> Result<()> {
-    let ctx = |p: &Path| format!("{}: cannot move the result into place", p.display());
-    let last = ["run.json", checkpoint::FILE_NAME];
-    for name in RESULTS.iter().filter(|n| !last.contains(n)) {
-        let (src, dst) = (work.join(name), out.join(name));
-        if src.is_dir() {
-            let old = out.join(format!(".old-{name}"));
-            if old.exists() {
-                std::fs::remove_dir_all(&old).with_context(|| ctx(&old))?;
-            }
-            if dst.exists() {
-                std::fs::rename(&dst, &old).with_context(|| ctx(&dst))?;
-            }
-            std::fs::rename(&src, &dst).with_context(|| ctx(&dst))?;
-            if old.exists() {
-                std::fs::remove_dir_all(&old).with_context(|| ctx(&old))?;
-            }
-        } else if src.exists() {
-            std::fs::rename(&src, &dst).with_context(|| ctx(&dst))?;
-        } else if dst.is_dir() {
-            std::fs::remove_dir_all(&dst).with_context(|| ctx(&dst))?;
-        } else if dst.exists() {
-            std::fs::remove_file(&dst).with_context(|| ctx(&dst))?;
-        }
-    }
-    for name in last {
-        let dst = out.join(name);
-        std::fs::rename(work.join(name), &dst).with_context(|| ctx(&dst))?;
-    }
-    std::fs::remove_dir_all(work)
-        .with_context(|| format!("{}: cannot remove the work folder", work.display()))?;
-    Ok(())
-}
-
-/// Writes a file via a temporary sibling and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .with_context(|| format!("{}: cannot write", path.display()))
+    run.remove_leftovers()?;
+    run.clear_work()
 }
 
 /// Progress display: an indicatif bar on a terminal, plain lines (every few seconds and at phase

@@ -7,19 +7,29 @@
 //! finished point folders (whichever process or shard ran them); at the end the heat maps (2
 //! axes) or the angle-versus-parameter plot (1 axis) are drawn.
 //!
-//! The per-point steps are public ([`Sweep::new`], [`point_status`], [`Sweep::run_point`],
+//! Each point's results are tied to its resolved case by the case key (`run_dir::case_key`): a
+//! folder holding a run of another case is never taken for the point. The children stop when
+//! the sweep is stopped or killed (`crate::children`), and a point another live process is
+//! running is left alone (its run folder is locked).
+//!
+//! The per-point steps are public ([`Sweep::new`], [`Sweep::status`], [`Sweep::run_point`],
 //! [`read_row`], [`Sweep::collect_rows`], [`Sweep::write_table`], [`Sweep::write_plots`]) so that
 //! other commands (e.g. `repose demo`) can reuse them.
-use anyhow::{anyhow, bail, Context, Result};
+mod point;
+
+pub use point::{read_row, PointStatus};
+
+use crate::children::{self, Children};
+use crate::run_dir::{self, RunDir, RunState};
+use anyhow::{bail, Context, Result};
+use rayon::prelude::*;
 use repose_dem::calibrate::{calibrate_2d, CalibrationLine, Grid2};
 use repose_dem::case::Case;
-use repose_dem::checkpoint;
 use repose_dem::sweep::{self as grid, Axis, Point, Row, Shard};
-use repose_vision::result::HeapMeasurement;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode, Stdio};
+use std::process::ExitCode;
 use std::sync::{mpsc, Mutex};
 use std::time::Instant;
 
@@ -59,6 +69,9 @@ pub struct Args {
     pub force: bool,
 }
 
+/// The sweep description in the sweep folder.
+const SWEEP_TOML: &str = "sweep.toml";
+
 /// Extra help: layout of the sweep folder and cluster use.
 const SWEEP_HELP: &str = "\
 Layout of the sweep folder:
@@ -81,90 +94,6 @@ Every task rewrites sweep.csv from all finished points, so the last one to finis
 complete (to be sure, or to redraw the heat maps, rerun the command without --shard once all
 tasks are done: every point is skipped); `repose calibrate --sweep /shared/sweep --target 38.9
 --sd 1.9` then reads it.";
-
-/// What a grid point's folder holds.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum PointStatus {
-    /// No usable run yet: start one.
-    Fresh,
-    /// An interrupted run with a checkpoint: resume it.
-    Interrupted,
-    /// A finished, measured run (run.json and measurement.json).
-    Finished,
-    /// A finished run that cannot be used; the message says why.
-    Unusable(String),
-}
-
-/// The state of the run folder `dir` of one grid point.
-pub fn point_status(dir: &Path) -> PointStatus {
-    let (run, measured) = (
-        dir.join("run.json").exists(),
-        dir.join("measurement.json").exists(),
-    );
-    // A checkpoint in the work folder means the run (or the publishing of its results, which
-    // moves the checkpoint last) was interrupted: `repose simulate --resume` completes it.
-    if checkpoint::path_in(&dir.join(".partial")).exists() {
-        PointStatus::Interrupted
-    } else if run && measured {
-        PointStatus::Finished
-    } else if run {
-        PointStatus::Unusable(format!(
-            "{}: the run finished but wrote no measurement.json (the heap could not be measured?); remove the folder to run the point again",
-            dir.display()
-        ))
-    } else {
-        PointStatus::Fresh
-    }
-}
-
-/// Reads a finished point's row of sweep.csv from its run folder (measurement.json, run.json).
-pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
-    let m_path = dir.join("measurement.json");
-    let text = std::fs::read_to_string(&m_path)
-        .with_context(|| format!("{}: cannot read", m_path.display()))?;
-    let m: HeapMeasurement = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a repose measurement", m_path.display()))?;
-    let s = m.summary.ok_or_else(|| {
-        anyhow!(
-            "{}: no view of the heap could be measured",
-            m_path.display()
-        )
-    })?;
-    let r_path = dir.join("run.json");
-    let text = std::fs::read_to_string(&r_path)
-        .with_context(|| format!("{}: cannot read", r_path.display()))?;
-    let run: serde_json::Value = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not valid JSON", r_path.display()))?;
-    let field = |k: &str| {
-        run[k]
-            .as_f64()
-            .ok_or_else(|| anyhow!("{}: no number `{k}`", r_path.display()))
-    };
-    let row = Row {
-        index: point.index,
-        values: point.values.clone(),
-        regression: (s.regression_deg.mean, s.regression_deg.std),
-        triangle: (s.triangle_deg.mean, s.triangle_deg.std),
-        height_mm: s.height_mm.mean,
-        particles_on_plate: field("particles_on_plate")? as u64,
-        wall_s: field("wall_s")?,
-    };
-    let finite = [
-        row.regression.0,
-        row.regression.1,
-        row.triangle.0,
-        row.triangle.1,
-        row.height_mm,
-        row.wall_s,
-    ];
-    if finite.iter().any(|v| !v.is_finite()) {
-        bail!(
-            "{}: the summary holds a non-finite angle or height",
-            m_path.display()
-        );
-    }
-    Ok(row)
-}
 
 /// What `sweep.toml` records: the grid and the case it starts from.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -199,6 +128,8 @@ pub struct Sweep {
     /// The sweep folder.
     pub out: PathBuf,
     base: Case,
+    /// The case file as a TOML table (each point's case is resolved from it).
+    table: toml::Table,
 }
 
 impl Sweep {
@@ -217,6 +148,9 @@ impl Sweep {
             .collect::<Result<Vec<_>, _>>()?;
         check_axes(grid_args, &axes, set)?;
         let base = Case::load(config, set, force)?;
+        let origin = config.display().to_string();
+        let text = std::fs::read_to_string(config)
+            .with_context(|| format!("{}: cannot read the case file", config.display()))?;
         let sweep = Sweep {
             config: config.to_path_buf(),
             axes,
@@ -224,17 +158,58 @@ impl Sweep {
             force,
             out: out.to_path_buf(),
             base,
+            table: Case::parse_table(&text, &origin)?,
         };
-        for p in sweep.points() {
-            Case::load(config, &sweep.overrides(&p), force).with_context(|| {
-                format!(
-                    "grid point {} ({})",
-                    p.dir_name(&sweep.axes),
-                    sweep.grid_arg_of_error()
-                )
-            })?;
-        }
+        sweep.check_points()?;
         Ok(sweep)
+    }
+
+    /// Resolves every point's case, in parallel, with a progress line every few seconds for
+    /// big grids; the first bad point (in grid order) is the error.
+    fn check_points(&self) -> Result<()> {
+        let points = self.points();
+        let started = Instant::now();
+        let mut last_note = started;
+        for (k, chunk) in points.chunks(4096).enumerate() {
+            let first_bad = chunk
+                .par_iter()
+                .map(|p| self.point_case(p).err().map(|e| (p, e)))
+                .find_first(Option::is_some)
+                .flatten();
+            if let Some((p, e)) = first_bad {
+                return Err(e.context(format!(
+                    "grid point {} ({})",
+                    p.dir_name(&self.axes),
+                    self.grid_arg_of_error()
+                )));
+            }
+            if last_note.elapsed().as_secs_f64() > 2.0 {
+                last_note = Instant::now();
+                let done = (k + 1) * 4096;
+                eprintln!(
+                    "repose sweep: checked the cases of {done} of {} grid points ({:.0} %)",
+                    points.len(),
+                    100.0 * done as f64 / points.len() as f64
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The resolved case of a point.
+    pub fn point_case(&self, p: &Point) -> Result<Case> {
+        let origin = self.config.display().to_string();
+        Ok(Case::from_table(
+            &self.table,
+            &origin,
+            &self.overrides(p),
+            self.force,
+        )?)
+    }
+
+    /// The key of a point's resolved case (see [`run_dir::case_key`]).
+    pub fn point_key(&self, p: &Point) -> Result<String> {
+        Ok(run_dir::case_key(&self.point_case(p)?))
     }
 
     /// A short reminder of the grid for error messages.
@@ -285,7 +260,7 @@ impl Sweep {
         if self.out.exists() && !self.out.is_dir() {
             bail!("{}: exists and is not a folder", self.out.display());
         }
-        let path = self.out.join("sweep.toml");
+        let path = self.out.join(SWEEP_TOML);
         if path.exists() {
             let text = std::fs::read_to_string(&path)
                 .with_context(|| format!("{}: cannot read", path.display()))?;
@@ -312,68 +287,40 @@ impl Sweep {
             }
             return Ok(());
         }
+        self.check_orphan_points()?;
         std::fs::create_dir_all(self.out.join("points"))
             .with_context(|| format!("{}: cannot create the sweep folder", self.out.display()))?;
         let text = format!(
             "# repose sweep: the grid of this folder and the case every point starts from.\n# Rerun the same sweep into this folder to resume it.\n{}",
             toml::to_string(&file).context("cannot describe the sweep as TOML")?
         );
-        write_atomic(&path, text.as_bytes())
+        run_dir::write_atomic(&path, text.as_bytes())
     }
 
-    /// Runs one point to the end as a child `repose simulate` (fresh or resumed, per its folder)
-    /// with `threads` threads, its messages going to [`Sweep::log_path`], and reads its row.
-    pub fn run_point(&self, exe: &Path, p: &Point, threads: usize) -> Result<Row> {
-        let dir = self.point_dir(p);
-        let status = point_status(&dir);
-        let mut cmd = Command::new(exe);
-        cmd.arg("simulate");
-        match &status {
-            PointStatus::Finished => return read_row(&dir, p),
-            PointStatus::Unusable(why) => bail!("{why}"),
-            PointStatus::Interrupted => {
-                cmd.arg("--resume").arg(&dir);
-            }
-            PointStatus::Fresh => {
-                cmd.arg("--config").arg(&self.config);
-                for o in self.overrides(p) {
-                    cmd.arg("--set").arg(o);
+    /// Without sweep.toml nothing says which case the folder's points ran: refuses the folder
+    /// when any point there was run with a case other than this sweep's (so that a sweep.toml
+    /// describing the wrong case is never written).
+    fn check_orphan_points(&self) -> Result<()> {
+        let foreign: Vec<String> = self
+            .points()
+            .iter()
+            .filter(|p| RunDir::new(self.point_dir(p)).state() != RunState::Empty)
+            .filter_map(|p| match self.status(p) {
+                PointStatus::Unusable(why) if why.contains("different case") => {
+                    Some(p.dir_name(&self.axes))
                 }
-                // Nothing finished is in the folder (else it would not be Fresh): replacing is safe.
-                cmd.arg("--out").arg(&dir).arg("--overwrite");
-                if self.force {
-                    cmd.arg("--force");
-                }
-            }
-        }
-        cmd.arg("--threads").arg(threads.to_string());
-        let log_path = self.log_path(p);
-        let log = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&log_path)
-            .with_context(|| format!("{}: cannot open the log", log_path.display()))?;
-        let exit = cmd
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(log)
-            .status()
-            .with_context(|| format!("cannot start {}", exe.display()))?;
-        if !exit.success() {
+                _ => None,
+            })
+            .collect();
+        if let Some(first) = foreign.first() {
             bail!(
-                "`repose simulate` failed ({exit}); last messages ({}):\n{}",
-                log_path.display(),
-                tail(&log_path, 6)
+                "{}: has no {SWEEP_TOML}, and {} of its points were run with a case other than this sweep's \
+                 (e.g. points/{first}); use another --out (or restore the folder's {SWEEP_TOML})",
+                self.out.display(),
+                foreign.len()
             );
         }
-        match point_status(&dir) {
-            PointStatus::Finished => read_row(&dir, p),
-            PointStatus::Unusable(why) => bail!("{why}"),
-            _ => bail!(
-                "{}: `repose simulate` ended without writing run.json",
-                dir.display()
-            ),
-        }
+        Ok(())
     }
 
     /// The rows of every finished point found in the folder (whichever shard ran it), reusing
@@ -384,7 +331,7 @@ impl Sweep {
                 continue;
             }
             let dir = self.point_dir(&p);
-            if point_status(&dir) == PointStatus::Finished {
+            if self.status(&p) == PointStatus::Finished {
                 if let Ok(row) = read_row(&dir, &p) {
                     cache.insert(p.index, row);
                 }
@@ -396,7 +343,7 @@ impl Sweep {
     /// Rewrites `sweep.csv` atomically (a temporary file private to this process, then a rename).
     pub fn write_table(&self, rows: &[Row]) -> Result<PathBuf> {
         let path = self.out.join("sweep.csv");
-        write_atomic(&path, grid::write_csv(&self.axes, rows).as_bytes())?;
+        run_dir::write_atomic(&path, grid::write_csv(&self.axes, rows).as_bytes())?;
         Ok(path)
     }
 
@@ -532,29 +479,6 @@ fn describe_axes(axes: &[AxisFile]) -> String {
         .join(" ")
 }
 
-/// The last `n` lines of a text file (empty if unreadable).
-fn tail(path: &Path, n: usize) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(n)..]
-        .iter()
-        .map(|l| format!("    {l}"))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-/// Writes a file via a temporary sibling private to this process, then a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, bytes)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .with_context(|| format!("{}: cannot write", path.display()))
-}
-
 /// Seconds as h:mm:ss (or m:ss).
 pub fn clock(s: f64) -> String {
     let t = s.max(0.0).round() as u64;
@@ -573,8 +497,14 @@ fn row_line(name: &str, r: &Row) -> String {
     )
 }
 
-/// Runs `repose sweep`.
+/// Runs `repose sweep`. SIGINT, SIGTERM and SIGHUP stop the running points (they keep their
+/// checkpoints) and end the sweep with 128 + the signal number.
 pub fn run(args: Args) -> Result<ExitCode> {
+    let children = Children::default();
+    children::with_forwarded_signals(&children, || run_sweep(&args, &children))
+}
+
+fn run_sweep(args: &Args, children: &Children) -> Result<ExitCode> {
     for v in [args.target, Some(args.sd)].into_iter().flatten() {
         if !v.is_finite() {
             bail!("--target/--sd must be finite numbers");
@@ -600,7 +530,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     for p in &mine {
         let dir = sweep.point_dir(p);
         let name = p.dir_name(&sweep.axes);
-        match point_status(&dir) {
+        match sweep.status(p) {
             PointStatus::Finished => match read_row(&dir, p) {
                 Ok(row) => {
                     done += 1;
@@ -615,6 +545,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 }
             },
             PointStatus::Unusable(why) => eprintln!("[-/{total}] {name}: FAILED: {why}"),
+            PointStatus::Busy(why) => eprintln!("[-/{total}] {name}: BUSY: {why}"),
             PointStatus::Interrupted | PointStatus::Fresh => todo.push(p.clone()),
         }
     }
@@ -637,14 +568,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let queue = Mutex::new(todo.into_iter());
     let (tx, rx) = mpsc::channel::<(Point, Result<Row>)>();
     let mut table_error: Option<anyhow::Error> = None;
+    let mut stopped = 0usize;
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             let tx = tx.clone();
             let (queue, sweep, exe) = (&queue, &sweep, &exe);
             scope.spawn(move || loop {
+                if children.stopped_by().is_some() {
+                    break;
+                }
                 let next = queue.lock().map(|mut q| q.next()).unwrap_or(None);
                 let Some(p) = next else { break };
-                let result = sweep.run_point(exe, &p, threads);
+                let result = sweep.run_point(exe, &p, threads, children);
                 if tx.send((p, result)).is_err() {
                     break;
                 }
@@ -671,6 +606,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
                         table_error.get_or_insert(e);
                     }
                 }
+                Err(_) if children.stopped_by().is_some() => {
+                    stopped += 1;
+                    eprintln!("[-/{total}] {name}: stopped (its last checkpoint is kept)");
+                }
                 Err(e) => {
                     failed += 1;
                     eprintln!("[-/{total}] {name}: FAILED: {e:#}");
@@ -683,6 +622,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let rows = sweep.collect_rows(&mut cache);
     let table = sweep.write_table(&rows)?;
+    if let Some(signal) = children.stopped_by() {
+        eprintln!(
+            "repose sweep: stopped by {}: {stopped} running point(s) stopped, {done} of {total} finished; \
+             rerun the same command to continue",
+            children::signal_name(signal)
+        );
+        return Ok(ExitCode::from(128 + signal as u8));
+    }
     let (pictures, notes) = sweep.write_plots(&rows, args.target.map(|t| (t, args.sd)))?;
     for n in notes {
         eprintln!("note: {n}");
@@ -694,9 +641,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         sweep.points().len(),
         table.display()
     );
-    println!("{}", table.display());
+    crate::stdout::line(table.display())?;
     for p in pictures {
-        println!("{}", p.display());
+        crate::stdout::line(p.display())?;
     }
     Ok(if failed > 0 {
         ExitCode::from(1)
@@ -743,24 +690,5 @@ mod tests {
             &["mu_r=0.4".into()]
         )
         .is_ok());
-    }
-
-    #[test]
-    fn point_status_follows_the_folder() {
-        let d = tempfile::tempdir().unwrap();
-        let p = d.path().join("p");
-        assert_eq!(point_status(&p), PointStatus::Fresh);
-        std::fs::create_dir_all(p.join(".partial")).unwrap();
-        assert_eq!(point_status(&p), PointStatus::Fresh);
-        std::fs::write(p.join(".partial").join(checkpoint::FILE_NAME), b"x").unwrap();
-        assert_eq!(point_status(&p), PointStatus::Interrupted);
-        std::fs::write(p.join("run.json"), b"{}").unwrap();
-        std::fs::write(p.join("measurement.json"), b"{}").unwrap();
-        // Results moved but not the checkpoint: the publishing was interrupted.
-        assert_eq!(point_status(&p), PointStatus::Interrupted);
-        std::fs::remove_dir_all(p.join(".partial")).unwrap();
-        assert_eq!(point_status(&p), PointStatus::Finished);
-        std::fs::remove_file(p.join("measurement.json")).unwrap();
-        assert!(matches!(point_status(&p), PointStatus::Unusable(_)));
     }
 }

@@ -13,12 +13,12 @@ use std::path::{Path, PathBuf};
 #[derive(thiserror::Error, Debug)]
 pub enum CaseError {
     /// The file could not be read.
-    #[error("{path}: cannot read the case file: {source}")]
+    #[error("{}: cannot read the case file: {error}", path.display())]
     Io {
         /// The case file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Malformed TOML or an unknown / mistyped key (line and column when known).
     #[error("{origin}: {message}")]
@@ -490,15 +490,62 @@ pub struct Case {
 
 /// Default particle count when neither `count` nor `fill_height` is given (SPEC §1).
 pub const DEFAULT_COUNT: usize = 12_315;
+/// The largest `particles.count`: the engine indexes contact pairs with `u32`.
+pub const MAX_COUNT: usize = u32::MAX as usize;
 
 impl Case {
     /// Reads, overrides (`key=value` strings), resolves and validates a case file.
     pub fn load(path: &Path, overrides: &[String], force: bool) -> Result<Case, CaseError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CaseError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| CaseError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Case::from_toml_str(&text, &path.display().to_string(), overrides, force)
+    }
+
+    /// The case file's text as a TOML table, for resolving many variants of one case (a sweep's
+    /// points) with [`Case::from_table`] without parsing the file each time.
+    pub fn parse_table(text: &str, origin: &str) -> Result<toml::Table, CaseError> {
+        toml::from_str(text).map_err(|e| parse_error(origin, text, &e))
+    }
+
+    /// As [`Case::from_toml_str`] from a table made by [`Case::parse_table`].
+    pub fn from_table(
+        table: &toml::Table,
+        origin: &str,
+        overrides: &[String],
+        force: bool,
+    ) -> Result<Case, CaseError> {
+        let mut table = table.clone();
+        for arg in overrides {
+            apply_set(&mut table, arg)?;
+        }
+        let mut case: Case =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| CaseError::Parse {
+                    origin: format!("{origin} (after --set)"),
+                    message: e.message().trim().to_string(),
+                })?;
+        if force {
+            case.numerics.force = true;
+        }
+        case.resolve(origin)?;
+        Ok(case)
+    }
+
+    /// The number of grains the fill will make: `particles.count`, or for `fill_height` the
+    /// solid volume over the mean grain volume (an estimate, for memory checks).
+    pub fn estimated_grains(&self) -> f64 {
+        let p = &self.particles;
+        match (p.count, p.fill_height) {
+            (_, Some(h)) => {
+                let r = 0.5 * self.geometry.cylinder_diameter;
+                crate::fill::solid_volume(r, h, p.solid_fraction) / p.size.mean_volume()
+            }
+            (Some(n), None) => n as f64,
+            (None, None) => DEFAULT_COUNT as f64,
+        }
     }
 
     /// As [`Case::load`] from a string; `origin` names the source in errors.
@@ -689,7 +736,12 @@ impl Case {
                     message: "and `particles.fill_height` are both given; give one of them".into(),
                 })
             }
-            (Some(n), None) => v.check("particles.count", n as f64, n >= 1, "must be ≥ 1")?,
+            (Some(n), None) => v.check(
+                "particles.count",
+                n as f64,
+                n >= 1 && n <= MAX_COUNT,
+                &format!("must be in 1..={MAX_COUNT} (contact pairs are indexed with 32 bits)"),
+            )?,
             (None, Some(h)) => v.check("particles.fill_height", h, h > 0.0, "must be > 0 m")?,
             (None, None) => {}
         }

@@ -35,11 +35,10 @@ pub struct DumpData {
 /// What went wrong reading or writing a dump; always names the file (and the line when known).
 #[derive(thiserror::Error, Debug)]
 pub enum DumpError {
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{}: line {line}: {msg}", path.display())]
     Format {
@@ -107,33 +106,85 @@ fn map_columns(cols: &[String]) -> Result<ColumnMap, String> {
     })
 }
 
-/// Reads the last snapshot of a LAMMPS/LIGGGHTS `dump custom` file.
+/// Reads the last snapshot of a LAMMPS/LIGGGHTS `dump custom` file (a regular file or a pipe,
+/// e.g. `<(zcat heap.dump.gz)`; devices are refused, so `/dev/zero` is an error, not a hang).
 pub fn read_dump(path: &Path) -> Result<DumpData, DumpError> {
-    let bytes = std::fs::read(path).map_err(|source| DumpError::Io {
+    let invalid = |msg: String| DumpError::Invalid {
         path: path.to_path_buf(),
-        source,
-    })?;
-    if bytes.starts_with(&[0x1f, 0x8b]) {
-        return Err(DumpError::Invalid {
-            path: path.to_path_buf(),
-            msg: "this is a gzip-compressed dump; decompress it first (gunzip)".into(),
-        });
+        msg,
+    };
+    let io = |error| DumpError::Io {
+        path: path.to_path_buf(),
+        error,
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if let Some(kind) = not_readable_kind(&meta) {
+        return Err(invalid(format!(
+            "is {kind}, not a dump file (a LAMMPS `dump custom` text file was expected)"
+        )));
     }
-    let text = String::from_utf8(bytes).map_err(|_| DumpError::Invalid {
-        path: path.to_path_buf(),
-        msg: "not a text file (a LAMMPS `dump custom` text file was expected)".into(),
+    let bytes = read_text_bytes(path).map_err(|e| match e {
+        TextRead::Io(error) => io(error),
+        TextRead::Binary(msg) => invalid(msg),
+    })?;
+    let text = String::from_utf8(bytes).map_err(|_| {
+        invalid("not a text file (a LAMMPS `dump custom` text file was expected)".into())
     })?;
     parse_dump(&text).map_err(|(line, msg)| match line {
-        0 => DumpError::Invalid {
-            path: path.to_path_buf(),
-            msg,
-        },
+        0 => invalid(msg),
         line => DumpError::Format {
             path: path.to_path_buf(),
             line,
             msg,
         },
     })
+}
+
+/// What a path is when it cannot be read as a file: a folder or a device (`None` for regular
+/// files and pipes).
+pub fn not_readable_kind(meta: &std::fs::Metadata) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    let t = meta.file_type();
+    if t.is_dir() {
+        Some("a folder")
+    } else if t.is_char_device() || t.is_block_device() {
+        Some("a device")
+    } else if t.is_socket() {
+        Some("a socket")
+    } else {
+        None
+    }
+}
+
+/// Why a text file could not be read.
+enum TextRead {
+    Io(std::io::Error),
+    Binary(String),
+}
+
+/// Reads the whole file, refusing it after the first 64 KiB when those are not text (so a
+/// binary stream is refused before it is read to the end).
+fn read_text_bytes(path: &Path) -> Result<Vec<u8>, TextRead> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).map_err(TextRead::Io)?;
+    let mut bytes = Vec::new();
+    (&mut f)
+        .take(64 * 1024)
+        .read_to_end(&mut bytes)
+        .map_err(TextRead::Io)?;
+    if bytes.starts_with(&[0x1f, 0x8b]) {
+        return Err(TextRead::Binary(
+            "this is a gzip-compressed dump; decompress it first (gunzip)".into(),
+        ));
+    }
+    if bytes.contains(&0) {
+        return Err(TextRead::Binary(
+            "not a text file (it holds NUL bytes; a LAMMPS `dump custom` text file was expected)"
+                .into(),
+        ));
+    }
+    f.read_to_end(&mut bytes).map_err(TextRead::Io)?;
+    Ok(bytes)
 }
 
 /// Parses dump text; errors are (1-based line, message), line 0 meaning "the whole file".
@@ -206,7 +257,8 @@ pub fn parse_dump(text: &str) -> Result<DumpData, (usize, String)> {
             "scaled coordinates (xs ys zs) in a triclinic box are not supported; dump x y z instead".into(),
         ));
     }
-    let mut atoms = Vec::with_capacity(n);
+    // The count is the file's claim, not a fact: reserve no more than the lines present.
+    let mut atoms = Vec::with_capacity(n.min(lines.len() - cur.i));
     for k in 0..n {
         let (ln, l) = cur.next_line("an atom line").map_err(|(ln, _)| {
             (
@@ -234,6 +286,19 @@ pub fn parse_dump(text: &str) -> Result<DumpData, (usize, String)> {
             ));
         }
         atoms.push(atom_from_fields(&v, &map, &box_bounds, k).map_err(|m| (ln, m))?);
+    }
+    if let Some(extra) = (cur.i..lines.len()).find(|&i| !lines[i].trim().is_empty()) {
+        let atom_lines = (extra..lines.len())
+            .filter(|&i| !lines[i].trim().is_empty())
+            .count();
+        return Err((
+            extra + 1,
+            format!(
+                "the snapshot announces {n} atoms (line {n_line}) but {} more line(s) follow its {n} atom lines; \
+                 the count is wrong or lines were appended, so the heap would be incomplete",
+                atom_lines
+            ),
+        ));
     }
     Ok(DumpData {
         timestep,
@@ -369,8 +434,8 @@ pub fn format_atoms(timestep: u64, atoms: &[DumpAtom]) -> String {
     s
 }
 
-/// Writes one snapshot of `atoms` (see [`format_atoms`]) to `path`, replacing it atomically
-/// (written to a temporary sibling first, so a failed write never destroys an earlier file).
+/// Writes one snapshot of `atoms` (see [`format_atoms`]) to `path`, replacing it atomically and
+/// durably (see [`crate::atomic`]: a failed or interrupted write never destroys an earlier file).
 pub fn write_atoms(path: &Path, timestep: u64, atoms: &[DumpAtom]) -> Result<(), DumpError> {
     for a in atoms {
         let finite =
@@ -389,15 +454,10 @@ pub fn write_atoms(path: &Path, timestep: u64, atoms: &[DumpAtom]) -> Result<(),
         }
     }
     let text = format_atoms(timestep, atoms);
-    let io = |source| DumpError::Io {
+    crate::atomic::write_atomic(path, text.as_bytes()).map_err(|error| DumpError::Io {
         path: path.to_path_buf(),
-        source,
-    };
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".partial");
-    let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, text).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+        error,
+    })
 }
 
 /// The atoms of the particles `p` for which `keep(i)` holds (type = material + 1).

@@ -1,5 +1,6 @@
 //! repose-dem: discrete element simulation of the cylinder-lift heap test (SPEC.md §1–4).
 
+pub mod atomic;
 pub mod calibrate;
 pub mod case;
 pub mod checkpoint;

@@ -610,3 +610,61 @@ impl Scenario {
         atoms
     }
 }
+
+/// Checks of a state read back from a checkpoint. The checkpoint's checksum already refuses
+/// damaged files; these catch a state that decodes but could not have been saved by a run (so
+/// that resuming never panics deep inside the engine).
+impl Scenario {
+    /// `Err(what is wrong)` when the restored state is inconsistent.
+    pub fn check_restored(&self) -> Result<(), String> {
+        let last = self
+            .phases
+            .last()
+            .ok_or("no phase record (a run always has at least the settle phase)")?;
+        let current_ok = last.phase == self.phase || self.phase == Phase::Done;
+        if !current_ok {
+            return Err(format!(
+                "the current phase is {} but the last phase record is {}",
+                self.phase.name(),
+                last.phase.name()
+            ));
+        }
+        let p = &self.sim.particles;
+        let n = p.len();
+        let lengths = [
+            p.material.len(),
+            p.radius.len(),
+            p.mass.len(),
+            p.inertia.len(),
+            p.x.len(),
+            p.v.len(),
+            p.omega.len(),
+            p.force.len(),
+            p.torque.len(),
+        ];
+        if lengths.iter().any(|&l| l != n) {
+            return Err(format!(
+                "particle arrays of different lengths ({n} ids, {lengths:?})"
+            ));
+        }
+        if n > self.particles_initial {
+            return Err(format!(
+                "{n} particles but only {} were filled in",
+                self.particles_initial
+            ));
+        }
+        let n_mat = self.sim.materials.materials.len();
+        if let Some(&m) = p.material.iter().find(|&&m| m as usize >= n_mat) {
+            return Err(format!("material index {m} but {n_mat} materials"));
+        }
+        let finite = |v: &DVec3| v.is_finite();
+        if !(p.x.iter().all(finite) && p.v.iter().all(finite) && p.omega.iter().all(finite)) {
+            return Err("a non-finite particle position or velocity".into());
+        }
+        let dt = self.sim.params.dt;
+        if !(dt > 0.0 && dt.is_finite() && self.sim.time.is_finite() && self.sim.time >= 0.0) {
+            return Err(format!("time step {dt} s or time {} s", self.sim.time));
+        }
+        Ok(())
+    }
+}

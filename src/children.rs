@@ -1,0 +1,168 @@
+//! Child processes that never outlive their parent (the runs of a sweep).
+//!
+//! - SIGINT, SIGTERM and SIGHUP sent to the parent are forwarded to every running child as
+//!   SIGTERM, and no new child is started: [`with_forwarded_signals`].
+//! - Each child runs in its own process group (so a Ctrl-C at the terminal reaches the parent
+//!   only, which stops the children in order), and asks the kernel to send it SIGTERM when the
+//!   parent dies, even by SIGKILL (`PR_SET_PDEATHSIG`, Linux).
+//!
+//! A stopped child is a killed `repose simulate`: its run folder keeps its last checkpoint and
+//! the next sweep resumes it.
+use std::process::{Child, Command, ExitStatus};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::Mutex;
+
+/// The running children of this process and whether a signal asked them to stop.
+#[derive(Default)]
+pub struct Children {
+    pids: Mutex<Vec<u32>>,
+    /// The signal that stopped the work (0: none).
+    signal: AtomicI32,
+}
+
+impl Children {
+    /// The signal that asked the work to stop, if one did.
+    pub fn stopped_by(&self) -> Option<i32> {
+        match self.signal.load(Ordering::SeqCst) {
+            0 => None,
+            s => Some(s),
+        }
+    }
+
+    /// Starts `cmd` as a child that stops with this process (see the module notes).
+    pub fn spawn(&self, cmd: &mut Command) -> std::io::Result<Child> {
+        use std::os::unix::process::CommandExt;
+        cmd.process_group(0);
+        #[cfg(target_os = "linux")]
+        {
+            let parent = std::process::id() as libc::pid_t;
+            // SAFETY: between fork and exec the closure only makes async-signal-safe system
+            // calls (prctl, getppid, raise).
+            unsafe {
+                cmd.pre_exec(move || {
+                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                    // The parent may have died before the request was made.
+                    if libc::getppid() != parent {
+                        libc::raise(libc::SIGTERM);
+                    }
+                    Ok(())
+                });
+            }
+        }
+        let mut pids = self.pids.lock().unwrap_or_else(|e| e.into_inner());
+        let child = cmd.spawn()?;
+        pids.push(child.id());
+        if self.stopped_by().is_some() {
+            terminate(child.id());
+        }
+        Ok(child)
+    }
+
+    /// Waits for a child started by [`Children::spawn`].
+    pub fn wait(&self, mut child: Child) -> std::io::Result<ExitStatus> {
+        let status = child.wait();
+        self.pids
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .retain(|&p| p != child.id());
+        status
+    }
+
+    /// Records `signal` and sends SIGTERM to every running child.
+    fn stop(&self, signal: i32) {
+        self.signal.store(signal, Ordering::SeqCst);
+        for &pid in self.pids.lock().unwrap_or_else(|e| e.into_inner()).iter() {
+            terminate(pid);
+        }
+    }
+}
+
+/// SIGTERM to the process group of a child (its own, see [`Children::spawn`]).
+fn terminate(pid: u32) {
+    if let Ok(pid) = libc::pid_t::try_from(pid) {
+        // SAFETY: kill(2) has no memory-safety preconditions.
+        unsafe {
+            libc::kill(-pid, libc::SIGTERM);
+        }
+    }
+}
+
+/// The signals that stop a sweep.
+const STOP_SIGNALS: [i32; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
+
+fn stop_set() -> libc::sigset_t {
+    // SAFETY: sigemptyset/sigaddset initialise and fill a local set.
+    unsafe {
+        let mut set = std::mem::zeroed::<libc::sigset_t>();
+        libc::sigemptyset(&mut set);
+        for s in STOP_SIGNALS {
+            libc::sigaddset(&mut set, s);
+        }
+        set
+    }
+}
+
+/// Runs `work` with SIGINT, SIGTERM and SIGHUP turned into [`Children::stop`]: the signals are
+/// blocked in this thread (and so in the threads it starts) and taken by a watcher thread.
+/// Call it before starting any thread that should not receive them.
+pub fn with_forwarded_signals<R>(children: &Children, work: impl FnOnce() -> R) -> R {
+    let set = stop_set();
+    let mut old = stop_set();
+    // SAFETY: pthread_sigmask with valid sets.
+    unsafe {
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old);
+    }
+    let done = AtomicBool::new(false);
+    let result = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            let timeout = libc::timespec {
+                tv_sec: 0,
+                tv_nsec: 100_000_000,
+            };
+            while !done.load(Ordering::SeqCst) {
+                // SAFETY: sigtimedwait with a valid set and timeout; no siginfo wanted.
+                let s = unsafe { libc::sigtimedwait(&set, std::ptr::null_mut(), &timeout) };
+                if s > 0 {
+                    children.stop(s);
+                }
+            }
+        });
+        let r = work();
+        done.store(true, Ordering::SeqCst);
+        r
+    });
+    // SAFETY: restores the mask saved above.
+    unsafe {
+        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+    }
+    result
+}
+
+/// A signal's name for messages.
+pub fn signal_name(s: i32) -> &'static str {
+    match s {
+        libc::SIGINT => "SIGINT",
+        libc::SIGTERM => "SIGTERM",
+        libc::SIGHUP => "SIGHUP",
+        _ => "a signal",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stopping_terminates_the_running_children_and_those_started_after() {
+        use std::os::unix::process::ExitStatusExt;
+        let children = Children::default();
+        let first = children.spawn(Command::new("sleep").arg("30")).unwrap();
+        children.stop(libc::SIGTERM);
+        assert_eq!(children.wait(first).unwrap().signal(), Some(libc::SIGTERM));
+        let late = children.spawn(Command::new("sleep").arg("30")).unwrap();
+        assert_eq!(children.wait(late).unwrap().signal(), Some(libc::SIGTERM));
+        assert_eq!(children.stopped_by(), Some(libc::SIGTERM));
+        assert!(children.pids.lock().unwrap().is_empty());
+        assert_eq!(signal_name(libc::SIGTERM), "SIGTERM");
+    }
+}
