@@ -566,9 +566,19 @@ fn an_interrupted_point_is_resumed_from_its_checkpoint() {
     assert_eq!(table_rows(&out).len(), 1);
 }
 
-/// Writes a finished point folder as `repose simulate` leaves it (only the files the sweep reads).
-fn fake_point(dir: &Path, regression: f64, triangle: f64, on_plate: u64) {
+/// Writes a finished point folder as `repose simulate` leaves it (only the files the sweep reads:
+/// the resolved case, which ties the results to the point, and the results).
+fn fake_point(
+    dir: &Path,
+    case: &Path,
+    set: &[String],
+    regression: f64,
+    triangle: f64,
+    on_plate: u64,
+) {
     std::fs::create_dir_all(dir).unwrap();
+    let resolved = repose_dem::case::Case::load(case, set, false).unwrap();
+    std::fs::write(dir.join("case.toml"), resolved.to_toml()).unwrap();
     let m = serde_json::json!({
         "views": [], "failures": [],
         "summary": {
@@ -603,6 +613,8 @@ fn finished_points_make_the_table_and_heat_maps_without_running_again() {
         let name = format!("p{k:04}_mu_s={ms}_mu_r={mr}");
         fake_point(
             &out.join("points").join(name),
+            &case,
+            &[format!("friction.mu_s={ms}"), format!("friction.mu_r={mr}")],
             20.0 + 10.0 * ms + 20.0 * mr,
             18.0 + 10.0 * ms + 20.0 * mr,
             900 + k as u64,

@@ -184,7 +184,11 @@ impl Default for Geometry {
 #[serde(deny_unknown_fields, default)]
 pub struct ParticlesCase {
     /// Number of grains to fill in. Default 12315 when `fill_height` is not given. Range ≥ 1.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// A whole number, also when written as `1e5`.
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "whole_number"
+    )]
     pub count: Option<usize>,
     /// Alternatively: target fill height, m; grains are drawn until their volume reaches
     /// `solid_fraction` × the cylinder volume up to this height. Range > 0.
@@ -207,6 +211,31 @@ impl Default for ParticlesCase {
             size: SizeDistribution::default(),
         }
     }
+}
+
+/// A count given as an integer or as a float with no fraction (`1e5`, as people write big counts).
+fn whole_number<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
+    struct Whole;
+    impl serde::de::Visitor<'_> for Whole {
+        type Value = usize;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a whole number of grains (e.g. 12315 or 1e5)")
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<usize, E> {
+            usize::try_from(v).map_err(|_| E::custom(format!("{v} grains is too many")))
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<usize, E> {
+            usize::try_from(v).map_err(|_| E::custom(format!("{v} is not a number of grains")))
+        }
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<usize, E> {
+            if v.fract() == 0.0 && (0.0..=9.0e15).contains(&v) {
+                Ok(v as usize)
+            } else {
+                Err(E::custom(format!("{v} is not a whole number of grains")))
+            }
+        }
+    }
+    d.deserialize_any(Whole).map(Some)
 }
 
 /// Numerical parameters. `[numerics]`
@@ -490,6 +519,9 @@ pub struct Case {
 
 /// Default particle count when neither `count` nor `fill_height` is given (SPEC §1).
 pub const DEFAULT_COUNT: usize = 12_315;
+/// The smallest time step, as a fraction of the Rayleigh time T_R (production runs use
+/// 0.05–0.3 T_R; a million times smaller would not end).
+pub const MIN_DT_FRACTION: f64 = 1e-6;
 /// The largest `particles.count`: the engine indexes contact pairs with `u32`.
 pub const MAX_COUNT: usize = u32::MAX as usize;
 
@@ -646,17 +678,19 @@ impl Case {
     pub fn validate(&self, origin: &str) -> Result<(), CaseError> {
         let v = Validator { origin };
         let m = &self.material;
+        // Upper bounds beyond any solid (osmium 22.6 t/m³, diamond 1.2 TPa): larger values are
+        // typos, and extreme ratios underflow the Rayleigh time to 0.
         v.check(
             "material.density",
             m.density,
-            m.density > 0.0,
-            "must be > 0 kg/m³",
+            m.density >= 1.0 && m.density <= 1e5,
+            "must be in [1, 1e5] kg/m³",
         )?;
         v.check(
             "material.youngs_modulus",
             m.youngs_modulus,
-            m.youngs_modulus > 0.0,
-            "must be > 0 Pa",
+            m.youngs_modulus >= 1.0 && m.youngs_modulus <= 1e13,
+            "must be in [1, 1e13] Pa",
         )?;
         v.check(
             "material.poisson_ratio",
@@ -803,6 +837,20 @@ impl Case {
             "must be < 0 m (below the plate top)",
         )?;
         let dt = self.dt();
+        // A step so small that the run would never end (or one that underflows to 0).
+        let (dt_key, dt_value) = match n.dt {
+            Some(dt) => ("numerics.dt", dt),
+            None => ("numerics.dt_fraction", n.dt_fraction),
+        };
+        v.check(
+            dt_key,
+            dt_value,
+            dt > 0.0 && dt >= MIN_DT_FRACTION * t_r,
+            &format!(
+                "the time step must be ≥ {MIN_DT_FRACTION:e} T_R = {:.4e} s (a smaller one would take forever)",
+                MIN_DT_FRACTION * t_r
+            ),
+        )?;
         v.check(
             "numerics.check_interval_s",
             n.check_interval_s,

@@ -232,10 +232,9 @@ pub fn load<T: DeserializeOwned>(
             path,
             message: format!(
                 "{}; and the previous checkpoint is unusable too: {e}",
-                if newest.is_missing() {
-                    "the file is missing".to_string()
-                } else {
-                    newest.to_string()
+                match newest {
+                    CheckpointError::Format { message, .. } => message,
+                    CheckpointError::Io { error, .. } => error.to_string(),
                 }
             ),
         }),
