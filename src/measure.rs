@@ -301,7 +301,7 @@ pub fn expand_input(input: &Input) -> Vec<ViewSource> {
                 let msg = format!("{e:#}");
                 let msg = msg.strip_prefix(&format!("{name}: ")).unwrap_or(&msg);
                 vec![ViewSource {
-                    image: ViewImage::Failed(msg.to_string()),
+                    image: ViewImage::Failed(format!("cannot render the dump: {msg}")),
                     name,
                 }]
             }

@@ -41,6 +41,12 @@ fn cone_dump(dir: &Path) -> PathBuf {
     p
 }
 
+/// The atom count of a dump (line 4).
+fn atom_count(dump: &Path) -> usize {
+    let text = std::fs::read_to_string(dump).unwrap();
+    text.lines().nth(3).unwrap().parse().unwrap()
+}
+
 /// The dump text with its atom count (line 4) replaced.
 fn with_count(dump: &Path, count: &str, name: &str) -> PathBuf {
     let text = std::fs::read_to_string(dump).unwrap();
@@ -285,6 +291,7 @@ fn a_sweep_leaves_alone_a_point_another_process_is_running() {
 fn huge_atom_counts_in_a_dump_header_are_errors_naming_file_and_line() {
     let (dir, case) = tiny();
     let cone = cone_dump(dir.path());
+    let n = atom_count(&cone);
     for count in ["99999999999999", "18446744073709551615"] {
         let bad = with_count(&cone, count, "x.dump");
         let deck = dir.path().join("deck");
@@ -307,7 +314,11 @@ fn huge_atom_counts_in_a_dump_header_are_errors_naming_file_and_line() {
             assert_exit(&o, 2);
             let e = stderr(&o);
             assert!(
-                e.contains("x.dump: line ") && e.contains(&format!("announces {count} atoms")),
+                e.contains("x.dump: ")
+                    && e.contains(&format!(
+                        "line {}: the snapshot announces {count} atoms but the file ends after {n}",
+                        10 + n
+                    )),
                 "{args:?}: {e}"
             );
         }
@@ -466,19 +477,18 @@ fn write_table(dir: &Path) {
 fn a_dump_count_that_disagrees_with_its_lines_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let cone = cone_dump(dir.path());
-    let n: usize = std::fs::read_to_string(&cone)
-        .unwrap()
-        .lines()
-        .nth(3)
-        .unwrap()
-        .parse()
-        .unwrap();
+    let n = atom_count(&cone);
     let fewer = with_count(&cone, &(n - 7).to_string(), "fewer.dump");
     let o = run(&["measure", s(&fewer)]);
     assert_exit(&o, 2);
     let e = stderr(&o);
     assert!(
-        e.contains(&format!("fewer.dump: line {}: the snapshot announces {} atoms (line 4) but 7 more line(s) follow", 10 + n - 7, n - 7)),
+        e.contains("fewer.dump: cannot render the dump: ")
+            && e.contains(&format!(
+                "line {}: the snapshot announces {} atoms (line 4) but 7 more line(s) follow",
+                10 + n - 7,
+                n - 7
+            )),
         "{e}"
     );
     let more = with_count(&cone, &(n + 1).to_string(), "more.dump");
@@ -580,7 +590,8 @@ fn messages_say_what_is_wrong() {
     std::fs::write(d("g.dump"), "garbage\n").unwrap();
     let e = err(&["measure", s(&d("g.dump"))], 2);
     assert!(
-        e.contains("g.dump: no `ITEM: TIMESTEP` line") && !e.contains("decode"),
+        e.contains("g.dump: cannot render the dump: no `ITEM: TIMESTEP` line")
+            && !e.contains("decode"),
         "{e}"
     );
     // compare on an empty folder says so.
@@ -618,7 +629,8 @@ fn messages_say_what_is_wrong() {
     let e = err(&["measure", s(&bad)], 2);
     let shown = bad.display().to_string();
     assert!(
-        e.contains(&format!("{shown}: line")) && !e.contains(&format!("{shown}: {shown}")),
+        e.contains(&format!("{shown}: cannot render the dump: line"))
+            && !e.contains(&format!("{shown}: {shown}")),
         "{e}"
     );
     // A run folder is measured by its views, not by the other pictures in it.
