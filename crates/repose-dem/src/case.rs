@@ -1048,6 +1048,62 @@ mod tests {
     use super::*;
 
     #[test]
+    fn counts_are_whole_numbers_also_in_exponent_form() {
+        let count = |v: &str| {
+            Case::from_toml_str(&format!("[particles]\ncount = {v}\n"), "t", &[], false)
+                .map(|c| c.particles.count.unwrap())
+                .map_err(|e| e.to_string())
+        };
+        assert_eq!(count("1e5"), Ok(100_000));
+        assert_eq!(count("2000"), Ok(2000));
+        assert!(count("2.5").unwrap_err().contains("not a whole number"));
+        assert!(count("-3").unwrap_err().contains("not a number of grains"));
+        assert!(count("0").unwrap_err().contains("particles.count"));
+        assert!(count("1e10")
+            .unwrap_err()
+            .contains("contact pairs are indexed with 32 bits"));
+        let c = Case::from_toml_str("[particles]\nfill_height = 0.05\n", "t", &[], false).unwrap();
+        // 0.6 × π (0.05 m)² × 0.05 m of 4 mm grains.
+        let expected = 0.6 * std::f64::consts::PI * 0.05f64.powi(2) * 0.05
+            / (std::f64::consts::PI / 6.0 * 0.004f64.powi(3));
+        assert!((c.estimated_grains() / expected - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn implausible_materials_and_vanishing_steps_are_refused() {
+        let err = |text: &str| {
+            Case::from_toml_str(text, "t", &[], false)
+                .unwrap_err()
+                .to_string()
+        };
+        // Density that underflows the Rayleigh time (and so the time step) to 0.
+        assert!(err("[material]\ndensity = 1e-320\n").contains("material.density"));
+        assert!(err("[material]\nyoungs_modulus = 1e300\n").contains("material.youngs_modulus"));
+        let e = err("[numerics]\ndt_fraction = 1e-9\n");
+        assert!(
+            e.contains("numerics.dt_fraction") && e.contains("take forever"),
+            "{e}"
+        );
+        assert!(err("[numerics]\ndt = 1e-300\n").contains("numerics.dt"));
+        Case::from_toml_str("[numerics]\ndt_fraction = 1e-5\n", "t", &[], false).unwrap();
+    }
+
+    #[test]
+    fn a_table_parsed_once_resolves_like_the_text() {
+        let text = "[friction]\nmu_s = 0.4\n";
+        let table = Case::parse_table(text, "t").unwrap();
+        let set = ["friction.mu_r=0.2".to_string()];
+        assert_eq!(
+            Case::from_table(&table, "t", &set, false).unwrap(),
+            Case::from_toml_str(text, "t", &set, false).unwrap()
+        );
+        assert!(Case::parse_table("[friction\n", "t.toml")
+            .unwrap_err()
+            .to_string()
+            .starts_with("t.toml: line 1"));
+    }
+
+    #[test]
     fn empty_case_takes_spec_defaults() {
         let c = Case::from_toml_str("", "t", &[], false).unwrap();
         assert_eq!(c.particles.count, Some(DEFAULT_COUNT));

@@ -268,6 +268,14 @@ pub fn parse_dump(text: &str) -> Result<DumpData, (usize, String)> {
                 ),
             )
         })?;
+        if l.trim().is_empty() && lines[cur.i..].iter().all(|r| r.trim().is_empty()) {
+            return Err((
+                ln,
+                format!(
+                    "the snapshot announces {n} atoms but the file ends after {k} (truncated?)"
+                ),
+            ));
+        }
         if l.trim_start().starts_with("ITEM:") {
             return Err((
                 ln,
@@ -514,6 +522,45 @@ mod tests {
                 assert_eq!(a.x[k].to_bits(), b.x[k].to_bits());
             }
         }
+    }
+
+    #[test]
+    fn a_count_that_disagrees_with_the_atom_lines_is_refused() {
+        let atoms = vec![atom(1, [0.0; 3], 0.001), atom(2, [0.01, 0.0, 0.0], 0.001)];
+        let text = format_atoms(0, &atoms);
+        let with = |n: &str| {
+            let mut l: Vec<&str> = text.lines().collect();
+            l[3] = n;
+            l.join("\n") + "\n\n"
+        };
+        let (line, msg) = parse_dump(&with("1")).unwrap_err();
+        assert_eq!(line, 11);
+        assert!(
+            msg.contains("announces 1 atoms (line 4) but 1 more line(s)"),
+            "{msg}"
+        );
+        let (line, msg) = parse_dump(&with("3")).unwrap_err();
+        assert_eq!(line, 12);
+        assert!(
+            msg.contains("announces 3 atoms but the file ends after 2"),
+            "{msg}"
+        );
+        // A header count far beyond the file is refused, not allocated.
+        let (_, msg) = parse_dump(&with(&usize::MAX.to_string())).unwrap_err();
+        assert!(msg.contains("the file ends after 2"), "{msg}");
+        // Trailing blank lines are fine.
+        assert_eq!(parse_dump(&with("2")).unwrap().atoms.len(), 2);
+    }
+
+    #[test]
+    fn devices_and_binary_streams_are_refused_unread() {
+        let e = read_dump(Path::new("/dev/zero")).unwrap_err().to_string();
+        assert!(e.contains("/dev/zero: is a device"), "{e}");
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bin.dump");
+        std::fs::write(&p, [b'I', 0, 1, 2]).unwrap();
+        let e = read_dump(&p).unwrap_err().to_string();
+        assert!(e.contains("bin.dump: not a text file"), "{e}");
     }
 
     #[test]
