@@ -79,7 +79,7 @@ pub struct Collected {
 /// order (our own `*_overlay.png` and `summary.png` are skipped, with a note; so are entries
 /// that are not files, such as broken symbolic links or FIFOs, with a warning, since they
 /// change the number of views and so the azimuths); a run folder of `repose simulate` becomes
-/// the images of its `views/` (or its `heap.dump` when it has no views); a file with an image
+/// the images of its `views/` (or its `heap.dump` when it has no images at all); a file with an image
 /// extension is an image; a `.dump` file, or another file that starts like a LAMMPS dump, is a
 /// dump; anything else is tried as an image (the loader then says what is wrong with it).
 /// Errors: a path that does not exist, a device, or a folder without images.
@@ -101,7 +101,11 @@ pub fn collect_inputs(args: &[PathBuf]) -> Result<Collected> {
             let is_run =
                 run.path(run_dir::RUN_JSON).is_file() || run.path(run_dir::HEAP_DUMP).is_file();
             let views = run.path(run_dir::VIEWS);
-            if is_run && !views.is_dir() && run.path(run_dir::HEAP_DUMP).is_file() {
+            let dump_only = is_run
+                && !views.is_dir()
+                && run.path(run_dir::HEAP_DUMP).is_file()
+                && list_folder(arg)?.images.is_empty();
+            if dump_only {
                 out.notes.push(format!(
                     "{} is a run folder without views/: measuring its {}",
                     arg.display(),
@@ -850,6 +854,26 @@ mod tests {
         assert_eq!(names, ["a.jpg", "b.PNG", "c.tiff", "d.Bmp"]);
         assert_eq!(c.notes.len(), 2);
         assert!(c.notes[0].contains("a_overlay.png"));
+    }
+
+    #[test]
+    fn run_folders_give_their_views_or_their_heap() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path();
+        std::fs::write(run.join("heap.dump"), "ITEM: TIMESTEP\n").unwrap();
+        std::fs::write(run.join("angle_history.png"), b"x").unwrap();
+        // Without views/ but with an image: a folder of photos that holds a dump too.
+        let c = collect_inputs(&[run.to_path_buf()]).unwrap();
+        assert_eq!(c.inputs, [Input::Image(run.join("angle_history.png"))]);
+        std::fs::remove_file(run.join("angle_history.png")).unwrap();
+        let c = collect_inputs(&[run.to_path_buf()]).unwrap();
+        assert_eq!(c.inputs, [Input::Dump(run.join("heap.dump"))]);
+        std::fs::create_dir(run.join("views")).unwrap();
+        std::fs::write(run.join("views/view_00.png"), b"x").unwrap();
+        std::fs::write(run.join("angle_history.png"), b"x").unwrap();
+        let c = collect_inputs(&[run.to_path_buf()]).unwrap();
+        assert_eq!(c.inputs, [Input::Image(run.join("views/view_00.png"))]);
+        assert!(c.notes[0].contains("is a run folder"));
     }
 
     #[test]

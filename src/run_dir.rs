@@ -234,9 +234,11 @@ impl RunDir {
         if src.is_dir() {
             if dst.exists() {
                 atomic::rename_durable(&dst, &old)?;
+                crash_point("swap");
             }
             atomic::rename_durable(&src, &dst)?;
             if old.exists() {
+                crash_point("swap");
                 std::fs::remove_dir_all(&old)?;
             }
         } else if src.exists() {

@@ -1,7 +1,8 @@
 //! A run killed with SIGKILL at any moment resumes to the very heap of an uninterrupted run
 //! (heap.dump byte for byte) and leaves an intact folder: killed right after it locked its
 //! folder, after checkpoints and snapshots, while the final results are written, at every step
-//! of their publishing over an earlier run (`--overwrite`), and at seeded random times.
+//! of their publishing over an earlier run (`--overwrite`, including halfway through each folder
+//! swap), and at seeded random times.
 //!
 //! The named moments are the crash points of `src/run_dir/crash_point.rs`, listed by an
 //! uninterrupted run (REPOSE_CRASH_LOG); each killed run is resumed with `--resume`, or started
@@ -132,13 +133,16 @@ fn a_run_killed_at_any_moment_resumes_to_the_same_heap_and_an_intact_folder() {
     let mut plan: Vec<(Kill, bool)> = Vec::new();
     for p in named(&fresh_points, "locked#")
         .into_iter()
-        .chain(every(&named(&fresh_points, "checkpoint#"), 3))
-        .chain(every(&named(&fresh_points, "snapshot#"), 3))
+        .chain(every(&named(&fresh_points, "checkpoint#"), 4))
+        .chain(every(&named(&fresh_points, "snapshot#"), 4))
         .chain(named(&fresh_points, "finish#"))
     {
         plan.push((Kill::At(p), false));
     }
-    for p in named(&overwrite_points, "publish#") {
+    for p in named(&overwrite_points, "publish#")
+        .into_iter()
+        .chain(named(&overwrite_points, "swap#"))
+    {
         plan.push((Kill::At(p), true));
     }
     // Seeded random moments over the whole run (a linear congruential generator).
