@@ -773,7 +773,7 @@ impl Case {
             (Some(n), None) => v.check(
                 "particles.count",
                 n as f64,
-                n >= 1 && n <= MAX_COUNT,
+                (1..=MAX_COUNT).contains(&n),
                 &format!("must be in 1..={MAX_COUNT} (contact pairs are indexed with 32 bits)"),
             )?,
             (None, Some(h)) => v.check("particles.fill_height", h, h > 0.0, "must be > 0 m")?,

@@ -32,7 +32,7 @@ const FORMATS: [ImageFormat; 4] = [
 /// A small heap-like picture in `format` (grey, or colour for every other seed).
 fn encoded(format: ImageFormat, seed: u32) -> Vec<u8> {
     let (w, h) = (24 + seed % 9, 16 + seed % 7);
-    let img = if seed % 2 == 0 {
+    let img = if seed.is_multiple_of(2) {
         DynamicImage::ImageLuma8(GrayImage::from_fn(w, h, |x, y| {
             Luma([if y * 3 > h + (x % 7) { 30 } else { 220 }])
         }))
