@@ -411,18 +411,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
         "errors": errors,
     });
     let json_path = args.sweep.join("calibration.json");
-    crate::sweep::write_atomic(&json_path, serde_json::to_string_pretty(&j)?.as_bytes())?;
+    crate::run_dir::write_atomic(&json_path, serde_json::to_string_pretty(&j)?.as_bytes())?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&j)?);
+        crate::stdout::line(serde_json::to_string_pretty(&j)?)?;
     } else {
-        println!(
+        crate::stdout::line(format_args!(
             "calibration from {} ({} points over {})",
             args.sweep.join("sweep.csv").display(),
             rows.len(),
             labels.join(" × ")
-        );
+        ))?;
         for r in &results {
-            print!("{}", format_result(&labels, r, args.target, args.sd));
+            crate::stdout::print(&format_result(&labels, r, args.target, args.sd))?;
         }
     }
     for e in &errors {
