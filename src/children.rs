@@ -21,6 +21,14 @@ pub struct Children {
 }
 
 impl Children {
+    /// No children, no signal yet (usable in a `static`).
+    pub const fn new() -> Self {
+        Children {
+            pids: Mutex::new(Vec::new()),
+            signal: AtomicI32::new(0),
+        }
+    }
+
     /// The signal that asked the work to stop, if one did.
     pub fn stopped_by(&self) -> Option<i32> {
         match self.signal.load(Ordering::SeqCst) {

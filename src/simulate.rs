@@ -116,14 +116,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .threads
         .map(|n| n as usize)
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start the worker threads")?;
-    let code = pool.install(|| match &args.resume {
-        Some(dir) => resume(dir, threads),
-        None => start(&args, threads),
+    // The worker threads start inside, so that they too leave the stop signals to the watcher.
+    let code = crate::children::with_forwarded_signals(&STOP, || {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .context("cannot start the worker threads")?;
+        pool.install(|| match &args.resume {
+            Some(dir) => resume(dir, threads),
+            None => start(&args, threads),
+        })
     })?;
+    if STOP.stopped_by().is_some() {
+        return Ok(code);
+    }
     if args.report {
         let dir = args.resume.as_ref().or(args.out.as_ref()).expect("clap");
         let file = dir.join(REPORT_HTML);
@@ -132,6 +138,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     Ok(code)
 }
+
+/// Set when SIGINT, SIGTERM or SIGHUP asks the run to stop: it then takes a checkpoint at the
+/// end of the current chunk and exits (128 + signal), to be continued with `--resume`.
+static STOP: crate::children::Children = crate::children::Children::new();
 
 /// The report `--report` writes into the run folder.
 pub const REPORT_HTML: &str = run_dir::REPORT_HTML;
@@ -310,6 +320,12 @@ fn drive(run: &RunDir, mut state: State, threads: usize) -> Result<ExitCode> {
                 }
             }
             progress.update(s);
+            if STOP.stopped_by().is_some() {
+                if let Err(e) = save_checkpoint(&work, s, output) {
+                    failure = Some(e);
+                }
+                return Control::Stop;
+            }
             match observe(&work, s, output, &mut progress) {
                 Err(e) => {
                     failure = Some(e);
@@ -323,7 +339,19 @@ fn drive(run: &RunDir, mut state: State, threads: usize) -> Result<ExitCode> {
     if let Some(e) = failure {
         return Err(e);
     }
-    match outcome? {
+    let outcome = outcome?;
+    if let (Outcome::Stopped, Some(signal)) = (&outcome, STOP.stopped_by()) {
+        eprintln!(
+            "repose simulate: stopped by {} at t = {:.4} s (phase {}); checkpoint saved, \
+             continue with `repose simulate --resume {}`",
+            crate::children::signal_name(signal),
+            scenario.sim.time,
+            scenario.phase.name(),
+            run.root().display()
+        );
+        return Ok(ExitCode::from(128 + signal as u8));
+    }
+    match outcome {
         Outcome::Stopped if output.stopped_by_angles => {
             scenario.end_run_to_rest();
         }
@@ -362,17 +390,23 @@ fn observe(
         while output.next_checkpoint_s <= s.sim.time + eps {
             output.next_checkpoint_s += o.checkpoint_interval_s;
         }
-        let path = checkpoint::save(
-            work,
-            &StateRef {
-                scenario: s,
-                output,
-            },
-        )?;
-        crash_point("checkpoint");
+        let path = save_checkpoint(work, s, output)?;
         progress.note_checkpoint(s, &path);
     }
     Ok(Control::Continue)
+}
+
+/// Writes the checkpoint of the run as it is now.
+fn save_checkpoint(work: &Path, s: &Scenario, output: &OutputState) -> Result<std::path::PathBuf> {
+    let path = checkpoint::save(
+        work,
+        &StateRef {
+            scenario: s,
+            output,
+        },
+    )?;
+    crash_point("checkpoint");
+    Ok(path)
 }
 
 /// Measures the heap when due during the run to rest (and once when it ends) into the history;

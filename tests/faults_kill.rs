@@ -209,3 +209,61 @@ fn a_run_killed_at_any_moment_resumes_to_the_same_heap_and_an_intact_folder() {
         5
     );
 }
+
+/// SIGTERM, SIGINT or SIGHUP (a cluster's time limit, Ctrl-C, a closed terminal) stops a run
+/// at the end of its current chunk with a fresh checkpoint: nothing computed before the signal
+/// is lost, the exit status says which signal, and `--resume` ends on the very heap of an
+/// uninterrupted run.
+#[test]
+fn a_run_stopped_by_a_signal_checkpoints_and_resumes_to_the_same_heap() {
+    let (dir, case) = tiny();
+    let d = |n: &str| dir.path().join(n);
+    let reference = d("reference");
+    let base = ["simulate", "--config", s(&case), "--threads", "1"];
+    let mut args = base.to_vec();
+    args.extend(["--out", s(&reference)]);
+    assert_exit(&run(&args), 0);
+    for (name, signal) in [("term", libc::SIGTERM), ("int", libc::SIGINT), ("hup", libc::SIGHUP)] {
+        let out = d(name);
+        let log = d(&format!("{name}.log"));
+        let mut args = base.to_vec();
+        args.extend(["--out", s(&out)]);
+        let mut child = repose(&args)
+            .env("REPOSE_CRASH_LOG", &log)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The second periodic checkpoint: well into the run, long before its end.
+        let passed = |label: &str| {
+            std::fs::read_to_string(&log)
+                .unwrap_or_default()
+                .lines()
+                .any(|l| l == label)
+        };
+        assert!(wait_for(Duration::from_secs(120), || passed("checkpoint#3")));
+        let at_signal = std::fs::read_to_string(&log).unwrap().lines().count();
+        // SAFETY: kill(2) to our own child.
+        unsafe {
+            libc::kill(child.id() as libc::pid_t, signal);
+        }
+        let o = child.wait_with_output().unwrap();
+        assert_exit(&o, 128 + signal);
+        let err = stderr(&o);
+        assert!(
+            err.contains("checkpoint saved") && err.contains("--resume"),
+            "{name}: {err}"
+        );
+        // One more checkpoint than at the signal, none of the results.
+        let after = std::fs::read_to_string(&log).unwrap();
+        assert!(
+            after.lines().skip(at_signal).any(|l| l.starts_with("checkpoint#")),
+            "{name}: no checkpoint after the signal: {after}"
+        );
+        assert!(!out.join("run.json").exists());
+        let o = run(&["simulate", "--resume", s(&out), "--threads", "2"]);
+        assert_exit(&o, 0);
+        assert!(heap(&out) == heap(&reference), "{name}: the resumed heap differs");
+        assert_intact(&out);
+    }
+}
