@@ -143,8 +143,19 @@ fn json_has_the_schema_and_angles_near_the_truth() {
     let tri_truth = truth.iter().map(|t| t.triangle_deg).sum::<f64>() / n;
     assert!((num(sm, &["regression_deg", "mean"]) - reg_truth).abs() < TOL);
     assert!((num(sm, &["triangle_deg", "mean"]) - tri_truth).abs() < TOL);
-    assert!(num(sm, &["regression_deg", "std"]) > 0.0);
-    assert!(num(sm, &["triangle_deg", "std"]) >= 0.0);
+    // The spread over the views is the generator's spread of the true angles.
+    let sd = |v: Vec<f64>| {
+        let m = v.iter().sum::<f64>() / n;
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    };
+    let reg_sd = sd(truth.iter().map(|t| t.regression_mean_deg).collect());
+    let tri_sd = sd(truth.iter().map(|t| t.triangle_deg).collect());
+    assert!(
+        reg_sd > 0.5,
+        "the generator should vary the views: sd {reg_sd}"
+    );
+    assert!((num(sm, &["regression_deg", "std"]) - reg_sd).abs() < 0.25);
+    assert!((num(sm, &["triangle_deg", "std"]) - tri_sd).abs() < 0.25);
 }
 
 #[test]
@@ -530,4 +541,49 @@ fn write_sample_set() {
     for (k, (img, _)) in generate_set(&light, 8, 7313).into_iter().enumerate() {
         img.save(dir.join(format!("view_{k:02}.jpg"))).unwrap();
     }
+}
+
+/// A 200 mm plate: with `--plate-diameter-mm 200` the scale, base and heights come from it
+/// (the angles are ratios and the same either way); the default 120 mm would make every length
+/// 0.6 times too small.
+#[test]
+fn a_200_mm_plate_is_measured_at_its_own_scale() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = SynthParams {
+        width: 1300,
+        height: 800,
+        px_per_mm: 5.0,
+        plate_diameter_mm: 200.0,
+        plate_center_x: 650.3,
+        base_row: 600.4,
+        left_deg: 35.0,
+        right_deg: 33.0,
+        ..SynthParams::default()
+    };
+    let truth: Vec<SynthTruth> = generate_set(&p, 8, 4040)
+        .into_iter()
+        .enumerate()
+        .map(|(k, (img, truth))| {
+            img.save(dir.path().join(format!("view_{k:02}.png")))
+                .unwrap();
+            truth
+        })
+        .collect();
+    let n = truth.len() as f64;
+    let mean = |f: &dyn Fn(&SynthTruth) -> f64| truth.iter().map(f).sum::<f64>() / n;
+    let r = run(&["--json", "--plate-diameter-mm", "200", s(dir.path())]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v = json(&r);
+    for view in v["views"].as_array().unwrap() {
+        assert!((num(view, &["base_mm"]) - 200.0).abs() < 1e-9);
+        assert!((num(view, &["mm_per_px"]) - 0.2).abs() < 0.002, "{view}");
+    }
+    let sm = &v["summary"];
+    assert!((num(sm, &["height_mm", "mean"]) - mean(&|t| t.height_mm)).abs() < 1.0);
+    assert!((num(sm, &["regression_deg", "mean"]) - mean(&|t| t.regression_mean_deg)).abs() < TOL);
+    assert!((num(sm, &["triangle_deg", "mean"]) - mean(&|t| t.triangle_deg)).abs() < TOL);
+    // Told nothing, repose takes the plate for 120 mm: the lengths shrink by 120/200.
+    let d = json(&run(&["--json", s(dir.path())]));
+    let ratio = num(&d["summary"], &["height_mm", "mean"]) / num(sm, &["height_mm", "mean"]);
+    assert!((ratio - 0.6).abs() < 0.01, "{ratio}");
 }

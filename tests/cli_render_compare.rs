@@ -292,16 +292,35 @@ fn compare_two_photo_sets_finds_their_known_difference() {
 }
 
 #[test]
-fn compare_a_dump_with_itself_and_with_a_measurement_json() {
+fn compare_two_dumps_a_run_folder_and_a_measurement_json() {
     let t = tempfile::tempdir().unwrap();
     let dump = cone_dump(t.path(), "heap.dump", 35.0, 1.0);
-    let j = compare_json(&dump, &dump, &[]);
-    for m in j["methods"].as_array().unwrap() {
-        assert_eq!(m["test"]["difference"], 0.0);
-        assert_eq!(m["test"]["agree"], true);
+    // Two other cones: the triangle difference is the exact silhouettes' (SPEC §5 from the
+    // spheres), and the maps part the more the angles differ.
+    let oracle = |p: &Path| {
+        repose_testkit::silhouette::triangle_angle_deg(&repose_testkit::dump_spheres(p), 0.12, 8)
+    };
+    let mut maps = Vec::new();
+    for angle in [33.0, 31.0] {
+        let other = cone_dump(t.path(), &format!("cone{angle}.dump"), angle, 1.0);
+        let j = compare_json(&dump, &other, &[]);
+        let expected = oracle(&other) - oracle(&dump);
+        let d = method(&j, "triangle_deg")["test"]["difference"]
+            .as_f64()
+            .unwrap();
+        assert!(
+            (d - expected).abs() < 0.3,
+            "{angle}°: difference {d}, exact {expected}"
+        );
+        assert!(expected < -1.0, "{expected}");
+        maps.push((
+            j["map"]["rmse"].as_f64().unwrap(),
+            j["map"]["iou"].as_f64().unwrap(),
+        ));
     }
-    assert_eq!(j["map"]["rmse"], 0.0);
-    assert_eq!(j["map"]["iou"], 1.0);
+    let ((rmse_near, iou_near), (rmse_far, iou_far)) = (maps[0], maps[1]);
+    assert!(0.0 < rmse_near && rmse_near < rmse_far, "{maps:?}");
+    assert!(iou_far < iou_near && iou_near < 1.0, "{maps:?}");
     // a run folder: its views/ are measured (here rendered from the same dump)
     let run = t.path().join("run");
     repose()

@@ -50,7 +50,23 @@ fn writes_the_results_and_a_complete_run_json() {
     assert_eq!(n("particles_on_plate") + n("fell_off"), 160.0);
     assert!(n("particles_on_plate") > 20.0);
     assert!((n("steps") * n("dt_s") - n("simulated_s")).abs() < 1e-9);
-    assert!(n("wall_s") > 0.0 && n("particle_steps_per_s") > 0.0);
+    // The wall time is the phases' plus filling and measuring; the rate counts every grain
+    // step of the phases (between the grains left on the plate and the grains poured, per step).
+    let phases = j["phases"].as_array().unwrap();
+    let phase_wall: f64 = phases.iter().map(|p| p["wall_s"].as_f64().unwrap()).sum();
+    let phase_steps: f64 = phases.iter().map(|p| p["steps"].as_f64().unwrap()).sum();
+    assert_eq!(phase_steps, n("steps"));
+    assert!(
+        (n("wall_s") - (phase_wall + n("fill_wall_s") + n("measure_wall_s"))).abs()
+            <= 1e-9 * n("wall_s")
+    );
+    let grain_steps = n("particle_steps_per_s") * phase_wall;
+    assert!(
+        grain_steps <= n("particles_initial") * n("steps") * (1.0 + 1e-9)
+            && grain_steps >= n("particles_on_plate") * n("steps") * (1.0 - 1e-9),
+        "{grain_steps} grain steps for {} steps",
+        n("steps")
+    );
     assert!(n("heap_height_mm") > 5.0 && n("heap_height_mm") < n("settled_fill_top_mm"));
     assert!(n("settled_fill_height_mm") > 10.0);
     assert_eq!(n("threads"), 2.0);

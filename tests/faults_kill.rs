@@ -223,7 +223,11 @@ fn a_run_stopped_by_a_signal_checkpoints_and_resumes_to_the_same_heap() {
     let mut args = base.to_vec();
     args.extend(["--out", s(&reference)]);
     assert_exit(&run(&args), 0);
-    for (name, signal) in [("term", libc::SIGTERM), ("int", libc::SIGINT), ("hup", libc::SIGHUP)] {
+    for (name, signal) in [
+        ("term", libc::SIGTERM),
+        ("int", libc::SIGINT),
+        ("hup", libc::SIGHUP),
+    ] {
         let out = d(name);
         let log = d(&format!("{name}.log"));
         let mut args = base.to_vec();
@@ -241,7 +245,9 @@ fn a_run_stopped_by_a_signal_checkpoints_and_resumes_to_the_same_heap() {
                 .lines()
                 .any(|l| l == label)
         };
-        assert!(wait_for(Duration::from_secs(120), || passed("checkpoint#3")));
+        assert!(wait_for(Duration::from_secs(120), || passed(
+            "checkpoint#3"
+        )));
         let at_signal = std::fs::read_to_string(&log).unwrap().lines().count();
         // SAFETY: kill(2) to our own child.
         unsafe {
@@ -257,13 +263,19 @@ fn a_run_stopped_by_a_signal_checkpoints_and_resumes_to_the_same_heap() {
         // One more checkpoint than at the signal, none of the results.
         let after = std::fs::read_to_string(&log).unwrap();
         assert!(
-            after.lines().skip(at_signal).any(|l| l.starts_with("checkpoint#")),
+            after
+                .lines()
+                .skip(at_signal)
+                .any(|l| l.starts_with("checkpoint#")),
             "{name}: no checkpoint after the signal: {after}"
         );
         assert!(!out.join("run.json").exists());
         let o = run(&["simulate", "--resume", s(&out), "--threads", "2"]);
         assert_exit(&o, 0);
-        assert!(heap(&out) == heap(&reference), "{name}: the resumed heap differs");
+        assert!(
+            heap(&out) == heap(&reference),
+            "{name}: the resumed heap differs"
+        );
         assert_intact(&out);
     }
 }

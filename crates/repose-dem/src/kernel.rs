@@ -851,11 +851,21 @@ mod tests {
         out
     }
 
+    /// The kernels this CPU can run; says which it cannot, visibly (a passing test's output
+    /// is hidden), so that a run on a CPU without AVX-512 does not pass off as having tested it.
     fn isas() -> Vec<Isa> {
-        [Isa::Portable, Isa::Avx2, Isa::Avx512]
+        let (run, lacking): (Vec<Isa>, Vec<Isa>) = [Isa::Portable, Isa::Avx2, Isa::Avx512]
             .into_iter()
-            .filter(|i| i.supported())
-            .collect()
+            .partition(|i| i.supported());
+        repose_testkit::note(&format!(
+            "kernels compared bit for bit with the scalar one: {run:?}{}",
+            if lacking.is_empty() {
+                String::new()
+            } else {
+                format!("; SKIPPED {lacking:?}: this CPU lacks them")
+            }
+        ));
+        run
     }
 
     /// Runs `steps` evaluations on the same world with the scalar reference and with `isa`,

@@ -63,6 +63,13 @@ pub fn require(available: bool, test: &str, what: &str, hint: &str) -> bool {
     false
 }
 
+/// Writes `line` straight to the process's standard error, so that it is shown even for a
+/// passing test (the harness captures only `print!`/`eprint!`): for what a test did and did not
+/// check on this machine, e.g. which SIMD kernels the CPU let it compare.
+pub fn note(line: &str) {
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
+
 /// `true` if every program in `programs` is on `PATH`; see [`require`] for what happens if not.
 /// `hint` says how to install them (e.g. `apt-get install -y liggghts openmpi-bin`).
 pub fn require_program(test: &str, programs: &[&str], hint: &str) -> bool {

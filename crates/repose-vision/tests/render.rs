@@ -61,10 +61,22 @@ fn cone_of_spheres_measures_its_angle() {
                 v.mm_per_px
             );
         }
-        // the triangle angle sees the gaps between grains as missing area: slightly low, never high
+        // The triangle angle sees the gaps between the outermost grains as missing area, so it
+        // is below θ: by exactly what the spheres' exact projected area (SPEC §5) gives.
+        let spheres: Vec<([f64; 3], f64)> =
+            cone_of_spheres(angle, opts.plate_diameter_mm, (0.001, 0.001), 40_000, seed)
+                .iter()
+                .map(|s| (s.center, s.radius))
+                .collect();
+        let exact = repose_testkit::silhouette::triangle_angle_deg(
+            &spheres,
+            opts.plate_diameter_mm * 1e-3,
+            8,
+        );
+        eprintln!("  exact triangle {exact:.3}");
         assert!(
-            s.triangle_deg.mean < angle + 0.3 && s.triangle_deg.mean > angle - 2.0,
-            "triangle {}",
+            (s.triangle_deg.mean - exact).abs() < 0.1,
+            "triangle {} vs exact {exact}",
             s.triangle_deg.mean
         );
     }
