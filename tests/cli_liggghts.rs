@@ -1,5 +1,5 @@
-//! `repose export-liggghts` (issue 5): the deck it writes, its refusals, and the cross-check against
-//! LIGGGHTS (run when `liggghts` is on PATH, skipped with a note otherwise).
+//! `repose export-liggghts`: the deck it writes, its refusals, and the cross-check against
+//! LIGGGHTS (run when `liggghts` is on PATH; a visible skip otherwise, a failure in CI).
 use assert_cmd::Command;
 use predicates::prelude::*;
 use std::path::Path;
@@ -180,23 +180,31 @@ fn cross_check(rolling: &str) -> serde_json::Value {
 }
 
 /// From the same settled bed, repose and LIGGGHTS collapse the heap; both heaps are measured by
-/// the same pipeline. With epsd (the same model in both codes) the heaps agree within the
-/// small-heap scatter measured over seeds (see docs/liggghts.md): on-plate count within 5 %,
-/// triangle angle within 3°.
-#[test]
-fn cross_check_epsd_heaps_agree() {
-    if liggghts_missing("cross_check_epsd_heaps_agree") {
+/// the same pipeline: grains on the plate within 3 %, triangle angle within 1.5°. On this small
+/// heap (~5 grains high) the regression angle of one heap scatters by several degrees between
+/// seeds in either code, so it is reported, not asserted (the 4 mm comparisons in README are
+/// one-off runs with their commands).
+fn assert_heaps_agree(rolling: &str, test: &str) {
+    if liggghts_missing(test) {
         return;
     }
-    let cc = cross_check("epsd");
+    let cc = cross_check(rolling);
     let f = |k: &str| cc[k].as_f64().unwrap();
     assert!(
         cc["repose"]["views_measured"].as_u64() == Some(8)
             && cc["liggghts"]["views_measured"].as_u64() == Some(8)
     );
-    // Issue 5's bounds: grains on the plate within 3 %, the angle within 1.5°. On this small heap
-    // (~5 grains high) the regression angle scatters by several degrees between seeds in either
-    // code, so the bound is checked on the triangle angle; the 4 mm case checks both (README).
     assert!(f("diff_on_plate_rel").abs() < 0.03, "{cc}");
     assert!(f("diff_triangle_deg").abs() < 1.5, "{cc}");
+}
+
+#[test]
+fn cross_check_epsd_heaps_agree() {
+    assert_heaps_agree("epsd", "cross_check_epsd_heaps_agree");
+}
+
+/// The default model: cdt with LIGGGHTS' normalisation in both codes.
+#[test]
+fn cross_check_cdt_heaps_agree() {
+    assert_heaps_agree("cdt", "cross_check_cdt_heaps_agree");
 }
