@@ -144,6 +144,46 @@ mod tests {
         assert!(l.rms_px < 1e-10);
     }
 
+    /// A heap with a 25° toe below 15 % of its height and a 10° rounded cap above 85 %, and
+    /// straight 40° flanks between: the fit over the default band (20–80 %) must see the
+    /// straight part only, exactly; a band reaching into the toe or the cap would not.
+    #[test]
+    fn the_band_keeps_the_toe_and_the_cap_out_of_the_fit() {
+        let height = 100.0;
+        let [toe, flank, cap] = [25f64, 40.0, 10.0].map(|a| a.to_radians().tan());
+        let d1 = 0.15 * height / cap;
+        let d2 = d1 + 0.7 * height / flank;
+        let d3 = d2 + 0.15 * height / toe;
+        // height at distance d from the apex
+        let profile = |d: f64| {
+            if d <= d1 {
+                height - d * cap
+            } else if d <= d2 {
+                0.85 * height - (d - d1) * flank
+            } else {
+                (0.15 * height - (d - d2) * toe).max(0.0)
+            }
+        };
+        let c = d3 + 10.3;
+        let n = (2.0 * c) as usize;
+        let x: Vec<f64> = (0..n).map(|i| i as f64 + 0.5).collect();
+        let h: Vec<f64> = x.iter().map(|&x| profile((x - c).abs())).collect();
+        let b = Boundary {
+            x,
+            h,
+            valid: vec![true; n],
+        };
+        let (hh, i) = apex(&b, 0);
+        let (l, r) = flank_fits(&b, (0.2, 0.8), hh, i).unwrap();
+        for line in [l, r] {
+            assert!(
+                (slope_angle_deg(line.slope) - 40.0).abs() < 1e-6,
+                "{}",
+                slope_angle_deg(line.slope)
+            );
+        }
+    }
+
     #[test]
     fn triangle_area_gives_its_angle() {
         // isosceles triangle of base 200 px and base angle 35°: area = 100² tan 35°
