@@ -5,7 +5,7 @@ use repose_vision::binarize::detect_levels;
 use repose_vision::boundary::extract;
 use repose_vision::image_io::{to_luma8, Luma};
 use repose_vision::plate::Plate;
-use repose_vision::{load_image, measure_view, MeasureOptions, Polarity};
+use repose_vision::{load_image, measure_view, MeasureError, MeasureOptions, Polarity};
 use std::path::Path;
 
 #[test]
@@ -78,9 +78,14 @@ fn drum_interfaces_are_continuous() {
             f.display()
         );
         assert!(b.h.iter().all(|x| x.is_finite() && *x > 0.0));
+        // A drum is not a heap on a plate: the heap pipeline must say so, not give an angle.
         match measure_view(&img, "drum", 0.0, &MeasureOptions::default()) {
-            Ok(m) => assert!(m.regression_deg.mean.is_finite()),
-            Err(e) => assert!(!e.to_string().is_empty()),
+            Ok(m) => panic!("{}: a drum measured as a heap: {m:?}", f.display()),
+            Err(e) => assert!(
+                matches!(e, MeasureError::NoPlate(_)),
+                "{}: {e}",
+                f.display()
+            ),
         }
     }
 }

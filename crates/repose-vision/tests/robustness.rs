@@ -154,7 +154,14 @@ fn truncated_and_garbage_files_are_decode_errors() {
         std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
         let e = load_image(&path).unwrap_err();
         assert!(matches!(e, MeasureError::Decode(_)), "{name}: {e}");
-        assert!(!e.to_string().is_empty());
+        // The reason says the data end early (the caller adds the file's name).
+        let why = e.to_string();
+        assert!(
+            ["end of file", "truncated", "fill whole buffer"]
+                .iter()
+                .any(|w| why.contains(w)),
+            "{name}: {why}"
+        );
     }
     let junk = dir.path().join("junk.png");
     std::fs::write(&junk, b"this is not an image").unwrap();
