@@ -74,10 +74,25 @@ fn main() {
     }
     let steps: u64 = arg(&args, "--steps").unwrap_or(200);
     let r0 = sim.rebuild_count();
+    repose_dem::profile::reset();
     let t = Instant::now();
     sim.run(steps).expect("run");
     let wall_s = t.elapsed().as_secs_f64();
     let n = sim.particles.len();
+    if let Some(f) = arg::<String>(&args, "--save-particles") {
+        // the particle state after the run, to compare engines bit for bit
+        let bytes = bincode::serialize(&sim.particles).expect("serialise");
+        std::fs::write(&f, bytes).unwrap_or_else(|e| {
+            eprintln!("error: {f}: {e}");
+            std::process::exit(1)
+        });
+    }
+    if repose_dem::profile::enabled() {
+        let total = wall_s.max(1e-12);
+        for (name, s) in repose_dem::profile::report() {
+            println!("phase {name:<16} {s:9.4} s {:6.1} %", 100.0 * s / total);
+        }
+    }
     println!(
         "steps {steps} particles {n} wall_s {wall_s:.4} p_steps_per_s {:.4e} rebuilds {} pairs {} contacts {} threads {}",
         steps as f64 * n as f64 / wall_s,

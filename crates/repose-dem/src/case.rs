@@ -6,6 +6,7 @@
 //! values (the time step, wall friction) and validates every value against its allowed range.
 //! [`Case::to_toml`] writes the fully resolved case, which reloads to an identical `Case`.
 use crate::psd::SizeDistribution;
+use crate::rolling::RollingModel;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -48,18 +49,6 @@ pub enum CaseError {
     },
 }
 
-/// Rolling-resistance model (SPEC §2).
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum Rolling {
-    /// No rolling resistance.
-    None,
-    /// Constant directional torque (the source article's model; chatters in static heaps).
-    Cdt,
-    /// Elastic–plastic spring–dashpot (Ai et al. 2011 model C; holds static heaps still).
-    Epsd,
-}
-
 /// How the cylinder is removed (SPEC §4 step 2).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -99,7 +88,7 @@ pub struct ContactCase {
     /// Coefficient of restitution e (grain–grain). Default 0.1. Range (0, 1].
     pub restitution: f64,
     /// Rolling-resistance model: "cdt" (default, as the source article), "epsd" or "none".
-    pub rolling: Rolling,
+    pub rolling: RollingModel,
     /// What the cdt torque direction is divided by: "full" (default, SPEC §2 and LIGGGHTS 3.8:
     /// |ωᵢ − ωⱼ|, twist included, so a contact that also twists resists rolling less) or
     /// "rolling-only" (|ωr|, the rolling part of ωᵢ − ωⱼ; SPEC's former default, no LIGGGHTS
@@ -115,7 +104,7 @@ impl Default for ContactCase {
     fn default() -> Self {
         ContactCase {
             restitution: 0.1,
-            rolling: Rolling::Cdt,
+            rolling: RollingModel::Cdt,
             cdt_normalise: crate::material::CdtNormalise::Full,
             eta_r: 0.3,
             limit_force: false,
@@ -241,6 +230,10 @@ pub struct Numerics {
     /// ratio exceeds about 3. Default false (plain velocity Verlet, as LIGGGHTS 3.8); turn it on
     /// for wide size distributions.
     pub synchronized_verlet: bool,
+    /// Number type of the pair contact law: "double" (default; everything in f64, results
+    /// bit-identical on every CPU and thread count) or "mixed" (the law in f32 lanes, twice as
+    /// many per SIMD register; positions, velocities, contact histories and force sums stay f64).
+    pub precision: crate::kernel::Precision,
 }
 
 impl Default for Numerics {
@@ -255,6 +248,7 @@ impl Default for Numerics {
             check_interval_s: 0.01,
             seed: 1,
             synchronized_verlet: false,
+            precision: crate::kernel::Precision::Double,
         }
     }
 }

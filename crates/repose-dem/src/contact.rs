@@ -1,14 +1,18 @@
-//! Hertz–Mindlin contact with Coulomb friction (SPEC §2), one contact at a time.
+//! One Hertz–Mindlin contact at a time in `f64` with glam vectors: the scalar entry points to the
+//! contact law of [`crate::law`] (which the simulation evaluates in lanes), for tests, prototypes
+//! and analytic checks.
 //!
 //! The same function serves particle–particle and particle–wall contacts: for a wall pass
 //! R* = Rᵢ, m* = mᵢ and the wall velocity inside the relative velocity.
-//!
-//! Differences from LIGGGHTS noted here: LIGGGHTS `tangential history` first adds vt·dt and then
-//! projects ξt onto the tangent plane (dropping the normal part, so the length shrinks); SPEC (and
-//! this code) rotates ξt into the tangent plane keeping its length, then adds vt·dt.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
+
+pub use crate::law::tangential_damping_ratio;
+use crate::law::{self, Coeffs, Contact};
+use crate::material::ContactModel;
+use crate::real::V3;
+use crate::rolling::{NoRolling, RollingModel};
 
 /// Geometry, kinematics and coefficients of one contact, as seen from particle i.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -82,24 +86,13 @@ pub fn hertz_energy(e_star: f64, r_eff: f64, delta: f64) -> f64 {
 }
 
 /// Rotate `xi` into the plane normal to `n`, keeping its length.
-#[inline(always)]
+#[inline]
 pub fn rotate_into_plane(xi: DVec3, n: DVec3) -> DVec3 {
-    let len2 = xi.length_squared();
-    if len2 == 0.0 {
-        return xi;
-    }
-    let t = xi - xi.dot(n) * n;
-    let t2 = t.length_squared();
-    if t2 == 0.0 {
-        DVec3::ZERO
-    } else {
-        t * (len2 / t2).sqrt()
-    }
+    law::rotate_into_plane(V3::from_dvec3(xi), V3::from_dvec3(n)).to_dvec3()
 }
 
 /// One Hertz–Mindlin contact evaluation (SPEC §2); updates the history (`dt` = 0 evaluates without
 /// advancing ξt, used for the initial force evaluation).
-#[inline(always)]
 pub fn hertz_mindlin(inp: &ContactInput, hist: &mut ContactHistory, dt: f64) -> ContactOutput {
     hertz_mindlin_with(
         inp,
@@ -109,50 +102,31 @@ pub fn hertz_mindlin(inp: &ContactInput, hist: &mut ContactHistory, dt: f64) -> 
     )
 }
 
-/// γt/γn = √(St/Sn) = √(4G*/E*): a constant of the material pair, so the kernel can derive γt
-/// from γn without a square root per contact.
-#[inline]
-pub fn tangential_damping_ratio(e_star: f64, g_star: f64) -> f64 {
-    (4.0 * g_star / e_star).sqrt()
-}
-
-/// [`hertz_mindlin`] with γt/γn = `gt_ratio` given (see [`tangential_damping_ratio`]): two square
-/// roots per contact (√(R*δ), √(Sn m*); the friction limit compares squared lengths), one more when
-/// ξt is rotated and one when the contact slides.
-#[inline(always)]
+/// [`hertz_mindlin`] with γt/γn = `gt_ratio` given (see [`tangential_damping_ratio`]).
 pub fn hertz_mindlin_with(
     inp: &ContactInput,
     hist: &mut ContactHistory,
     dt: f64,
     gt_ratio: f64,
 ) -> ContactOutput {
-    hertz_mindlin_core(inp, inp.n, false, hist, dt, gt_ratio)
+    evaluate(inp, inp.n, false, hist, dt, gt_ratio)
 }
 
 /// Unit normal at the half step (Vyas et al. 2025, LAMMPS `synchronized_verlet`): the positions
 /// at t+dt/2 are x(t+dt) − v(t+dt/2)·dt/2 exactly under the drift, so with `d` = xᵢ − xⱼ at t+dt
 /// and `dv` = vᵢ − vⱼ at t+dt/2 the normal there is (d − dv·dt/2)/|…|. Falls back to d/|d| when
 /// that vector vanishes.
-#[inline(always)]
 pub fn half_step_normal(d: DVec3, dv: DVec3, dt: f64) -> DVec3 {
-    let m = d - (0.5 * dt) * dv;
-    let l2 = m.length_squared();
-    if l2 > 0.0 {
-        m * (1.0 / l2.sqrt())
-    } else {
-        d.normalize_or_zero()
-    }
+    let inv = 1.0 / d.length();
+    let n = V3::from_dvec3(d).scale(inv);
+    law::half_step_normal(V3::from_dvec3(d), V3::from_dvec3(dv), dt, n, inv).to_dvec3()
 }
 
 /// [`hertz_mindlin_with`] with the synchronized velocity-Verlet kinematics of Vyas et al. (Comput.
 /// Phys. Commun. 310, 109524, 2025; LAMMPS `pair granular ... synchronized_verlet`). The velocities
-/// are at the half step, so `inp.v_rel` must be built with `n_half` ([`half_step_normal`]); it is
-/// split into normal and tangential parts along `n_half`; ξt is rotated into the half-step tangent
-/// plane, advanced by vt·dt there, then rotated into the full-step plane (`inp.n`), where the
-/// forces act; the tangential dashpot uses vt rotated into that plane. The elastic normal force is
-/// the full-step one, as in plain velocity Verlet. With `n_half` = `inp.n` this is
-/// [`hertz_mindlin_with`] up to the (then no-op) second rotation.
-#[inline(always)]
+/// are at the half step, so `inp.v_rel` must be built with `n_half` ([`half_step_normal`]); see
+/// [`law::contact_law`]. With `n_half` = `inp.n` this is [`hertz_mindlin_with`] up to the (then
+/// no-op) second rotation.
 pub fn hertz_mindlin_sync(
     inp: &ContactInput,
     n_half: DVec3,
@@ -160,15 +134,11 @@ pub fn hertz_mindlin_sync(
     dt: f64,
     gt_ratio: f64,
 ) -> ContactOutput {
-    hertz_mindlin_core(inp, n_half, true, hist, dt, gt_ratio)
+    evaluate(inp, n_half, true, hist, dt, gt_ratio)
 }
 
-/// The contact law behind [`hertz_mindlin_with`] (`sync` false, `n_kin` = n) and
-/// [`hertz_mindlin_sync`] (`sync` true, `n_kin` = the half-step normal): the relative velocity is
-/// split along `n_kin`; with `sync` ξt and vt are carried from the `n_kin` plane into the full-step
-/// plane, where the forces act.
-#[inline(always)]
-fn hertz_mindlin_core(
+/// The scalar instance of [`law::contact_law`] without rolling resistance.
+fn evaluate(
     inp: &ContactInput,
     n_kin: DVec3,
     sync: bool,
@@ -176,56 +146,47 @@ fn hertz_mindlin_core(
     dt: f64,
     gt_ratio: f64,
 ) -> ContactOutput {
-    let n = inp.n;
-    let s = (inp.r_eff * inp.delta).sqrt();
-    let sn = 2.0 * inp.e_star * s;
-    let kt = 8.0 * inp.g_star * s;
-    let kn = 4.0 / 3.0 * inp.e_star * s;
-    let gamma_n = inp.damping * (sn * inp.m_eff).sqrt();
-    let gamma_t = gamma_n * gt_ratio;
-
-    let vn = inp.v_rel.dot(n_kin);
-    let vt_kin = inp.v_rel - vn * n_kin;
-
-    let mut fn_scalar = kn * inp.delta - gamma_n * vn;
-    if inp.limit_force && fn_scalar < 0.0 {
-        fn_scalar = 0.0;
-    }
-    let fn_mag = fn_scalar.abs();
-
-    let (xi, vt) = if sync {
-        (
-            rotate_into_plane(rotate_into_plane(hist.xi, n_kin) + vt_kin * dt, n),
-            rotate_into_plane(vt_kin, n),
-        )
-    } else {
-        (rotate_into_plane(hist.xi, n) + vt_kin * dt, vt_kin)
+    let c = Contact {
+        n: V3::from_dvec3(inp.n),
+        n_kin: V3::from_dvec3(n_kin),
+        delta: inp.delta,
+        v_rel: V3::from_dvec3(inp.v_rel),
+        omega_rel: V3::zero(),
+        r_eff: inp.r_eff,
+        m_eff: inp.m_eff,
+        i_r: 0.0,
     };
-    let fs = -kt * xi;
-    let limit = inp.mu_s * fn_mag;
-    let fs2 = fs.length_squared();
-    let (f_t, xi, sliding) = if fs2 > limit * limit {
-        // |Fs| = kt|ξ| > limit: scale both by limit/|Fs| (ξ = −Fs/kt stays exact up to round-off)
-        let scale = limit / fs2.sqrt();
-        (fs * scale, xi * scale, true)
-    } else {
-        (fs - gamma_t * vt, xi, false)
+    let k = Coeffs {
+        e_star: inp.e_star,
+        g_star: inp.g_star,
+        damping: inp.damping,
+        mu_s: inp.mu_s,
+        mu_r: 0.0,
+        eta_r: 0.0,
+        gt_ratio,
     };
-    hist.xi = xi;
+    let opt = ContactModel {
+        rolling: RollingModel::None,
+        limit_force: inp.limit_force,
+        ..ContactModel::default()
+    };
+    let mut xi = V3::from_dvec3(hist.xi);
+    let o = law::contact_law::<f64, NoRolling>(&c, &k, &opt, sync, dt, &mut xi, &mut [0.0; 3]);
+    hist.xi = xi.to_dvec3();
     hist.touching = true;
     ContactOutput {
-        f_n: fn_scalar * n,
-        f_t,
-        kn,
-        fn_mag,
-        sliding,
+        f_n: o.f_n.to_dvec3(),
+        f_t: o.f_t.to_dvec3(),
+        kn: o.kn,
+        fn_mag: o.fn_mag,
+        sliding: o.sliding,
     }
 }
 
 /// Friction torque on a particle of radius `r` from tangential force `f_t`: (−r n) × Ft.
 #[inline]
 pub fn friction_torque(r: f64, n: DVec3, f_t: DVec3) -> DVec3 {
-    (-r * n).cross(f_t)
+    law::friction_torque(r, V3::from_dvec3(n), V3::from_dvec3(f_t)).to_dvec3()
 }
 
 #[cfg(test)]

@@ -1,58 +1,61 @@
-//! Batched (SIMD) pair kernel: the Hertz–Mindlin pair forces of `LANES` pairs at a time.
+//! The pair kernel: the contact law of [`crate::law`] evaluated on many pairs at once, in SIMD
+//! lanes.
 //!
-//! Each block of pairs first goes through a cheap scalar pass that settles the separated pairs
-//! (zero force, history reset) and lists the overlapping ones; these then run `LANES` at a time.
-//! The lane code is plain `[f64; LANES]` arrays in structure-of-arrays form with one loop over the
-//! lanes per operation, which LLVM turns into packed instructions (vsqrtpd/vdivpd on ymm or zmm).
-//! Branches of the scalar reference [`crate::sim`]'s `Ctx::pair` are evaluated on every lane and
-//! merged with bitwise selects (separated pairs, sticking/sliding, the zero cases of
-//! `rotate_into_plane`, `limit_force`, cdt below `CDT_OMEGA_MIN`, the epsd cap, μr = 0).
+//! Pairs go through in blocks of [`BLOCK`]: a cheap scalar pass settles the separated pairs (no
+//! force, history reset if it was touching) and lists the overlapping ones, which then run
+//! `LANES` at a time through the law instantiated on a lane type ([`F64s`]; the tail batch is
+//! padded with copies of its last pair, whose results are not stored). Branches of the law are
+//! masks, so every lane runs the same instructions.
 //!
-//! **Bit-identical to the scalar code.** Rust never contracts `a*b + c` into an FMA, so each lane
-//! performs the same IEEE-754 operations in the same order as `Ctx::pair` (glam's evaluation order
-//! of `dot`, `cross`, `length_squared` and scalar products is replicated operation by operation),
-//! and sqrt/div are correctly rounded on every ISA. The tests below check force, torques and the
-//! whole updated history bit for bit on thousands of random contacts, on every instruction set the
-//! machine offers; the simulation tests (determinism, checkpoint resume, physics) therefore hold
-//! unchanged by construction.
+//! **Bit-identical to the scalar law.** Each lane performs the same IEEE-754 operations in the
+//! same order as the `f64` instance of the law (the same source), so the kernel gives the same
+//! bits whatever the instruction set; the tests below check force, torques and the whole updated
+//! history bit for bit on thousands of random contacts on every instruction set the machine offers
+//! (and name the ones it lacks).
+//!
+//! **Mixed precision** ([`Precision::Mixed`], off by default): the geometry (relative position,
+//! overlap, normal, contact-point velocity) is evaluated in `f64` lanes, the law itself in `f32`
+//! lanes (twice as many per register); positions, velocities, histories and the force sums stay
+//! `f64`.
 //!
 //! Runtime dispatch: AVX-512F, else AVX2, else the scalar loop (the same batch code compiled for
 //! the baseline target, `portable`, is kept and tested but is not faster there; non-x86 targets
 //! compile it too). `REPOSE_DEM_KERNEL` = `scalar`, `portable`, `avx2` or `avx512` forces a
 //! choice (for benchmarks; an unsupported choice falls back to the best available one).
-//! Synchronized Verlet (`Ctx::sync`, the half-step normal for the tangential kinematics) is
-//! batched the same way.
 
 use std::sync::OnceLock;
 
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 
-use crate::contact::ContactHistory;
-use crate::material::{CdtNormalise, RollingModel};
-use crate::rolling::CDT_OMEGA_MIN;
-use crate::sim::{Ctx, PairForce};
+use crate::law::{self, Coeffs, Contact};
+use crate::material::{ContactModel, PairCoeff};
+use crate::real::{F32s, F64s, Real, V3};
+use crate::rolling::{RollingLaw, WithRolling, ROLL_MAX};
 
-/// Pairs per batch (lanes). `PAIR_CHUNK` in `sim` is a multiple of it.
-pub const LANES: usize = 8;
+/// Pairs per block of the scalar separation pass (indices into a block fit a `u16`).
+pub const BLOCK: usize = 128;
 
-type V = [f64; LANES];
-/// Lane mask: all ones (true) or all zeros (false).
-type M = [u64; LANES];
+/// Largest lane count of any kernel.
+const MAX_LANES: usize = 16;
 
 /// Which copy of the pair kernel runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Isa {
-    /// The scalar reference loop (`Ctx::pair` per pair).
+    /// The scalar law, one pair at a time.
     Scalar,
-    /// The batch kernel compiled for the baseline target.
+    /// The lane kernel compiled for the baseline target.
     Portable,
-    /// The batch kernel compiled with AVX2.
+    /// The lane kernel compiled with AVX2.
     Avx2,
-    /// The batch kernel compiled with AVX-512F.
+    /// The lane kernel compiled with AVX-512F.
     Avx512,
 }
 
 impl Isa {
+    /// Every kernel.
+    pub const ALL: [Isa; 4] = [Isa::Scalar, Isa::Portable, Isa::Avx2, Isa::Avx512];
+
     /// Whether this machine can run `self`.
     pub fn supported(self) -> bool {
         match self {
@@ -67,8 +70,7 @@ impl Isa {
     }
 
     /// The fastest supported kernel: AVX-512F, else AVX2, else the scalar loop (the portable
-    /// batch copy, 2 lanes per SSE2/NEON register, executes more instructions than the scalar
-    /// loop: 2.31 G against 2.20 G Ir for 100 settled steps of the 12,315-grain bench packing).
+    /// copy, 2 lanes per SSE2/NEON register, is not faster than the scalar loop).
     pub fn best() -> Isa {
         [Isa::Avx512, Isa::Avx2]
             .into_iter()
@@ -86,6 +88,16 @@ impl Isa {
             _ => None,
         }
     }
+
+    /// Its name, as `REPOSE_DEM_KERNEL` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Scalar => "scalar",
+            Isa::Portable => "portable",
+            Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
+        }
+    }
 }
 
 /// The kernel the simulation uses: `REPOSE_DEM_KERNEL` if set and supported, else [`Isa::best`].
@@ -101,592 +113,525 @@ pub fn selected() -> Isa {
     })
 }
 
-/// Forces of `pairs` into `out` (one slot per pair) advancing `hist`, with the kernel
-/// [`selected`]; identical bit for bit to `Ctx::pair` on each pair.
-#[inline]
-pub(crate) fn pair_forces(
-    ctx: &Ctx,
-    v: &[DVec3],
-    omega: &[DVec3],
-    pairs: &[[u32; 2]],
-    out: &mut [PairForce],
-    hist: &mut [ContactHistory],
-) {
-    pair_forces_with(selected(), ctx, v, omega, pairs, out, hist)
+/// The number type of the pair law.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Everything in `f64` (the default; bit-identical on every instruction set).
+    #[default]
+    Double,
+    /// Geometry in `f64`, the contact law in `f32`; positions, velocities, histories and sums `f64`.
+    Mixed,
 }
 
-/// [`pair_forces`] with the kernel `isa` (falls back to the portable copy if unsupported).
-pub(crate) fn pair_forces_with(
-    isa: Isa,
-    ctx: &Ctx,
-    v: &[DVec3],
-    omega: &[DVec3],
-    pairs: &[[u32; 2]],
-    out: &mut [PairForce],
-    hist: &mut [ContactHistory],
-) {
-    assert!(pairs.len() == out.len() && pairs.len() == hist.len());
-    match isa {
-        Isa::Scalar => {
-            for ((p, o), h) in pairs.iter().zip(out.iter_mut()).zip(hist.iter_mut()) {
-                *o = ctx.pair(v, omega, p[0] as usize, p[1] as usize, h);
+/// Force on i and torques on i and j of one pair (j gets −f).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairLoads {
+    /// Force on i, N.
+    pub f: DVec3,
+    /// Torque on i, N·m.
+    pub ti: DVec3,
+    /// Torque on j, N·m.
+    pub tj: DVec3,
+}
+
+/// A raw view of an array shared by the members of a team, each touching only the elements the
+/// partition gives it (see `crate::step`).
+#[derive(Debug)]
+pub(crate) struct Ptr<T>(*mut T, usize);
+
+impl<T> Clone for Ptr<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for Ptr<T> {}
+
+// SAFETY: a `Ptr` is only dereferenced at indices the partition assigns to one member at a time.
+unsafe impl<T: Send> Send for Ptr<T> {}
+// SAFETY: as above.
+unsafe impl<T: Send> Sync for Ptr<T> {}
+
+impl<T> Ptr<T> {
+    /// A view of `v` (which must outlive every use).
+    pub(crate) fn new(v: &mut [T]) -> Self {
+        Ptr(v.as_mut_ptr(), v.len())
+    }
+
+    /// The first element's address.
+    pub(crate) fn as_ptr(self) -> *mut T {
+        self.0
+    }
+
+    /// Length.
+    pub(crate) fn len(self) -> usize {
+        self.1
+    }
+}
+
+impl<T: Copy> Ptr<T> {
+    /// Element `k`.
+    ///
+    /// # Safety
+    /// `k` < length, and no other member writes element `k` now.
+    #[inline(always)]
+    pub(crate) unsafe fn get(self, k: usize) -> T {
+        debug_assert!(k < self.1);
+        *self.0.add(k)
+    }
+
+    /// Write element `k`.
+    ///
+    /// # Safety
+    /// `k` < length, and no other member reads or writes element `k` now.
+    #[inline(always)]
+    pub(crate) unsafe fn set(self, k: usize, v: T) {
+        debug_assert!(k < self.1);
+        *self.0.add(k) = v;
+    }
+}
+
+/// What the kernel reads and writes: particle state, the pair list and its histories.
+pub(crate) struct View<'a> {
+    /// Positions (read by the kernel, written by the owner's drift).
+    pub x: Ptr<DVec3>,
+    /// Velocities.
+    pub v: Ptr<DVec3>,
+    /// Spins.
+    pub omega: Ptr<DVec3>,
+    /// Radii.
+    pub radius: &'a [f64],
+    /// Masses.
+    pub mass: &'a [f64],
+    /// Moments of inertia.
+    pub inertia: &'a [f64],
+    /// Material indices.
+    pub material: &'a [u16],
+    /// The half list, sorted by (i, j).
+    pub pairs: &'a [[u32; 2]],
+    /// Pair history: touching at the last evaluation.
+    pub touching: Ptr<bool>,
+    /// Pair history: tangential displacement.
+    pub xi: Ptr<DVec3>,
+    /// Pair history: the rolling model's values, `roll_stride` per pair.
+    pub roll: Ptr<f64>,
+    /// Rolling history values per pair.
+    pub roll_stride: usize,
+    /// Coefficients per material pair (row-major `n_mat`²).
+    pub coeffs: &'a [PairCoeff],
+    /// γt/γn per material pair.
+    pub gt_ratio: &'a [f64],
+    /// Number of materials.
+    pub n_mat: usize,
+    /// Model options.
+    pub model: ContactModel,
+    /// Synchronized Verlet kinematics.
+    pub sync: bool,
+    /// Time step (0: evaluate without advancing histories).
+    pub dt: f64,
+    /// Number type of the law.
+    pub precision: Precision,
+    /// Kernel.
+    pub isa: Isa,
+}
+
+/// Narrowing from the geometry's lanes to the law's lanes.
+pub(crate) trait Narrow<L: Real>: Real {
+    /// Each lane converted.
+    fn narrow(self) -> L;
+}
+
+impl Narrow<f64> for f64 {
+    #[inline(always)]
+    fn narrow(self) -> f64 {
+        self
+    }
+}
+
+impl Narrow<f32> for f64 {
+    #[inline(always)]
+    fn narrow(self) -> f32 {
+        self as f32
+    }
+}
+
+impl<const N: usize> Narrow<F64s<N>> for F64s<N> {
+    #[inline(always)]
+    fn narrow(self) -> F64s<N> {
+        self
+    }
+}
+
+impl<const N: usize> Narrow<F32s<N>> for F64s<N> {
+    #[inline(always)]
+    fn narrow(self) -> F32s<N> {
+        F32s(self.0.map(|x| x as f32))
+    }
+}
+
+#[inline(always)]
+fn narrow3<G: Narrow<L>, L: Real>(v: V3<G>) -> V3<L> {
+    V3::new(v.x.narrow(), v.y.narrow(), v.z.narrow())
+}
+
+/// Capacity of a block's staging columns: a block plus one batch of padding.
+const CAP: usize = BLOCK + MAX_LANES;
+
+/// One staged value per overlapping pair of a block.
+type Col = [f64; CAP];
+
+/// The overlapping pairs of a block in structure of arrays: the law's inputs, gathered once per
+/// block (so that each batch reads whole vectors), then its outputs.
+pub(crate) struct Block {
+    /// Overlapping pairs staged.
+    n: usize,
+    k: [u32; CAP],
+    i: [u32; CAP],
+    j: [u32; CAP],
+    at: [u16; CAP],
+    d: [Col; 3],
+    dv: [Col; 3],
+    wi: [Col; 3],
+    wj: [Col; 3],
+    xi: [Col; 3],
+    roll: [Col; ROLL_MAX],
+    ri: Col,
+    rj: Col,
+    mi: Col,
+    mj: Col,
+    ir: Col,
+    coef: [Col; 7],
+    f: [Col; 3],
+    ti: [Col; 3],
+    tj: [Col; 3],
+}
+
+impl Block {
+    /// A boxed block (it is large: keep it off the stack).
+    pub(crate) fn boxed() -> Box<Block> {
+        let z = [0.0; CAP];
+        Box::new(Block {
+            n: 0,
+            k: [0; CAP],
+            i: [0; CAP],
+            j: [0; CAP],
+            at: [0; CAP],
+            d: [z; 3],
+            dv: [z; 3],
+            wi: [z; 3],
+            wj: [z; 3],
+            xi: [z; 3],
+            roll: [z; ROLL_MAX],
+            ri: z,
+            rj: z,
+            mi: z,
+            mj: z,
+            ir: z,
+            coef: [z; 7],
+            f: [z; 3],
+            ti: [z; 3],
+            tj: [z; 3],
+        })
+    }
+
+    /// Number of overlapping pairs of the last [`Block::eval`].
+    #[inline(always)]
+    pub(crate) fn live(&self) -> usize {
+        self.n
+    }
+
+    /// Overlapping pair `m`: (i, j, its position in the evaluated list).
+    #[inline(always)]
+    pub(crate) fn pair(&self, m: usize) -> (usize, usize, usize) {
+        (self.i[m] as usize, self.j[m] as usize, self.at[m] as usize)
+    }
+
+    /// Loads of overlapping pair `m`.
+    #[inline(always)]
+    pub(crate) fn loads(&self, m: usize) -> PairLoads {
+        let v = |c: &[Col; 3]| DVec3::new(c[0][m], c[1][m], c[2][m]);
+        PairLoads {
+            f: v(&self.f),
+            ti: v(&self.ti),
+            tj: v(&self.tj),
+        }
+    }
+
+    /// Evaluate pairs `ks` (at most [`BLOCK`] pair indices) with the view's kernel: separated
+    /// pairs get their history reset (if it was touching) and are left out; the overlapping
+    /// ones, in the order of `ks`, are then [`Block::pair`] and [`Block::loads`] `0..live()`,
+    /// with their histories advanced.
+    ///
+    /// # Safety
+    /// Indices valid; no other member touches these pairs' histories or writes their particles.
+    pub(crate) unsafe fn eval(&mut self, v: &View, ks: &[u32]) {
+        debug_assert!(ks.len() <= BLOCK);
+        self.separate(v, ks);
+        if self.n > 0 {
+            v.model.rolling.with(Eval { v, block: self });
+        }
+    }
+
+    /// Separation pass: stage the overlapping pairs' geometry, reset the separated ones.
+    #[inline(always)]
+    unsafe fn separate(&mut self, v: &View, ks: &[u32]) {
+        let mut n = 0;
+        for (q, &k) in ks.iter().enumerate() {
+            let [i, j] = *v.pairs.get_unchecked(k as usize);
+            let (iu, ju) = (i as usize, j as usize);
+            let d = v.x.get(iu) - v.x.get(ju);
+            let (ri, rj) = (*v.radius.get_unchecked(iu), *v.radius.get_unchecked(ju));
+            let rs = ri + rj;
+            let dist2 = d.length_squared();
+            // the law's test; `|`, not `||`, and an append instead of a branch: the pattern is
+            // random
+            let gone = (dist2 >= rs * rs) | (dist2 == 0.0);
+            self.k[n] = k;
+            self.i[n] = i;
+            self.j[n] = j;
+            self.at[n] = q as u16;
+            self.d[0][n] = d.x;
+            self.d[1][n] = d.y;
+            self.d[2][n] = d.z;
+            self.ri[n] = ri;
+            self.rj[n] = rj;
+            if gone & v.touching.get(k as usize) {
+                reset(v, k as usize); // the pair has just separated
+            }
+            n += usize::from(!gone);
+        }
+        self.n = n;
+    }
+
+    /// Stage the rest of the law's inputs of the overlapping pairs, padded to a whole batch.
+    #[inline(always)]
+    unsafe fn gather<R: RollingLaw>(&mut self, v: &View, lanes: usize) {
+        let nh = R::HISTORY.len();
+        for m in 0..self.n {
+            let (i, j, k) = (self.i[m] as usize, self.j[m] as usize, self.k[m] as usize);
+            let put = |c: &mut [Col; 3], x: DVec3| {
+                c[0][m] = x.x;
+                c[1][m] = x.y;
+                c[2][m] = x.z;
+            };
+            put(&mut self.dv, v.v.get(i) - v.v.get(j));
+            put(&mut self.wi, v.omega.get(i));
+            put(&mut self.wj, v.omega.get(j));
+            put(&mut self.xi, v.xi.get(k));
+            for h in 0..nh {
+                self.roll[h][m] = v.roll.get(k * v.roll_stride + h);
+            }
+            let (mi, mj) = (*v.mass.get_unchecked(i), *v.mass.get_unchecked(j));
+            self.mi[m] = mi;
+            self.mj[m] = mj;
+            if R::NEEDS_INERTIA {
+                let (ri, rj) = (self.ri[m], self.rj[m]);
+                let a = *v.inertia.get_unchecked(i) + mi * ri * ri;
+                let b = *v.inertia.get_unchecked(j) + mj * rj * rj;
+                self.ir[m] = a * b / (a + b);
+            }
+            if v.n_mat > 1 {
+                let q = *v.material.get_unchecked(i) as usize * v.n_mat
+                    + *v.material.get_unchecked(j) as usize;
+                let c = v.coeffs.get_unchecked(q);
+                let row = [
+                    c.e_star,
+                    c.g_star,
+                    c.damping,
+                    c.mu_s,
+                    c.mu_r,
+                    c.eta_r,
+                    *v.gt_ratio.get_unchecked(q),
+                ];
+                for (col, x) in self.coef.iter_mut().zip(row) {
+                    col[m] = x;
+                }
             }
         }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 if isa.supported() => {
-            // SAFETY: the CPU supports AVX-512F (checked just above).
-            unsafe { chunk_avx512(ctx, v, omega, pairs, out, hist) }
+        // pad the last batch with copies of the last pair (results not used)
+        let last = self.n - 1;
+        for m in self.n..self.n.next_multiple_of(lanes) {
+            for c in self
+                .d
+                .iter_mut()
+                .chain(&mut self.dv)
+                .chain(&mut self.wi)
+                .chain(&mut self.wj)
+                .chain(&mut self.xi)
+                .chain(&mut self.roll)
+                .chain(&mut self.coef)
+                .chain([
+                    &mut self.ri,
+                    &mut self.rj,
+                    &mut self.mi,
+                    &mut self.mj,
+                    &mut self.ir,
+                ])
+            {
+                c[m] = c[last];
+            }
         }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 if isa.supported() => {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { chunk_avx2(ctx, v, omega, pairs, out, hist) }
+    }
+
+    /// Write the advanced histories back.
+    #[inline(always)]
+    unsafe fn scatter_history<R: RollingLaw>(&self, v: &View) {
+        for m in 0..self.n {
+            let k = self.k[m] as usize;
+            v.xi.set(k, DVec3::new(self.xi[0][m], self.xi[1][m], self.xi[2][m]));
+            for h in 0..R::HISTORY.len() {
+                v.roll.set(k * v.roll_stride + h, self.roll[h][m]);
+            }
+            v.touching.set(k, true);
         }
-        _ => chunk(ctx, v, omega, pairs, out, hist),
+    }
+
+    /// The law on staged pairs `s..s + L::LANES`: geometry in `G`, the law in `L` (the same type
+    /// unless mixed precision); outputs and histories written back into the columns.
+    #[inline(always)]
+    fn batch<G: Narrow<L>, L: Real, R: RollingLaw>(&mut self, v: &View, s: usize) {
+        let ld = |c: &Col| G::from_f64s(&c[s..]);
+        let ld3 = |c: &[Col; 3]| V3::new(ld(&c[0]), ld(&c[1]), ld(&c[2]));
+        let (cg, (ci, cj), _) = law::pair_contact::<G>(
+            ld3(&self.d),
+            (ld(&self.ri), ld(&self.rj)),
+            ld3(&self.dv),
+            (ld3(&self.wi), ld3(&self.wj)),
+            (ld(&self.mi), ld(&self.mj)),
+            ld(&self.ir),
+            v.sync,
+            G::splat(v.dt),
+        );
+        let c = Contact::<L> {
+            n: narrow3(cg.n),
+            n_kin: narrow3(cg.n_kin),
+            delta: cg.delta.narrow(),
+            v_rel: narrow3(cg.v_rel),
+            omega_rel: narrow3(cg.omega_rel),
+            r_eff: cg.r_eff.narrow(),
+            m_eff: cg.m_eff.narrow(),
+            i_r: cg.i_r.narrow(),
+        };
+        let ll = |c: &Col| L::from_f64s(&c[s..]);
+        let k = if v.n_mat == 1 {
+            Coeffs::splat(&v.coeffs[0], v.gt_ratio[0])
+        } else {
+            let c = &self.coef;
+            Coeffs {
+                e_star: ll(&c[0]),
+                g_star: ll(&c[1]),
+                damping: ll(&c[2]),
+                mu_s: ll(&c[3]),
+                mu_r: ll(&c[4]),
+                eta_r: ll(&c[5]),
+                gt_ratio: ll(&c[6]),
+            }
+        };
+        let mut xi = V3::new(ll(&self.xi[0]), ll(&self.xi[1]), ll(&self.xi[2]));
+        let mut roll: [L; ROLL_MAX] = std::array::from_fn(|h| ll(&self.roll[h]));
+        let f =
+            law::contact_law::<L, R>(&c, &k, &v.model, v.sync, L::splat(v.dt), &mut xi, &mut roll);
+        let [lf, lti, ltj] = law::pair_loads(&f, c.n, (ci.narrow(), cj.narrow()));
+        let st = |x: V3<L>, c: &mut [Col; 3]| {
+            x.x.to_f64s(&mut c[0][s..]);
+            x.y.to_f64s(&mut c[1][s..]);
+            x.z.to_f64s(&mut c[2][s..]);
+        };
+        st(lf, &mut self.f);
+        st(lti, &mut self.ti);
+        st(ltj, &mut self.tj);
+        st(xi, &mut self.xi);
+        for h in 0..R::HISTORY.len() {
+            roll[h].to_f64s(&mut self.roll[h][s..]);
+        }
+    }
+
+    /// Gather, batches of `L::LANES`, history write-back.
+    #[inline(always)]
+    unsafe fn run<G: Narrow<L>, L: Real, R: RollingLaw>(&mut self, v: &View) {
+        self.gather::<R>(v, L::LANES);
+        let mut s = 0;
+        while s < self.n {
+            self.batch::<G, L, R>(v, s);
+            s += L::LANES;
+        }
+        self.scatter_history::<R>(v);
+    }
+}
+
+/// Forget the history of pair `k` (it has just separated).
+///
+/// # Safety
+/// As [`Block::eval`].
+#[inline(always)]
+unsafe fn reset(v: &View, k: usize) {
+    v.touching.set(k, false);
+    v.xi.set(k, DVec3::ZERO);
+    for h in 0..v.roll_stride {
+        v.roll.set(k * v.roll_stride + h, 0.0);
+    }
+}
+
+struct Eval<'b, 'v, 'a> {
+    v: &'v View<'a>,
+    block: &'b mut Block,
+}
+
+impl WithRolling for Eval<'_, '_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<R: RollingLaw>(self) {
+        // SAFETY: the caller of `Block::eval` upholds its contract.
+        unsafe { dispatch::<R>(self.v, self.block) }
+    }
+}
+
+/// [`Block::run`] with the lane types of the view's kernel and precision.
+#[inline(always)]
+unsafe fn dispatch<R: RollingLaw>(v: &View, b: &mut Block) {
+    match (v.isa, v.precision) {
+        (Isa::Scalar, Precision::Double) => b.run::<f64, f64, R>(v),
+        (Isa::Scalar, Precision::Mixed) => b.run::<f64, f32, R>(v),
+        #[cfg(target_arch = "x86_64")]
+        (Isa::Avx512, p) if Isa::Avx512.supported() => avx512::<R>(v, b, p),
+        #[cfg(target_arch = "x86_64")]
+        (Isa::Avx2, p) if Isa::Avx2.supported() => avx2::<R>(v, b, p),
+        (_, Precision::Double) => b.run::<F64s<8>, F64s<8>, R>(v),
+        (_, Precision::Mixed) => b.run::<F64s<8>, F32s<8>, R>(v),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn chunk_avx512(
-    ctx: &Ctx,
-    v: &[DVec3],
-    omega: &[DVec3],
-    pairs: &[[u32; 2]],
-    out: &mut [PairForce],
-    hist: &mut [ContactHistory],
-) {
-    chunk(ctx, v, omega, pairs, out, hist)
+unsafe fn avx512<R: RollingLaw>(v: &View, b: &mut Block, p: Precision) {
+    match p {
+        Precision::Double => b.run::<F64s<8>, F64s<8>, R>(v),
+        Precision::Mixed => b.run::<F64s<16>, F32s<16>, R>(v),
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn chunk_avx2(
-    ctx: &Ctx,
-    v: &[DVec3],
-    omega: &[DVec3],
-    pairs: &[[u32; 2]],
-    out: &mut [PairForce],
-    hist: &mut [ContactHistory],
-) {
-    chunk(ctx, v, omega, pairs, out, hist)
-}
-
-/// Pairs per compaction block (indices into it fit a `u16`).
-const BLOCK: usize = 256;
-
-/// All pairs of a chunk, a block at a time: a cheap first pass settles the separated pairs (zero
-/// force, history reset if it was touching, the same test as `Ctx::pair`) and lists the
-/// overlapping ones, which then go through [`batch`] `LANES` at a time, so that no lane is spent
-/// on a separated pair. The tail batch is padded with copies of its last pair whose results are
-/// not stored.
-#[inline(always)]
-fn chunk(
-    ctx: &Ctx,
-    v: &[DVec3],
-    omega: &[DVec3],
-    pairs: &[[u32; 2]],
-    out: &mut [PairForce],
-    hist: &mut [ContactHistory],
-) {
-    // All per-particle slices cut to one length: one bounds check per index covers them all.
-    let n = ctx.x.len();
-    let ctx = &Ctx {
-        x: &ctx.x[..n],
-        radius: &ctx.radius[..n],
-        mass: &ctx.mass[..n],
-        inertia: &ctx.inertia[..n],
-        material: &ctx.material[..n],
-        ..*ctx
-    };
-    let (v, omega) = (&v[..n], &omega[..n]);
-    for ((p, o), h) in pairs
-        .chunks(BLOCK)
-        .zip(out.chunks_mut(BLOCK))
-        .zip(hist.chunks_mut(BLOCK))
-    {
-        let (o, h) = (&mut o[..p.len()], &mut h[..p.len()]);
-        let mut live = [0u16; BLOCK];
-        let mut n_live = 0;
-        let mut gone = [0u16; BLOCK];
-        let mut n_gone = 0;
-        for (k, ((&[i, j], o), h)) in p.iter().zip(o.iter_mut()).zip(h.iter()).enumerate() {
-            let (i, j) = (i as usize, j as usize);
-            let d = ctx.x[i] - ctx.x[j];
-            let rs = ctx.radius[i] + ctx.radius[j];
-            let dist2 = d.length_squared();
-            // `|`, not `||`, and appends instead of branches: the pattern is random
-            let apart = (dist2 >= rs * rs) | (dist2 == 0.0);
-            *o = PairForce::default(); // overwritten by `batch` for the overlapping pairs
-            live[n_live] = k as u16;
-            n_live += usize::from(!apart);
-            gone[n_gone] = k as u16;
-            n_gone += usize::from(apart & h.touching);
-        }
-        for &k in &gone[..n_gone] {
-            h[k as usize].reset(); // the pair has just separated
-        }
-        for lanes in live[..n_live].chunks(LANES) {
-            batch(ctx, v, omega, p, o, h, lanes);
-        }
-    }
-}
-
-// ---- lane-wise arithmetic (each a loop over the lanes, vectorised by LLVM) ----
-
-#[inline(always)]
-fn map2(a: V, b: V, f: impl Fn(f64, f64) -> f64) -> V {
-    let mut r = [0.0; LANES];
-    for l in 0..LANES {
-        r[l] = f(a[l], b[l]);
-    }
-    r
-}
-
-#[inline(always)]
-fn add(a: V, b: V) -> V {
-    map2(a, b, |x, y| x + y)
-}
-
-#[inline(always)]
-fn sub(a: V, b: V) -> V {
-    map2(a, b, |x, y| x - y)
-}
-
-#[inline(always)]
-fn mul(a: V, b: V) -> V {
-    map2(a, b, |x, y| x * y)
-}
-
-#[inline(always)]
-fn div(a: V, b: V) -> V {
-    map2(a, b, |x, y| x / y)
-}
-
-#[inline(always)]
-fn neg(a: V) -> V {
-    a.map(|x| -x)
-}
-
-#[inline(always)]
-fn sqrt(a: V) -> V {
-    a.map(f64::sqrt)
-}
-
-#[inline(always)]
-fn abs(a: V) -> V {
-    a.map(f64::abs)
-}
-
-#[inline(always)]
-fn splat(x: f64) -> V {
-    [x; LANES]
-}
-
-#[inline(always)]
-fn cmp(a: V, b: V, f: impl Fn(f64, f64) -> bool) -> M {
-    let mut r = [0u64; LANES];
-    for l in 0..LANES {
-        r[l] = if f(a[l], b[l]) { !0 } else { 0 };
-    }
-    r
-}
-
-#[inline(always)]
-fn or(a: M, b: M) -> M {
-    let mut r = [0u64; LANES];
-    for l in 0..LANES {
-        r[l] = a[l] | b[l];
-    }
-    r
-}
-
-#[inline(always)]
-fn and(a: M, b: M) -> M {
-    let mut r = [0u64; LANES];
-    for l in 0..LANES {
-        r[l] = a[l] & b[l];
-    }
-    r
-}
-
-/// `m ? a : b` per lane, bit-exact.
-#[inline(always)]
-fn sel(m: M, a: V, b: V) -> V {
-    let mut r = [0.0; LANES];
-    for l in 0..LANES {
-        r[l] = f64::from_bits((a[l].to_bits() & m[l]) | (b[l].to_bits() & !m[l]));
-    }
-    r
-}
-
-/// A vector per lane (structure of arrays).
-#[derive(Clone, Copy)]
-struct V3 {
-    x: V,
-    y: V,
-    z: V,
-}
-
-impl V3 {
-    const ZERO: V3 = V3 {
-        x: [0.0; LANES],
-        y: [0.0; LANES],
-        z: [0.0; LANES],
-    };
-
-    #[inline(always)]
-    fn gather(src: &[DVec3], idx: &[usize; LANES]) -> V3 {
-        let mut r = V3::ZERO;
-        for l in 0..LANES {
-            let p = src[idx[l]];
-            r.x[l] = p.x;
-            r.y[l] = p.y;
-            r.z[l] = p.z;
-        }
-        r
-    }
-
-    #[inline(always)]
-    fn lane(&self, l: usize) -> DVec3 {
-        DVec3::new(self.x[l], self.y[l], self.z[l])
-    }
-
-    #[inline(always)]
-    fn add(self, o: V3) -> V3 {
-        V3 {
-            x: add(self.x, o.x),
-            y: add(self.y, o.y),
-            z: add(self.z, o.z),
-        }
-    }
-
-    #[inline(always)]
-    fn sub(self, o: V3) -> V3 {
-        V3 {
-            x: sub(self.x, o.x),
-            y: sub(self.y, o.y),
-            z: sub(self.z, o.z),
-        }
-    }
-
-    /// `self * s` (glam `DVec3 * f64`: component × scalar).
-    #[inline(always)]
-    fn scale(self, s: V) -> V3 {
-        V3 {
-            x: mul(self.x, s),
-            y: mul(self.y, s),
-            z: mul(self.z, s),
-        }
-    }
-
-    /// `s * self` (glam `f64 * DVec3`: scalar × component).
-    #[inline(always)]
-    fn lmul(s: V, v: V3) -> V3 {
-        V3 {
-            x: mul(s, v.x),
-            y: mul(s, v.y),
-            z: mul(s, v.z),
-        }
-    }
-
-    /// glam `dot`: (x·x′ + y·y′) + z·z′.
-    #[inline(always)]
-    fn dot(self, o: V3) -> V {
-        add(add(mul(self.x, o.x), mul(self.y, o.y)), mul(self.z, o.z))
-    }
-
-    /// glam `cross`.
-    #[inline(always)]
-    fn cross(self, o: V3) -> V3 {
-        V3 {
-            x: sub(mul(self.y, o.z), mul(o.y, self.z)),
-            y: sub(mul(self.z, o.x), mul(o.z, self.x)),
-            z: sub(mul(self.x, o.y), mul(o.x, self.y)),
-        }
-    }
-
-    /// `w - w.dot(n) * n` (rolling `tangential_part`).
-    #[inline(always)]
-    fn tangential(self, n: V3) -> V3 {
-        self.sub(V3::lmul(self.dot(n), n))
-    }
-
-    /// All three components == 0 (glam `== DVec3::ZERO`).
-    #[inline(always)]
-    fn is_zero(self) -> M {
-        let z = splat(0.0);
-        and(
-            and(cmp(self.x, z, |a, b| a == b), cmp(self.y, z, |a, b| a == b)),
-            cmp(self.z, z, |a, b| a == b),
-        )
-    }
-
-    #[inline(always)]
-    fn sel(m: M, a: V3, b: V3) -> V3 {
-        V3 {
-            x: sel(m, a.x, b.x),
-            y: sel(m, a.y, b.y),
-            z: sel(m, a.z, b.z),
-        }
-    }
-}
-
-/// Per-lane material-pair coefficients.
-struct Coef {
-    e_star: V,
-    g_star: V,
-    damping: V,
-    mu_s: V,
-    mu_r: V,
-    eta_r: V,
-    gt_ratio: V,
-}
-
-impl Coef {
-    #[inline(always)]
-    fn gather(ctx: &Ctx, ii: &[usize; LANES], jj: &[usize; LANES]) -> Coef {
-        let mut c = Coef {
-            e_star: [0.0; LANES],
-            g_star: [0.0; LANES],
-            damping: [0.0; LANES],
-            mu_s: [0.0; LANES],
-            mu_r: [0.0; LANES],
-            eta_r: [0.0; LANES],
-            gt_ratio: [0.0; LANES],
-        };
-        if ctx.n_mat == 1 {
-            // one material: the same coefficients in every lane, no gather
-            let p = &ctx.coeffs[0];
-            return Coef {
-                e_star: splat(p.e_star),
-                g_star: splat(p.g_star),
-                damping: splat(p.damping),
-                mu_s: splat(p.mu_s),
-                mu_r: splat(p.mu_r),
-                eta_r: splat(p.eta_r),
-                gt_ratio: splat(ctx.gt_ratio[0]),
-            };
-        }
-        for l in 0..LANES {
-            let k = ctx.material[ii[l]] as usize * ctx.n_mat + ctx.material[jj[l]] as usize;
-            let p = &ctx.coeffs[k];
-            c.e_star[l] = p.e_star;
-            c.g_star[l] = p.g_star;
-            c.damping[l] = p.damping;
-            c.mu_s[l] = p.mu_s;
-            c.mu_r[l] = p.mu_r;
-            c.eta_r[l] = p.eta_r;
-            c.gt_ratio[l] = ctx.gt_ratio[k];
-        }
-        c
-    }
-}
-
-#[inline(always)]
-fn gather(src: &[f64], idx: &[usize; LANES]) -> V {
-    let mut r = [0.0; LANES];
-    for l in 0..LANES {
-        r[l] = src[idx[l]];
-    }
-    r
-}
-
-/// `contact::rotate_into_plane` lane-wise: ξ turned into the plane normal to `n`, its length kept.
-#[inline(always)]
-fn rotate_into_plane(xi: V3, n: V3) -> V3 {
-    let len2 = xi.dot(xi);
-    let t = xi.sub(V3::lmul(xi.dot(n), n));
-    let t2 = t.dot(t);
-    let rotated = t.scale(sqrt(div(len2, t2)));
-    let r = V3::sel(cmp(t2, splat(0.0), |a, b| a == b), V3::ZERO, rotated);
-    V3::sel(cmp(len2, splat(0.0), |a, b| a == b), xi, r)
-}
-
-/// `Ctx::pair` on the pairs `lanes` (1 to `LANES` indices into `pairs`, `out`, `hist`),
-/// operation for operation, with the branches as selects.
-#[inline(always)]
-fn batch(
-    ctx: &Ctx,
-    v: &[DVec3],
-    omega: &[DVec3],
-    pairs: &[[u32; 2]],
-    out: &mut [PairForce],
-    hist: &mut [ContactHistory],
-    lanes: &[u16],
-) {
-    let n_live = lanes.len();
-    let mut kk = [0usize; LANES];
-    for l in 0..LANES {
-        kk[l] = lanes[l.min(n_live - 1)] as usize;
-    }
-    let mut ii = [0usize; LANES];
-    let mut jj = [0usize; LANES];
-    for l in 0..LANES {
-        let p = pairs[kk[l]];
-        ii[l] = p[0] as usize;
-        jj[l] = p[1] as usize;
-    }
-    let mut h_xi = V3::ZERO;
-    let mut h_mk = V3::ZERO;
-    let mut h_touch = [0u64; LANES];
-    for l in 0..LANES {
-        let h = &hist[kk[l]];
-        (h_xi.x[l], h_xi.y[l], h_xi.z[l]) = (h.xi.x, h.xi.y, h.xi.z);
-        (h_mk.x[l], h_mk.y[l], h_mk.z[l]) = (h.mk.x, h.mk.y, h.mk.z);
-        h_touch[l] = if h.touching { !0 } else { 0 };
-    }
-
-    // geometry
-    let d = V3::gather(ctx.x, &ii).sub(V3::gather(ctx.x, &jj));
-    let ri = gather(ctx.radius, &ii);
-    let rj = gather(ctx.radius, &jj);
-    let rs = add(ri, rj);
-    let dist2 = d.dot(d);
-    let apart = or(
-        cmp(dist2, mul(rs, rs), |a, b| a >= b),
-        cmp(dist2, splat(0.0), |a, b| a == b),
-    );
-    let dist = sqrt(dist2);
-    let inv_dist = div(splat(1.0), dist);
-    let n = d.scale(inv_dist);
-    let delta = sub(rs, dist);
-    let wi = V3::gather(omega, &ii);
-    let wj = V3::gather(omega, &jj);
-    let half_delta = mul(splat(0.5), delta);
-    let ci = sub(ri, half_delta);
-    let cj = sub(rj, half_delta);
-    let dv = V3::gather(v, &ii).sub(V3::gather(v, &jj));
-    // synchronized Verlet: the tangential kinematics use the half-step normal
-    // (`contact::half_step_normal`, glam's `normalize_or_zero` as its fallback)
-    let n_kin = if ctx.sync {
-        let m = d.sub(V3::lmul(splat(0.5 * ctx.dt), dv));
-        let l2 = m.dot(m);
-        let unit = m.scale(div(splat(1.0), sqrt(l2)));
-        let ok = cmp(inv_dist, splat(f64::INFINITY), |a, b| a < b);
-        let fallback = V3::sel(ok, n, V3::ZERO);
-        V3::sel(cmp(l2, splat(0.0), |a, b| a > b), unit, fallback)
-    } else {
-        n
-    };
-    let v_rel = dv.sub(V3::lmul(ci, wi).add(V3::lmul(cj, wj)).cross(n_kin));
-    let c = Coef::gather(ctx, &ii, &jj);
-    let mi = gather(ctx.mass, &ii);
-    let mj = gather(ctx.mass, &jj);
-    let r_eff = div(mul(ri, rj), rs);
-    let m_eff = div(mul(mi, mj), add(mi, mj));
-
-    // hertz_mindlin_with
-    let s = sqrt(mul(r_eff, delta));
-    let sn = mul(mul(splat(2.0), c.e_star), s);
-    let kt = mul(mul(splat(8.0), c.g_star), s);
-    let kn = mul(mul(splat(4.0 / 3.0), c.e_star), s);
-    let gamma_n = mul(c.damping, sqrt(mul(sn, m_eff)));
-    let gamma_t = mul(gamma_n, c.gt_ratio);
-    let vn = v_rel.dot(n_kin);
-    let vt_kin = v_rel.sub(V3::lmul(vn, n_kin));
-    let mut fn_scalar = sub(mul(kn, delta), mul(gamma_n, vn));
-    if ctx.model.limit_force {
-        let neg_fn = cmp(fn_scalar, splat(0.0), |a, b| a < b);
-        fn_scalar = sel(neg_fn, splat(0.0), fn_scalar);
-    }
-    let fn_mag = abs(fn_scalar);
-    let (xi, vt) = if ctx.sync {
-        let xi = rotate_into_plane(h_xi, n_kin).add(vt_kin.scale(splat(ctx.dt)));
-        (rotate_into_plane(xi, n), rotate_into_plane(vt_kin, n))
-    } else {
-        let xi = rotate_into_plane(h_xi, n).add(vt_kin.scale(splat(ctx.dt)));
-        (xi, vt_kin)
-    };
-    let fs = V3::lmul(neg(kt), xi);
-    let limit = mul(c.mu_s, fn_mag);
-    let fs2 = fs.dot(fs);
-    let sliding = cmp(fs2, mul(limit, limit), |a, b| a > b);
-    let scale = div(limit, sqrt(fs2));
-    let f_t = V3::sel(sliding, fs.scale(scale), fs.sub(V3::lmul(gamma_t, vt)));
-    let xi = V3::sel(sliding, xi.scale(scale), xi);
-    let f_n = V3::lmul(fn_scalar, n);
-
-    // rolling resistance (μr = 0 ⇒ none, per lane)
-    let no_roll = cmp(c.mu_r, splat(0.0), |a, b| a == b);
-    let (m, mk) = match ctx.model.rolling {
-        RollingModel::None => (V3::ZERO, h_mk),
-        RollingModel::Cdt => {
-            let orel = wi.sub(wj);
-            let wr = orel.tangential(n);
-            let mag = match ctx.model.cdt_normalise {
-                CdtNormalise::RollingOnly => sqrt(wr.dot(wr)),
-                CdtNormalise::Full => sqrt(orel.dot(orel)),
-            };
-            let k = div(mul(mul(mul(neg(c.mu_r), kn), delta), r_eff), mag);
-            let off = or(
-                no_roll,
-                or(cmp(mag, splat(CDT_OMEGA_MIN), |a, b| a < b), wr.is_zero()),
-            );
-            (V3::sel(off, V3::ZERO, wr.scale(k)), h_mk)
-        }
-        RollingModel::Epsd => {
-            let inertia_i = gather(ctx.inertia, &ii);
-            let inertia_j = gather(ctx.inertia, &jj);
-            let a = add(inertia_i, mul(mul(mi, ri), ri));
-            let b = add(inertia_j, mul(mul(mj, rj), rj));
-            let i_r = div(mul(a, b), add(a, b));
-            let wr = wi.sub(wj).tangential(n);
-            let kr = mul(
-                mul(mul(mul(mul(splat(2.25), kn), c.mu_r), c.mu_r), r_eff),
-                r_eff,
-            );
-            let mk_new = h_mk.sub(V3::lmul(mul(kr, splat(ctx.dt)), wr));
-            let cap = mul(mul(c.mu_r, r_eff), fn_mag);
-            let m2 = mk_new.dot(mk_new);
-            let capped = cmp(m2, mul(cap, cap), |a, b| a > b);
-            let mk_capped = mk_new.scale(div(cap, sqrt(m2)));
-            let mk_new = V3::sel(capped, mk_capped, mk_new);
-            let cr = mul(mul(c.eta_r, splat(2.0)), sqrt(mul(i_r, kr)));
-            let m = V3::sel(capped, mk_new, mk_new.sub(V3::lmul(cr, wr)));
-            (
-                V3::sel(no_roll, V3::ZERO, m),
-                V3::sel(no_roll, h_mk, mk_new),
-            )
-        }
-    };
-
-    // friction torques (−c n) × Ft, plus/minus the rolling torque
-    let ti = V3::lmul(neg(ci), n).cross(f_t).add(m);
-    let tj = V3::lmul(neg(cj), n).cross(f_t).sub(m);
-    let f = f_n.add(f_t);
-
-    // separated pairs: no force; history reset if it was touching, else left as it was
-    let reset = and(apart, h_touch);
-    let f = V3::sel(apart, V3::ZERO, f);
-    let ti = V3::sel(apart, V3::ZERO, ti);
-    let tj = V3::sel(apart, V3::ZERO, tj);
-    let xi = V3::sel(apart, V3::sel(reset, V3::ZERO, h_xi), xi);
-    let mk = V3::sel(apart, V3::sel(reset, V3::ZERO, h_mk), mk);
-    for l in 0..n_live {
-        out[kk[l]] = PairForce {
-            f: f.lane(l),
-            ti: ti.lane(l),
-            tj: tj.lane(l),
-        };
-        hist[kk[l]] = ContactHistory {
-            xi: xi.lane(l),
-            mk: mk.lane(l),
-            touching: apart[l] == 0,
-        };
+unsafe fn avx2<R: RollingLaw>(v: &View, b: &mut Block, p: Precision) {
+    match p {
+        Precision::Double => b.run::<F64s<8>, F64s<8>, R>(v),
+        Precision::Mixed => b.run::<F64s<8>, F32s<8>, R>(v),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contact::tangential_damping_ratio;
-    use crate::material::{ContactModel, Material, MaterialTable, PairCoeff, PairProps};
+    use crate::material::{CdtNormalise, Material, MaterialTable, PairProps};
+    use crate::rolling::RollingModel;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+    use std::io::Write;
 
     /// Random particles (3 materials) and a pair list mixing touching, separated, coincident
-    /// and i == j-like degenerate cases.
+    /// and grazing pairs, with random histories.
+    #[derive(Clone)]
     struct World {
         x: Vec<DVec3>,
         v: Vec<DVec3>,
@@ -699,7 +644,9 @@ mod tests {
         gt_ratio: Vec<f64>,
         n_mat: usize,
         pairs: Vec<[u32; 2]>,
-        hist: Vec<ContactHistory>,
+        touching: Vec<bool>,
+        xi: Vec<DVec3>,
+        roll: Vec<f64>,
     }
 
     fn materials() -> MaterialTable {
@@ -730,7 +677,7 @@ mod tests {
         DVec3::new(r.gen_range(-s..s), r.gen_range(-s..s), r.gen_range(-s..s))
     }
 
-    /// `n_mat` = 1 (the splatted-coefficient path) or 3 materials.
+    /// `n_mat` = 1 (the splatted-coefficient path) or 3 materials; rolling histories of 3 values.
     fn world(seed: u64, n_pairs: usize, n_mat: usize) -> World {
         let mut r = ChaCha8Rng::seed_from_u64(seed);
         let mut table = materials();
@@ -740,7 +687,7 @@ mod tests {
         let coeffs = table.coefficients();
         let gt_ratio = coeffs
             .iter()
-            .map(|c| tangential_damping_ratio(c.e_star, c.g_star))
+            .map(|c| law::tangential_damping_ratio(c.e_star, c.g_star))
             .collect();
         let mut w = World {
             x: vec![],
@@ -754,7 +701,9 @@ mod tests {
             gt_ratio,
             n_mat,
             pairs: vec![],
-            hist: vec![],
+            touching: vec![],
+            xi: vec![],
+            roll: vec![],
         };
         let push = |w: &mut World, x: DVec3, r: &mut ChaCha8Rng| {
             let rad = r.gen_range(0.5e-3..3e-3);
@@ -797,38 +746,76 @@ mod tests {
                 w.omega[j as usize] = DVec3::ZERO;
             }
             w.pairs.push(if r.gen_bool(0.5) { [i, j] } else { [j, i] });
-            let touching = r.gen_bool(0.7);
-            let xi = match r.gen_range(0..6) {
+            w.touching.push(r.gen_bool(0.7));
+            w.xi.push(match r.gen_range(0..6) {
                 0 => DVec3::ZERO,
                 1 => dir * 1e-5,            // entirely along n: rotates to zero
                 2 => rand3(&mut r, 1e-170), // |ξ|² underflows to 0
                 3 => rand3(&mut r, 1e-3),   // far beyond the Coulomb limit
                 _ => rand3(&mut r, 1e-6),
-            };
+            });
             let mk = match r.gen_range(0..4) {
                 0 => DVec3::ZERO,
                 1 => rand3(&mut r, 1e-3),
                 _ => rand3(&mut r, 1e-7),
             };
-            w.hist.push(ContactHistory { xi, mk, touching });
+            w.roll.extend([mk.x, mk.y, mk.z]);
         }
         w
     }
 
-    fn ctx<'a>(w: &'a World, model: ContactModel, dt: f64, sync: bool) -> Ctx<'a> {
-        Ctx {
-            x: &w.x,
+    /// Evaluates every pair of `w` with kernel `isa`, a block at a time; the loads of each pair
+    /// (zero when separated), histories advanced in `w`.
+    fn evaluate(
+        w: &mut World,
+        model: ContactModel,
+        dt: f64,
+        sync: bool,
+        isa: Isa,
+        precision: Precision,
+    ) -> Vec<PairLoads> {
+        let roll_stride = if model.rolling.history().is_empty() {
+            0
+        } else {
+            3
+        };
+        if roll_stride == 0 {
+            w.roll.clear();
+        }
+        let v = View {
+            x: Ptr::new(&mut w.x),
+            v: Ptr::new(&mut w.v),
+            omega: Ptr::new(&mut w.omega),
             radius: &w.radius,
             mass: &w.mass,
             inertia: &w.inertia,
             material: &w.material,
+            pairs: &w.pairs,
+            touching: Ptr::new(&mut w.touching),
+            xi: Ptr::new(&mut w.xi),
+            roll: Ptr::new(&mut w.roll),
+            roll_stride,
             coeffs: &w.coeffs,
             gt_ratio: &w.gt_ratio,
             n_mat: w.n_mat,
             model,
-            dt,
             sync,
+            dt,
+            precision,
+            isa,
+        };
+        let mut out = vec![PairLoads::default(); w.pairs.len()];
+        let mut block = Block::boxed();
+        let ks: Vec<u32> = (0..w.pairs.len() as u32).collect();
+        for (c, chunk) in ks.chunks(BLOCK).enumerate() {
+            // SAFETY: one thread, valid indices
+            unsafe { block.eval(&v, chunk) };
+            for m in 0..block.live() {
+                let (_, _, q) = block.pair(m);
+                out[c * BLOCK + q] = block.loads(m);
+            }
         }
+        out
     }
 
     fn bits(v: DVec3) -> [u64; 3] {
@@ -837,7 +824,7 @@ mod tests {
 
     fn models() -> Vec<ContactModel> {
         let mut out = vec![];
-        for rolling in [RollingModel::None, RollingModel::Cdt, RollingModel::Epsd] {
+        for &rolling in RollingModel::ALL {
             for cdt_normalise in [CdtNormalise::RollingOnly, CdtNormalise::Full] {
                 for limit_force in [false, true] {
                     out.push(ContactModel {
@@ -851,92 +838,93 @@ mod tests {
         out
     }
 
-    fn isas() -> Vec<Isa> {
-        [Isa::Portable, Isa::Avx2, Isa::Avx512]
-            .into_iter()
-            .filter(|i| i.supported())
-            .collect()
+    /// The lane kernels this machine runs; the ones it lacks are named on standard error (not
+    /// captured by the test harness), so a run says which kernels it checked.
+    fn isas(test: &str) -> Vec<Isa> {
+        let mut ran = vec![];
+        for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+            let line = if isa.supported() {
+                ran.push(isa);
+                format!("{test}: kernel {} checked", isa.name())
+            } else {
+                format!(
+                    "SKIPPED {test}: kernel {} not run (this CPU lacks it)",
+                    isa.name()
+                )
+            };
+            let _ = writeln!(std::io::stderr(), "{line}");
+        }
+        ran
     }
 
-    /// Runs `steps` evaluations on the same world with the scalar reference and with `isa`,
-    /// moving the particles a little between them (so contacts last, slide and cap), and
-    /// asserts equality bit for bit after each. Returns (sliding, capped, touching) counts seen.
+    /// Runs `steps` evaluations on one world with the scalar law and with `isa` (and the same
+    /// `precision`), moving the particles a little between them (so contacts last, slide and
+    /// cap), and asserts equality bit for bit after each. Returns (sliding, capped, touching)
+    /// counts seen.
     fn compare(
         seed: u64,
         n_mat: usize,
         model: ContactModel,
         sync: bool,
         isa: Isa,
+        precision: Precision,
         steps: usize,
     ) -> [usize; 3] {
-        let mut w = world(seed, 1001, n_mat); // not a multiple of LANES: a padded tail batch
-        let mut h_ref = w.hist.clone();
-        let mut h_new = w.hist.clone();
+        let mut a = world(seed, 1001, n_mat); // not a multiple of BLOCK or of the lanes
+        let mut b = a.clone();
         let mut seen = [0usize; 3];
         let mut r = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
         for step in 0..steps {
             let dt = if step == 0 { 0.0 } else { 2e-6 };
-            let c = ctx(&w, model, dt, sync);
-            let mut o_ref = vec![PairForce::default(); w.pairs.len()];
-            let mut o_new = vec![PairForce::default(); w.pairs.len()];
-            pair_forces_with(
-                Isa::Scalar,
-                &c,
-                &w.v,
-                &w.omega,
-                &w.pairs,
-                &mut o_ref,
-                &mut h_ref,
-            );
-            // split like the simulation does (chunks of a multiple of LANES, then a tail)
-            for ((p, o), h) in w
-                .pairs
-                .chunks(8 * LANES)
-                .zip(o_new.chunks_mut(8 * LANES))
-                .zip(h_new.chunks_mut(8 * LANES))
-            {
-                pair_forces_with(isa, &c, &w.v, &w.omega, p, o, h);
-            }
-            for k in 0..w.pairs.len() {
-                let (a, b) = (&o_ref[k], &o_new[k]);
-                let ctx_msg =
-                    || format!("seed {seed} {model:?} sync {sync} {isa:?} step {step} pair {k}");
-                assert_eq!(bits(a.f), bits(b.f), "force, {}", ctx_msg());
-                assert_eq!(bits(a.ti), bits(b.ti), "torque i, {}", ctx_msg());
-                assert_eq!(bits(a.tj), bits(b.tj), "torque j, {}", ctx_msg());
-                assert_eq!(bits(h_ref[k].xi), bits(h_new[k].xi), "xi, {}", ctx_msg());
-                assert_eq!(bits(h_ref[k].mk), bits(h_new[k].mk), "mk, {}", ctx_msg());
-                assert_eq!(
-                    h_ref[k].touching,
-                    h_new[k].touching,
-                    "touching, {}",
-                    ctx_msg()
-                );
-                let [i, j] = w.pairs[k];
-                let d = w.x[i as usize] - w.x[j as usize];
-                let fn_ = a.f.dot(d.normalize_or_zero());
-                let ft = (a.f - fn_ * d.normalize_or_zero()).length();
-                if h_ref[k].touching {
+            let o_ref = evaluate(&mut a, model, dt, sync, Isa::Scalar, precision);
+            let o_new = evaluate(&mut b, model, dt, sync, isa, precision);
+            for k in 0..a.pairs.len() {
+                let (x, y) = (&o_ref[k], &o_new[k]);
+                let msg = || {
+                    format!("seed {seed} {model:?} sync {sync} {isa:?} {precision:?} step {step} pair {k}")
+                };
+                assert_eq!(bits(x.f), bits(y.f), "force, {}", msg());
+                assert_eq!(bits(x.ti), bits(y.ti), "torque i, {}", msg());
+                assert_eq!(bits(x.tj), bits(y.tj), "torque j, {}", msg());
+                assert_eq!(bits(a.xi[k]), bits(b.xi[k]), "xi, {}", msg());
+                assert_eq!(a.touching[k], b.touching[k], "touching, {}", msg());
+                let rs = a.roll.len() / a.pairs.len().max(1);
+                for h in 0..rs {
+                    let (p, q) = (a.roll[k * rs + h], b.roll[k * rs + h]);
+                    assert_eq!(p.to_bits(), q.to_bits(), "roll {h}, {}", msg());
+                }
+                let [i, j] = a.pairs[k];
+                let (i, j) = (i as usize, j as usize);
+                let n = (a.x[i] - a.x[j]).normalize_or_zero();
+                let fn_ = x.f.dot(n);
+                let ft = (x.f - fn_ * n).length();
+                if a.touching[k] {
                     seen[2] += 1;
-                    let c = &w.coeffs
-                        [w.material[i as usize] as usize * n_mat + w.material[j as usize] as usize];
-                    if ft > 0.0 && (ft - c.mu_s * fn_.abs()).abs() <= 1e-6 * ft {
+                    let c = &a.coeffs[a.material[i] as usize * n_mat + a.material[j] as usize];
+                    if ft > 0.0 && (ft - c.mu_s * fn_.abs()).abs() <= 1e-5 * ft {
                         seen[0] += 1;
                     }
                     let cap = c.mu_r
-                        * (w.radius[i as usize] * w.radius[j as usize]
-                            / (w.radius[i as usize] + w.radius[j as usize]))
+                        * (a.radius[i] * a.radius[j] / (a.radius[i] + a.radius[j]))
                         * fn_.abs();
-                    if cap > 0.0 && (h_ref[k].mk.length() - cap).abs() <= 1e-6 * cap {
+                    let mk = if rs == 3 {
+                        DVec3::new(a.roll[3 * k], a.roll[3 * k + 1], a.roll[3 * k + 2])
+                    } else {
+                        DVec3::ZERO
+                    };
+                    if cap > 0.0 && (mk.length() - cap).abs() <= 1e-5 * cap {
                         seen[1] += 1;
                     }
                 }
             }
             // move: small random displacements and spin changes; contacts persist or part
-            for p in 0..w.x.len() {
-                w.x[p] += rand3(&mut r, 2e-6);
+            for p in 0..a.x.len() {
+                let d = rand3(&mut r, 2e-6);
+                a.x[p] += d;
+                b.x[p] += d;
                 if r.gen_bool(0.02) {
-                    w.omega[p] = -w.omega[p];
+                    a.omega[p] = -a.omega[p];
+                    b.omega[p] = -b.omega[p];
                 }
             }
         }
@@ -944,13 +932,21 @@ mod tests {
     }
 
     #[test]
-    fn batch_kernel_is_bit_identical_to_scalar_pair() {
-        let isas = isas();
+    fn lane_kernels_are_bit_identical_to_the_scalar_law() {
+        let isas = isas("lane_kernels_are_bit_identical_to_the_scalar_law");
         assert!(isas.contains(&Isa::Portable));
         let cases = models().into_iter().flat_map(|m| [(m, false), (m, true)]);
         for (s, (model, sync)) in cases.enumerate() {
             for (&isa, n_mat) in isas.iter().flat_map(|i| [(i, 1), (i, 3)]) {
-                let seen = compare(100 + s as u64, n_mat, model, sync, isa, 12);
+                let seen = compare(
+                    100 + s as u64,
+                    n_mat,
+                    model,
+                    sync,
+                    isa,
+                    Precision::Double,
+                    12,
+                );
                 assert!(
                     seen[2] > 5000,
                     "{model:?} {n_mat} materials: too few touching contacts {seen:?}"
@@ -970,29 +966,92 @@ mod tests {
     }
 
     #[test]
+    fn mixed_precision_lanes_equal_scalar_f32_and_stay_close_to_double() {
+        let isas = isas("mixed_precision_lanes_equal_scalar_f32_and_stay_close_to_double");
+        let model = ContactModel {
+            rolling: RollingModel::Epsd,
+            ..ContactModel::default()
+        };
+        for (&isa, sync) in isas.iter().flat_map(|i| [(i, false), (i, true)]) {
+            compare(7, 3, model, sync, isa, Precision::Mixed, 6);
+        }
+        // mixed against double on the same contacts: the law's relative error is that of f32
+        // (leaving out the ill-conditioned ξ almost along n, whose rotation is arbitrary in both;
+        // a contact at the Coulomb limit may stick in one and slide in the other: compare sums)
+        let mut a = world(9, 1001, 3);
+        let mut b = a.clone();
+        let d = evaluate(&mut a, model, 2e-6, false, Isa::best(), Precision::Double);
+        let m = evaluate(&mut b, model, 2e-6, false, Isa::best(), Precision::Mixed);
+        let (mut diff, mut total, mut n) = (0.0, 0.0, 0);
+        for (k, (x, y)) in d.iter().zip(&m).enumerate() {
+            let [i, j] = a.pairs[k];
+            let nrm = (a.x[i as usize] - a.x[j as usize]).normalize_or_zero();
+            let xi0 = world(9, 1001, 3).xi[k];
+            if xi0.dot(nrm).abs() <= 0.5 * xi0.length() && x.f != DVec3::ZERO {
+                diff += (x.f - y.f).length();
+                total += x.f.length();
+                n += 1;
+            }
+        }
+        assert!(n > 300, "{n} contacts compared");
+        assert!(
+            diff > 0.0 && diff < 1e-5 * total,
+            "relative force difference {}",
+            diff / total
+        );
+    }
+
+    #[test]
     fn dispatch_selects_a_supported_kernel() {
         assert!(selected().supported());
         assert!(Isa::best().supported());
         assert_eq!(Isa::parse(" AVX512 "), Some(Isa::Avx512));
         assert_eq!(Isa::parse("scalar"), Some(Isa::Scalar));
         assert_eq!(Isa::parse("sse9"), None);
+        for isa in Isa::ALL {
+            assert_eq!(Isa::parse(isa.name()), Some(isa));
+        }
     }
 
     #[test]
-    fn empty_and_single_pair_chunks() {
-        let w = world(7, 3, 3);
-        for (isa, sync) in isas().into_iter().flat_map(|i| [(i, false), (i, true)]) {
-            let c = ctx(&w, ContactModel::default(), 1e-6, sync);
-            pair_forces_with(isa, &c, &w.v, &w.omega, &[], &mut [], &mut []);
-            let mut h_ref = w.hist[..1].to_vec();
-            let mut h_new = w.hist[..1].to_vec();
-            let mut o_ref = [PairForce::default()];
-            let mut o_new = [PairForce::default()];
-            let p = &w.pairs[..1];
-            pair_forces_with(Isa::Scalar, &c, &w.v, &w.omega, p, &mut o_ref, &mut h_ref);
-            pair_forces_with(isa, &c, &w.v, &w.omega, p, &mut o_new, &mut h_new);
-            assert_eq!(bits(o_ref[0].f), bits(o_new[0].f));
-            assert_eq!(h_ref, h_new);
+    fn empty_and_single_pair_blocks() {
+        for isa in [Isa::Scalar, Isa::Portable, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|i| i.supported())
+        {
+            for sync in [false, true] {
+                let mut w = world(7, 3, 3);
+                w.pairs.truncate(1);
+                let mut w2 = w.clone();
+                let a = evaluate(
+                    &mut w,
+                    ContactModel::default(),
+                    1e-6,
+                    sync,
+                    Isa::Scalar,
+                    Precision::Double,
+                );
+                let b = evaluate(
+                    &mut w2,
+                    ContactModel::default(),
+                    1e-6,
+                    sync,
+                    isa,
+                    Precision::Double,
+                );
+                assert_eq!(bits(a[0].f), bits(b[0].f));
+                assert_eq!((&w.touching, &w.xi), (&w2.touching, &w2.xi));
+                w.pairs.clear();
+                assert!(evaluate(
+                    &mut w,
+                    ContactModel::default(),
+                    1e-6,
+                    sync,
+                    isa,
+                    Precision::Double
+                )
+                .is_empty());
+            }
         }
     }
 }

@@ -34,11 +34,12 @@
 //!
 //! The random fill of LIGGGHTS (`fix insert/pack`) cannot reproduce repose's; to collapse the same
 //! initial state in both codes, start from a packing ([`ExportOptions::packing`]).
-use crate::case::{Case, LiftMode, RestCriterion, Rolling, StopOn};
+use crate::case::{Case, LiftMode, RestCriterion, StopOn};
 use crate::dump::{DumpAtom, DumpData};
 use crate::material::{CdtNormalise, MaterialTable};
 use crate::particles::Particles;
 use crate::psd::{Basis, SizeDistribution};
+use crate::rolling::RollingModel;
 use crate::scenario::{self, Phase, PhaseRecord, Scenario};
 use crate::sim::Sim;
 use glam::DVec3;
@@ -583,7 +584,7 @@ pub fn check_model(case: &Case) -> Result<(), ExportError> {
                 .into(),
         });
     }
-    if case.contact.rolling == Rolling::Cdt
+    if case.contact.rolling == RollingModel::Cdt
         && case.contact.cdt_normalise == CdtNormalise::RollingOnly
     {
         return Err(ExportError::Unsupported {
@@ -616,9 +617,9 @@ pub fn check_model(case: &Case) -> Result<(), ExportError> {
 pub fn model_words(case: &Case) -> String {
     let mut s = String::from("model hertz tangential history");
     match case.contact.rolling {
-        Rolling::None => {}
-        Rolling::Cdt => s.push_str(" rolling_friction cdt"),
-        Rolling::Epsd => s.push_str(" rolling_friction epsd"),
+        RollingModel::None => {}
+        RollingModel::Cdt => s.push_str(" rolling_friction cdt"),
+        RollingModel::Epsd => s.push_str(" rolling_friction epsd"),
     }
     s
 }
@@ -668,14 +669,14 @@ pub fn material_commands(case: &Case) -> String {
         "fix m4 all property/global coefficientFriction {}",
         pair(case.friction.mu_s, case.wall_mu_s())
     );
-    if case.contact.rolling != Rolling::None {
+    if case.contact.rolling != RollingModel::None {
         let _ = writeln!(
             s,
             "fix m5 all property/global coefficientRollingFriction {}",
             pair(case.friction.mu_r, case.wall_mu_r())
         );
     }
-    if case.contact.rolling == Rolling::Epsd {
+    if case.contact.rolling == RollingModel::Epsd {
         let _ = writeln!(
             s,
             "fix m6 all property/global coefficientRollingViscousDamping {}",

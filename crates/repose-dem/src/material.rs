@@ -113,33 +113,7 @@ impl MaterialTable {
     }
 }
 
-/// Rolling-resistance model (SPEC §2).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RollingModel {
-    /// No rolling resistance.
-    None,
-    /// Constant directional torque (LIGGGHTS `cdt`).
-    Cdt,
-    /// Elastic–plastic spring–dashpot (Ai et al. 2011 model C, LIGGGHTS `epsd`).
-    Epsd,
-}
-
-/// What the cdt torque direction is normalised by (see [`crate::rolling::cdt_torque`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum CdtNormalise {
-    /// LIGGGHTS 3.8 `rolling_friction cdt` and SPEC §2 (the default):
-    /// M = −μr kn δn R* ωr/|ωᵢ − ωⱼ|, the direction of the whole relative spin with its twist
-    /// about n removed, so a contact that also twists resists rolling less.
-    #[default]
-    #[serde(rename = "full")]
-    Full,
-    /// Divided by the rolling part only: M = −μr kn δn R* ωr/|ωr|, ωr = ωᵢ − ωⱼ without its twist
-    /// about n, so |M| = μr kn δn R* whenever the contact rolls (SPEC's former default; no
-    /// LIGGGHTS equivalent). Case files may also spell it "rolling".
-    #[serde(rename = "rolling-only", alias = "rolling")]
-    RollingOnly,
-}
+pub use crate::rolling::{CdtNormalise, RollingModel};
 
 /// Choice of contact-model options.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

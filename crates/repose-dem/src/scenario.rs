@@ -7,10 +7,10 @@
 //! progress, write ParaView snapshots or checkpoints, measure the heap, or stop the run. Phase
 //! changes happen only at chunk boundaries and the whole state (phase, counters, `Sim`) is
 //! serialisable, so a checkpoint taken in the observer resumes to the same heap, bit for bit.
-use crate::case::{Case, LiftMode, Rolling};
+use crate::case::{Case, LiftMode};
 use crate::error::SimError;
 use crate::fill::{self, Amount, Column};
-use crate::material::{ContactModel, Material, MaterialTable, PairProps, RollingModel};
+use crate::material::{ContactModel, Material, MaterialTable, PairProps};
 use crate::particles::Particles;
 use crate::sim::{Sim, SimParams};
 use crate::wall::{Wall, WallShape};
@@ -246,23 +246,19 @@ pub fn apparatus_walls(case: &Case, top: f64) -> Vec<Wall> {
 }
 
 pub fn sim_params(case: &Case) -> SimParams {
-    let rolling = match case.contact.rolling {
-        Rolling::None => RollingModel::None,
-        Rolling::Cdt => RollingModel::Cdt,
-        Rolling::Epsd => RollingModel::Epsd,
-    };
     SimParams {
         dt: case.dt(),
         gravity: DVec3::new(0.0, 0.0, -9.81),
         skin: case.skin(),
         contact: ContactModel {
-            rolling,
+            rolling: case.contact.rolling,
             cdt_normalise: case.contact.cdt_normalise,
             limit_force: case.contact.limit_force,
         },
         max_speed: case.numerics.max_speed,
         remove_below_z: Some(case.numerics.remove_below_z),
         synchronized_verlet: case.numerics.synchronized_verlet,
+        precision: case.numerics.precision,
     }
 }
 

@@ -1,25 +1,25 @@
-//! The simulation: state, one velocity-Verlet step, neighbour rebuilds, forces, diagnostics.
+//! The simulation: state, the velocity-Verlet step, neighbour rebuilds, diagnostics.
 //!
-//! Forces are computed without races and bit-identically for any thread count: each pair of the
-//! half list writes its own slot of a per-pair force buffer (and owns its history); then each
-//! particle sums its pair slots in ascending pair order (CSR incidence) plus its wall contacts in
-//! wall order. No floating-point atomics, no reduction whose order depends on scheduling.
+//! Forces are computed without races and bit-identically for any thread count (see
+//! [`crate::step`]): every particle sums gravity, its pairs' loads in ascending pair order and its
+//! wall contacts in wall order, whoever computes them. No floating-point atomics, no reduction
+//! whose order depends on scheduling. A stretch of steps between two neighbour rebuilds runs as
+//! one job of a persistent thread team (one barrier per step); rebuilds use rayon.
 
 use glam::DVec3;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{
-    friction_torque, half_step_normal, hertz_energy, hertz_mindlin_sync, hertz_mindlin_with,
-    tangential_damping_ratio, ContactHistory, ContactInput,
-};
+use crate::contact::{hertz_energy, ContactHistory};
 use crate::error::SimError;
-use crate::integrator::kick_drift;
-use crate::material::{ContactModel, MaterialTable, PairCoeff, RollingModel};
+use crate::history::{self, Histories};
+use crate::kernel::{PairLoads, Precision, Ptr, View};
+use crate::law::tangential_damping_ratio;
+use crate::material::{ContactModel, MaterialTable, PairCoeff};
 use crate::multigrid::MultiGrid;
-use crate::neighbor::Incidence;
 use crate::particles::Particles;
-use crate::rolling::{cdt_torque, epsd_torque, rolling_inertia, EpsdInput};
+use crate::profile::{self, Phase};
+use crate::step::{End, Job, Outcome, Plan, Stepper, WallHist};
+use crate::team::Team;
 use crate::wall::Wall;
 use crate::wall_cand::WallCandidates;
 
@@ -46,6 +46,10 @@ pub struct SimParams {
     /// by default; needed past a size ratio of about 3.
     #[serde(default)]
     pub synchronized_verlet: bool,
+    /// Number type of the pair law: `Double` (default) or `Mixed` (the law in `f32`, geometry,
+    /// state and sums in `f64`; see [`crate::kernel`]).
+    #[serde(default)]
+    pub precision: Precision,
 }
 
 impl SimParams {
@@ -59,6 +63,7 @@ impl SimParams {
             max_speed: 50.0,
             remove_below_z: Some(-0.05),
             synchronized_verlet: false,
+            precision: Precision::Double,
         }
     }
 
@@ -84,23 +89,45 @@ impl SimParams {
     }
 }
 
-/// Forces of one pair: force on i (j gets −f), torques on i and on j.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct PairForce {
-    pub(crate) f: DVec3,
-    pub(crate) ti: DVec3,
-    pub(crate) tj: DVec3,
-}
+/// Fewest particles per member of the thread team.
+const MIN_PER_MEMBER: usize = 512;
 
 /// Buffers derived from the state; rebuilt after deserialisation.
-#[derive(Clone, Debug, Default)]
+#[derive(Default)]
 struct Scratch {
-    out: Vec<PairForce>,
-    inc: Incidence,
     /// γt/γn per material pair (same indexing as `coeffs`).
     gt_ratio: Vec<f64>,
     /// Which particles may touch which wall before the next rebuild.
     walls: WallCandidates,
+    /// The team's partition of particles and pairs, if current.
+    plan: Option<Plan>,
+    /// Boundary-pair loads (see `crate::step`).
+    slots: Vec<PairLoads>,
+    /// The thread team (not shared by clones).
+    team: Option<Team>,
+    /// Team size forced by tests.
+    members: Option<usize>,
+}
+
+impl Clone for Scratch {
+    fn clone(&self) -> Self {
+        Scratch {
+            gt_ratio: self.gt_ratio.clone(),
+            walls: self.walls.clone(),
+            plan: None,
+            slots: Vec::new(),
+            team: None,
+            members: self.members,
+        }
+    }
+}
+
+impl std::fmt::Debug for Scratch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Scratch")
+            .field("team", &self.team)
+            .finish_non_exhaustive()
+    }
 }
 
 /// A running simulation. All state (including contact histories and the neighbour list) is
@@ -123,243 +150,13 @@ pub struct Sim {
     pub removed: u64,
     coeffs: Vec<PairCoeff>,
     pairs: Vec<[u32; 2]>,
-    pair_hist: Vec<ContactHistory>,
-    wall_hist: Vec<ContactHistory>,
+    pair_hist: Histories,
+    /// One slot per (particle, wall), `stride()` per particle.
+    wall_hist: Histories,
     x_ref: Vec<DVec3>,
     rebuilds: u64,
     #[serde(skip)]
     scratch: Scratch,
-}
-
-/// Chunk of pairs per rayon task (a multiple of the batch kernel's lane count).
-const PAIR_CHUNK: usize = 2048;
-const _: () = assert!(PAIR_CHUNK / crate::kernel::LANES * crate::kernel::LANES == PAIR_CHUNK);
-
-/// Read-only view of what the force kernels need.
-pub(crate) struct Ctx<'a> {
-    pub(crate) x: &'a [DVec3],
-    pub(crate) radius: &'a [f64],
-    pub(crate) mass: &'a [f64],
-    pub(crate) inertia: &'a [f64],
-    pub(crate) material: &'a [u16],
-    pub(crate) coeffs: &'a [PairCoeff],
-    pub(crate) gt_ratio: &'a [f64],
-    pub(crate) n_mat: usize,
-    pub(crate) model: ContactModel,
-    pub(crate) dt: f64,
-    /// `SimParams::synchronized_verlet` (the batch kernel then defers to `pair`).
-    pub(crate) sync: bool,
-}
-
-impl Ctx<'_> {
-    /// Forces of pair (i, j); resets the history when apart. The scalar reference of
-    /// [`crate::kernel`]'s batch kernel, which must stay bit-identical to it.
-    #[inline(always)]
-    pub(crate) fn pair(
-        &self,
-        v: &[DVec3],
-        omega: &[DVec3],
-        i: usize,
-        j: usize,
-        h: &mut ContactHistory,
-    ) -> PairForce {
-        let d = self.x[i] - self.x[j];
-        let (ri, rj) = (self.radius[i], self.radius[j]);
-        let rs = ri + rj;
-        let dist2 = d.length_squared();
-        if dist2 >= rs * rs || dist2 == 0.0 {
-            if h.touching {
-                h.reset();
-            }
-            return PairForce::default();
-        }
-        let dist = dist2.sqrt();
-        let n = d * (1.0 / dist);
-        let delta = rs - dist;
-        let (wi, wj) = (omega[i], omega[j]);
-        // Lever arms to the contact point (Rᵢ − δ/2, as LIGGGHTS' `cri`/`crj`): with them the
-        // friction torques conserve angular momentum exactly; SPEC's Rᵢ loses −δ n×Ft per pair.
-        let (ci, cj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-        // synchronized Verlet (issue 6): tangential kinematics with the half-step normal
-        let n_kin = if self.sync {
-            half_step_normal(d, v[i] - v[j], self.dt)
-        } else {
-            n
-        };
-        let v_rel = v[i] - v[j] - (ci * wi + cj * wj).cross(n_kin);
-        let ci_ = self.material[i] as usize * self.n_mat + self.material[j] as usize;
-        let c = &self.coeffs[ci_];
-        let (mi, mj) = (self.mass[i], self.mass[j]);
-        let r_eff = ri * rj / rs;
-        let inp = ContactInput {
-            n,
-            delta,
-            v_rel,
-            r_eff,
-            m_eff: mi * mj / (mi + mj),
-            e_star: c.e_star,
-            g_star: c.g_star,
-            damping: c.damping,
-            mu_s: c.mu_s,
-            limit_force: self.model.limit_force,
-        };
-        let o = if self.sync {
-            hertz_mindlin_sync(&inp, n_kin, h, self.dt, self.gt_ratio[ci_])
-        } else {
-            hertz_mindlin_with(&inp, h, self.dt, self.gt_ratio[ci_])
-        };
-        let m = match self.model.rolling {
-            _ if c.mu_r == 0.0 => DVec3::ZERO,
-            RollingModel::None => DVec3::ZERO,
-            RollingModel::Cdt => cdt_torque(
-                n,
-                wi - wj,
-                o.kn,
-                delta,
-                r_eff,
-                c.mu_r,
-                self.model.cdt_normalise,
-            ),
-            RollingModel::Epsd => {
-                let e = EpsdInput {
-                    n,
-                    omega_rel: wi - wj,
-                    kn: o.kn,
-                    fn_mag: o.fn_mag,
-                    r_eff,
-                    mu_r: c.mu_r,
-                    eta_r: c.eta_r,
-                    i_r: rolling_inertia(self.inertia[i], mi, ri, Some((self.inertia[j], mj, rj))),
-                };
-                epsd_torque(&e, self.dt, &mut h.mk)
-            }
-        };
-        PairForce {
-            f: o.f_n + o.f_t,
-            ti: friction_torque(ci, n, o.f_t) + m,
-            tj: friction_torque(cj, n, o.f_t) - m,
-        }
-    }
-
-    /// Force and torque of wall `w` on particle `p` (velocity `vp`, spin `om`); resets the
-    /// history when apart.
-    #[inline]
-    fn wall(
-        &self,
-        p: usize,
-        vp: DVec3,
-        om: DVec3,
-        w: &Wall,
-        h: &mut ContactHistory,
-    ) -> (DVec3, DVec3) {
-        let r = self.radius[p];
-        let Some((n, delta)) = w.shape.contact(self.x[p], r) else {
-            if h.touching {
-                h.reset();
-            }
-            return (DVec3::ZERO, DVec3::ZERO);
-        };
-        // contact-point lever arm, as for pairs (LIGGGHTS: cr = radi − δ/2)
-        let cr = r - 0.5 * delta;
-        // synchronized Verlet (issue 6): the normal at the half-step position x − (vp − vw)·dt/2
-        let n_kin = match self.sync {
-            true => w
-                .shape
-                .contact(self.x[p] - (0.5 * self.dt) * (vp - w.velocity), r)
-                .map_or(n, |(nh, _)| nh),
-            false => n,
-        };
-        let v_rel = vp - w.velocity - (cr * om).cross(n_kin);
-        let ci_ = w.material as usize * self.n_mat + self.material[p] as usize;
-        let c = &self.coeffs[ci_];
-        let m_p = self.mass[p];
-        let inp = ContactInput {
-            n,
-            delta,
-            v_rel,
-            r_eff: r,
-            m_eff: m_p,
-            e_star: c.e_star,
-            g_star: c.g_star,
-            damping: c.damping,
-            mu_s: c.mu_s,
-            limit_force: self.model.limit_force,
-        };
-        let o = if self.sync {
-            hertz_mindlin_sync(&inp, n_kin, h, self.dt, self.gt_ratio[ci_])
-        } else {
-            hertz_mindlin_with(&inp, h, self.dt, self.gt_ratio[ci_])
-        };
-        let m = match self.model.rolling {
-            _ if c.mu_r == 0.0 => DVec3::ZERO,
-            RollingModel::None => DVec3::ZERO,
-            RollingModel::Cdt => {
-                cdt_torque(n, om, o.kn, delta, r, c.mu_r, self.model.cdt_normalise)
-            }
-            RollingModel::Epsd => {
-                let e = EpsdInput {
-                    n,
-                    omega_rel: om,
-                    kn: o.kn,
-                    fn_mag: o.fn_mag,
-                    r_eff: r,
-                    mu_r: c.mu_r,
-                    eta_r: c.eta_r,
-                    i_r: rolling_inertia(self.inertia[p], m_p, r, None),
-                };
-                epsd_torque(&e, self.dt, &mut h.mk)
-            }
-        };
-        (o.f_n + o.f_t, friction_torque(cr, n, o.f_t) + m)
-    }
-}
-
-/// A pair history seen from the other side. The tangential displacement ξt (of i relative to
-/// j) and the epsd spring torque Mk (on i) are both odd under exchanging i and j, since n flips.
-/// A stored history is in the frame of its pair's i; the spatial re-sort at a rebuild can swap
-/// which particle of a pair comes first, so `flip` converts between the frames.
-#[inline]
-fn oriented(h: ContactHistory, flip: bool) -> ContactHistory {
-    if flip {
-        ContactHistory {
-            xi: -h.xi,
-            mk: -h.mk,
-            touching: h.touching,
-        }
-    } else {
-        h
-    }
-}
-
-/// Sort key of a pair of particle indices, smaller first.
-#[inline]
-fn index_key(a: u32, b: u32) -> u64 {
-    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-    ((lo as u64) << 32) | hi as u64
-}
-
-/// The history of each pair of `pairs` (sorted by (i, j), i < j): the entry of `old` (sorted by
-/// key) with its key, or a fresh one. A merge, parallel over chunks of `pairs`.
-fn carry_histories(pairs: &[[u32; 2]], old: &[(u64, ContactHistory)]) -> Vec<ContactHistory> {
-    const CHUNK: usize = 4096;
-    pairs
-        .par_chunks(CHUNK)
-        .flat_map_iter(|chunk| {
-            let first = index_key(chunk[0][0], chunk[0][1]);
-            let mut k = old.partition_point(|e| e.0 < first);
-            chunk.iter().map(move |p| {
-                let key = index_key(p[0], p[1]);
-                while k < old.len() && old[k].0 < key {
-                    k += 1;
-                }
-                if k < old.len() && old[k].0 == key {
-                    old[k].1
-                } else {
-                    ContactHistory::default()
-                }
-            })
-        })
-        .collect()
 }
 
 impl Sim {
@@ -393,6 +190,7 @@ impl Sim {
         }
         let stride = walls.len().max(1);
         let n = particles.len();
+        let roll = params.contact.rolling.history().len();
         let mut sim = Sim {
             coeffs: materials.coefficients(),
             particles,
@@ -403,14 +201,14 @@ impl Sim {
             step_count: 0,
             removed: 0,
             pairs: Vec::new(),
-            pair_hist: Vec::new(),
-            wall_hist: vec![ContactHistory::default(); n * stride],
+            pair_hist: Histories::new(0, roll),
+            wall_hist: Histories::new(n * stride, roll),
             x_ref: Vec::new(),
             rebuilds: 0,
             scratch: Scratch::default(),
         };
         sim.rebuild(false);
-        sim.compute_forces(0.0, None);
+        sim.evaluate_forces();
         Ok(sim)
     }
 
@@ -419,16 +217,13 @@ impl Sim {
     }
 
     /// Rebuild the neighbour list: optionally remove fallen grains, sort spatially, carry the pair
-    /// histories over.
-    ///
-    /// The touching histories are re-keyed by the particles' new indices (frame "i = the smaller
-    /// new index") and sorted, so they are matched to the new list, which is sorted by (i, j),
-    /// in one linear merge: no search by id, no random access.
+    /// histories over (see [`history::carry`]).
     fn rebuild(&mut self, remove: bool) {
         let stride = self.stride();
         let n0 = self.particles.len();
         // kept[k] = the index before this rebuild of the particle now at k (after removal)
         let mut kept: Option<Vec<u32>> = None;
+        let t_removal = profile::time(Phase::Removal);
         if let (true, Some(z)) = (remove, self.params.remove_below_z) {
             let perm: Vec<u32> = (0..n0 as u32)
                 .filter(|&k| {
@@ -440,75 +235,99 @@ impl Sim {
             if gone > 0 {
                 self.removed += gone as u64;
                 self.particles.permute(&perm);
-                self.wall_hist = permute_strided(&self.wall_hist, &perm, stride);
+                self.wall_hist = self.wall_hist.permute_blocks(&perm, stride);
                 kept = Some(perm);
             }
         }
+        drop(t_removal);
+        let t_sort = profile::time(Phase::Sort);
         // multi-level grid: one level (the single d_max + skin grid) unless the size ratio is ≥ 2
         let (x, r) = (&self.particles.x, &self.particles.radius);
         let grid = MultiGrid::fit(x, r, self.params.skin);
         let perm = grid.spatial_order(x, r, &self.particles.id);
         self.particles.permute(&perm);
-        self.wall_hist = permute_strided(&self.wall_hist, &perm, stride);
-
-        // new index of each index before the rebuild (u32::MAX: removed)
-        let mut new_of = vec![u32::MAX; n0];
-        for (k, &q) in perm.iter().enumerate() {
-            let before = kept.as_ref().map_or(q, |kp| kp[q as usize]);
-            new_of[before as usize] = k as u32;
+        self.wall_hist = self.wall_hist.permute_blocks(&perm, stride);
+        // index before the rebuild of the particle now at k
+        let old_of: Vec<u32> = match &kept {
+            Some(kp) => perm.iter().map(|&q| kp[q as usize]).collect(),
+            None => perm,
+        };
+        drop(t_sort);
+        let t_list = profile::time(Phase::NeighbourList);
+        let pairs = grid.half_list(&self.particles.x, &self.particles.radius, self.params.skin);
+        drop(t_list);
+        let t_merge = profile::time(Phase::HistoryMerge);
+        let parity = self.params.contact.rolling.history();
+        if self.pair_hist.roll_stride != parity.len() {
+            // the rolling model changed through the pub field: start its histories afresh
+            self.pair_hist = Histories::new(self.pairs.len(), parity.len());
         }
-        // the old list's touching histories, keyed by the new indices
-        let mut old: Vec<(u64, ContactHistory)> = self
-            .pairs
-            .par_iter()
-            .zip(&self.pair_hist)
-            .filter_map(|(p, h)| {
-                let (a, b) = (new_of[p[0] as usize], new_of[p[1] as usize]);
-                (h.touching && a != u32::MAX && b != u32::MAX)
-                    .then(|| (index_key(a, b), oriented(*h, a > b)))
-            })
-            .collect();
-        // keys are unique (a pair appears once), so the unstable parallel sort is deterministic
-        old.par_sort_unstable_by_key(|e| e.0);
-        self.pairs = grid.half_list(&self.particles.x, &self.particles.radius, self.params.skin);
-        self.pair_hist = carry_histories(&self.pairs, &old);
+        self.pair_hist = history::carry(&self.pairs, &self.pair_hist, &old_of, &pairs, parity);
+        self.pairs = pairs;
+        drop(t_merge);
         self.x_ref.clone_from(&self.particles.x);
         self.rebuilds += 1;
+        let _t = profile::time(Phase::Scratch);
         self.rebuild_scratch();
     }
 
     fn rebuild_scratch(&mut self) {
-        self.scratch.inc = Incidence::build(self.particles.len(), &self.pairs);
-        self.scratch.out.clear();
-        self.scratch
-            .out
-            .resize(self.pairs.len(), PairForce::default());
         self.scratch.gt_ratio = self
             .coeffs
             .iter()
             .map(|c| tangential_damping_ratio(c.e_star, c.g_star))
             .collect();
         self.scratch.walls.invalidate();
+        self.scratch.plan = None;
     }
 
-    /// Evaluate all forces and torques at the current state into `particles.force/torque`,
-    /// advancing contact histories by `dt` (0 for the initial evaluation). With `kick = Some(h)`
-    /// the closing half kick (v += F/m·h, ω += T/I·h) is fused in, and the index of the first
-    /// particle that is non-finite or faster than `max_speed` afterwards is returned.
-    fn compute_forces(&mut self, dt: f64, kick: Option<f64>) -> Option<usize> {
-        let stride = self.stride();
+    /// Make the team, its partition and the wall candidate lists current.
+    fn prepare(&mut self) {
+        // a small system runs on fewer members: below ~500 grains per member a step is too short
+        // to pay for the hand-offs (the results are the same whatever the count)
+        let members = self.scratch.members.unwrap_or_else(|| {
+            rayon::current_num_threads()
+                .min(self.particles.len() / MIN_PER_MEMBER)
+                .max(1)
+        });
+        if self.scratch.team.as_ref().map(Team::size) != Some(members) {
+            self.scratch.team = Some(Team::new(members));
+            self.scratch.plan = None;
+        }
+        if self.scratch.gt_ratio.len() != self.coeffs.len() {
+            self.rebuild_scratch();
+        }
+        if self.scratch.plan.is_none() {
+            // weight of a particle: its own finishing plus the pairs it is the i of
+            let mut w = vec![2u32; self.particles.len()];
+            for p in &self.pairs {
+                w[p[0] as usize] += 3;
+            }
+            let plan = Plan::new(members, &w, &self.pairs);
+            self.scratch.slots.clear();
+            self.scratch.slots.resize(plan.slots, PairLoads::default());
+            self.scratch.plan = Some(plan);
+        }
         let half_skin = 0.5 * self.params.skin;
         let n = self.particles.len();
         if !self.scratch.walls.is_current(&self.walls, n, half_skin) {
             let wh = &self.wall_hist;
+            let stride = self.walls.len().max(1);
             self.scratch.walls.build(
                 &self.walls,
                 &self.x_ref,
                 &self.particles.radius,
-                |p, k| wh[p * stride + k].touching,
+                |p, k| wh.touching[p * stride + k],
                 half_skin,
             );
         }
+    }
+
+    /// Run `job` on the team (after [`Sim::prepare`]) with time step `dt` for the contact
+    /// histories (0: evaluate without advancing them).
+    fn region(&mut self, job: Job, dt: f64) -> Outcome {
+        self.prepare();
+        let stride = self.stride();
         let Particles {
             x,
             v,
@@ -521,126 +340,84 @@ impl Sim {
             torque,
             ..
         } = &mut self.particles;
-        let ctx = Ctx {
-            x,
-            radius,
-            mass,
-            inertia,
-            material,
-            coeffs: &self.coeffs,
-            gt_ratio: &self.scratch.gt_ratio,
-            n_mat: self.materials.materials.len(),
-            model: self.params.contact,
-            dt,
-            sync: self.params.synchronized_verlet,
+        let ph = &mut self.pair_hist;
+        let wh = &mut self.wall_hist;
+        let sc = &mut self.scratch;
+        let stepper = Stepper {
+            view: View {
+                x: Ptr::new(x),
+                v: Ptr::new(v),
+                omega: Ptr::new(omega),
+                radius,
+                mass,
+                inertia,
+                material,
+                pairs: &self.pairs,
+                touching: Ptr::new(&mut ph.touching),
+                xi: Ptr::new(&mut ph.xi),
+                roll: Ptr::new(&mut ph.roll),
+                roll_stride: ph.roll_stride,
+                coeffs: &self.coeffs,
+                gt_ratio: &sc.gt_ratio,
+                n_mat: self.materials.materials.len(),
+                model: self.params.contact,
+                sync: self.params.synchronized_verlet,
+                dt,
+                precision: self.params.precision,
+                isa: crate::kernel::selected(),
+            },
+            force: Ptr::new(force),
+            torque: Ptr::new(torque),
+            x_ref: &self.x_ref,
+            walls: Ptr::new(&mut self.walls),
+            wall_hist: WallHist {
+                touching: Ptr::new(&mut wh.touching),
+                xi: Ptr::new(&mut wh.xi),
+                roll: Ptr::new(&mut wh.roll),
+                roll_stride: wh.roll_stride,
+                stride,
+            },
+            cand: &sc.walls,
+            plan: sc.plan.as_ref().expect("a plan"),
+            slots: Ptr::new(&mut sc.slots),
+            gravity: self.params.gravity,
+            max_speed: self.params.max_speed,
+            half_skin: 0.5 * self.params.skin,
         };
-        let pairs = &self.pairs;
-        {
-            let (v, omega): (&[DVec3], &[DVec3]) = (v, omega);
-            self.scratch
-                .out
-                .par_chunks_mut(PAIR_CHUNK)
-                .zip(self.pair_hist.par_chunks_mut(PAIR_CHUNK))
-                .enumerate()
-                .for_each(|(c, (out, hist))| {
-                    let base = c * PAIR_CHUNK;
-                    let p = &pairs[base..base + out.len()];
-                    crate::kernel::pair_forces(&ctx, v, omega, p, out, hist);
-                });
+        let out = stepper.run(sc.team.as_ref().expect("a team"), job);
+        for _ in 0..out.drifts {
+            self.step_count += 1;
+            self.time += self.params.dt;
         }
-        let out = &self.scratch.out;
-        let inc = &self.scratch.inc;
-        let walls = &self.walls;
-        let cand = &self.scratch.walls;
-        let g = self.params.gravity;
-        let vmax2 = self.params.max_speed * self.params.max_speed;
-        force
-            .par_iter_mut()
-            .zip(torque.par_iter_mut())
-            .zip(v.par_iter_mut())
-            .zip(omega.par_iter_mut())
-            .zip(self.wall_hist.par_chunks_mut(stride))
-            .enumerate()
-            .with_min_len(256)
-            .filter_map(|(p, ((((f_out, t_out), vp), wp), wh))| {
-                let mut f = g * ctx.mass[p];
-                let mut t = DVec3::ZERO;
-                for &e in &inc.entries[inc.start[p] as usize..inc.start[p + 1] as usize] {
-                    let o = &out[(e >> 1) as usize];
-                    if e & 1 == 0 {
-                        f += o.f;
-                        t += o.ti;
-                    } else {
-                        f -= o.f;
-                        t += o.tj;
-                    }
-                }
-                // non-candidates are out of reach (see `wall_cand`): same result, no test
-                let lost = !ctx.x[p].is_finite();
-                for (k, (w, h)) in walls.iter().zip(wh.iter_mut()).enumerate() {
-                    if w.active && (cand.may_touch(p, k) || lost) {
-                        let (fw, tw) = ctx.wall(p, *vp, *wp, w, h);
-                        f += fw;
-                        t += tw;
-                    }
-                }
-                *f_out = f;
-                *t_out = t;
-                let h = kick?;
-                *vp += f * (h / ctx.mass[p]);
-                *wp += t * (h / ctx.inertia[p]);
-                let ok = ctx.x[p].is_finite()
-                    && vp.is_finite()
-                    && wp.is_finite()
-                    && vp.length_squared() <= vmax2;
-                (!ok).then_some(p)
-            })
-            .min()
+        out
+    }
+
+    /// Evaluate all forces and torques at the current state (contact histories not advanced),
+    /// after particles, walls or the list changed.
+    fn evaluate_forces(&mut self) {
+        let job = Job {
+            drift_first: false,
+            forces: 1,
+            kick: false,
+        };
+        self.region(job, 0.0);
     }
 
     /// One velocity-Verlet step (SPEC §3): half kick and drift (walls move too), neighbour rebuild
     /// if a particle moved more than skin/2 (grains below `remove_below_z` are removed then),
     /// forces, half kick, blow-up check.
     pub fn step(&mut self) -> Result<(), SimError> {
+        self.run(1)
+    }
+
+    /// Whether the derived state still matches the particles and walls (else [`Sim::resync`]).
+    fn in_sync(&self) -> bool {
         let n = self.particles.len();
-        if self.x_ref.len() != n || self.wall_hist.len() != n * self.stride() {
-            self.resync()?;
-        }
-        if self.scratch.inc.start.len() != n + 1 || self.scratch.out.len() != self.pairs.len() {
-            self.rebuild_scratch();
-        }
-        let dt = self.params.dt;
-        let h = 0.5 * dt;
-        let p = &mut self.particles;
-        let max_d2 = kick_drift(
-            &mut p.x,
-            &mut p.v,
-            &mut p.omega,
-            &p.force,
-            &p.torque,
-            &p.mass,
-            &p.inertia,
-            &self.x_ref,
-            h,
-            dt,
-        );
-        for w in &mut self.walls {
-            if w.velocity != DVec3::ZERO {
-                w.shape.translate(w.velocity * dt);
-            }
-        }
-        self.step_count += 1;
-        self.time += dt;
-        let half_skin = 0.5 * self.params.skin;
-        // Fallen grains are removed at the next rebuild, not at once: a rebuild costs several
-        // steps, and one per fallen grain made the run to rest rebuild every ~3 steps.
-        if max_d2 > half_skin * half_skin {
-            self.rebuild(true);
-        }
-        match self.compute_forces(dt, Some(h)) {
-            None => Ok(()),
-            Some(k) => Err(self.blowup(k)),
-        }
+        self.x_ref.len() == n
+            && self.wall_hist.len() == n * self.stride()
+            && self.pair_hist.len() == self.pairs.len()
+            && self.pair_hist.roll_stride == self.params.contact.rolling.history().len()
+            && self.wall_hist.roll_stride == self.pair_hist.roll_stride
     }
 
     /// Re-validate and rebuild everything derived after particles or walls were added or removed
@@ -662,24 +439,52 @@ impl Sim {
             }
         }
         let n = self.particles.len();
-        if self.x_ref.len() != n {
+        let roll = self.params.contact.rolling.history().len();
+        if self.x_ref.len() != n || self.pair_hist.len() != self.pairs.len() {
             self.pairs.clear();
-            self.pair_hist.clear();
+            self.pair_hist = Histories::new(0, roll);
         }
-        if self.wall_hist.len() != n * self.stride() || self.x_ref.len() != n {
-            self.wall_hist = vec![ContactHistory::default(); n * self.stride()];
+        if self.wall_hist.len() != n * self.stride()
+            || self.x_ref.len() != n
+            || self.wall_hist.roll_stride != roll
+        {
+            self.wall_hist = Histories::new(n * self.stride(), roll);
         }
         self.rebuild(false);
-        self.compute_forces(0.0, None);
+        self.evaluate_forces();
         Ok(())
     }
 
-    /// Run `n` steps, stopping at the first error.
+    /// Run `n` steps, stopping at the first error. Between two neighbour rebuilds the steps run
+    /// as one job of the thread team (`rayon::current_num_threads()` members). After an error
+    /// (a blow-up) the state is not meant to be continued.
     pub fn run(&mut self, n: u64) -> Result<(), SimError> {
-        for _ in 0..n {
-            self.step()?;
+        if n == 0 {
+            return Ok(());
         }
-        Ok(())
+        if !self.in_sync() {
+            self.resync()?;
+        }
+        let mut left = n;
+        let mut drift_first = true;
+        loop {
+            let job = Job {
+                drift_first,
+                forces: left,
+                kick: true,
+            };
+            let out = self.region(job, self.params.dt);
+            left -= out.forces;
+            match out.end {
+                End::Done => return Ok(()),
+                End::BlewUp(k) => return Err(self.blowup(k)),
+                // fallen grains are removed at the next rebuild, not at once: a rebuild costs
+                // several steps, and one per fallen grain made the run to rest rebuild every ~3
+                End::Rebuild => self.rebuild(true),
+                End::Walls => {}
+            }
+            drift_first = false;
+        }
     }
 
     /// The error for particle index `k` that failed the blow-up check.
@@ -739,7 +544,7 @@ impl Sim {
         if !active {
             let stride = self.stride();
             for p in 0..self.particles.len() {
-                self.wall_hist[p * stride + k].reset();
+                self.wall_hist.reset(p * stride + k);
             }
         }
     }
@@ -751,17 +556,12 @@ impl Sim {
 
     /// Number of touching contacts (pairs and particle–wall) at the last force evaluation.
     pub fn contact_count(&self) -> usize {
-        let stride = self.stride();
-        let pairs = self.pair_hist.iter().filter(|h| h.touching).count();
         let walls = if self.walls.is_empty() {
             0
         } else {
-            self.wall_hist
-                .chunks(stride)
-                .map(|c| c.iter().filter(|h| h.touching).count())
-                .sum()
+            self.wall_hist.touching_count()
         };
-        pairs + walls
+        self.pair_hist.touching_count() + walls
     }
 
     /// Number of pairs in the neighbour list (touching or within the skin).
@@ -772,6 +572,26 @@ impl Sim {
     /// Neighbour-list builds so far (including the initial one).
     pub fn rebuild_count(&self) -> u64 {
         self.rebuilds
+    }
+
+    /// The history of pair (id `a`, id `b`) in the frame of `a`, if the pair is in the list.
+    pub fn pair_history(&self, a: u64, b: u64) -> Option<ContactHistory> {
+        let (i, j) = (self.index_of(a)? as u32, self.index_of(b)? as u32);
+        let key = [i.min(j), i.max(j)];
+        let k = self.pairs.binary_search(&key).ok()?;
+        let h = &self.pair_hist;
+        let flip = if i > j { -1.0 } else { 1.0 };
+        let r = h.roll_of(k);
+        let mk = if r.len() == 3 {
+            DVec3::new(r[0], r[1], r[2]) * flip
+        } else {
+            DVec3::ZERO
+        };
+        Some(ContactHistory {
+            xi: h.xi[k] * flip,
+            mk,
+            touching: h.touching[k],
+        })
     }
 
     /// Hertz elastic energy stored in all current overlaps (8/15 E* √R* δ^{5/2}), J.
@@ -802,6 +622,11 @@ impl Sim {
     /// Index of the particle with this id (the order changes at rebuilds).
     pub fn index_of(&self, id: u64) -> Option<usize> {
         self.particles.id.iter().position(|&i| i == id)
+    }
+
+    /// The contact-model options in force.
+    pub fn contact_model(&self) -> ContactModel {
+        self.params.contact
     }
 }
 
@@ -847,16 +672,6 @@ fn validate_particles(p: &Particles, n_mat: usize) -> Result<(), String> {
     Ok(())
 }
 
-/// Reorder per-particle blocks of `stride` entries by `perm`.
-fn permute_strided(v: &[ContactHistory], perm: &[u32], stride: usize) -> Vec<ContactHistory> {
-    perm.par_iter()
-        .flat_map_iter(|&p| {
-            let s = p as usize * stride;
-            v[s..s + stride].iter().copied()
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -900,11 +715,11 @@ mod tests {
         let id = &sim.particles.id;
         sim.pairs
             .iter()
-            .zip(&sim.pair_hist)
-            .filter(|(_, h)| h.touching)
-            .map(|(p, h)| {
+            .filter_map(|p| {
                 let (a, b) = (id[p[0] as usize], id[p[1] as usize]);
-                ((a.min(b), a.max(b)), oriented(*h, a > b))
+                let (a, b) = (a.min(b), a.max(b));
+                let h = sim.pair_history(a, b).expect("a listed pair");
+                h.touching.then_some(((a, b), h))
             })
             .collect()
     }
@@ -944,6 +759,7 @@ mod tests {
             .collect();
         assert_eq!(touching_by_id(&sim), expected);
         assert_eq!(sim.pair_hist.len(), sim.pairs.len());
+        assert!(sim.pair_hist.is_consistent());
         assert!(sim.pairs.windows(2).all(|w| w[0] < w[1]));
     }
 
@@ -991,25 +807,40 @@ mod tests {
     }
 
     #[test]
-    fn carry_histories_matches_keys_across_chunks() {
-        let h = |x: f64| ContactHistory {
-            xi: DVec3::splat(x),
-            mk: DVec3::ZERO,
-            touching: true,
+    fn any_team_size_gives_the_same_bits() {
+        // a polydisperse, moving bed with boundary pairs between up to 5 members, epsd (rolling
+        // history) and a wall moving through it
+        let run = |members: usize| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+            let mut p = Particles::default();
+            for k in 0..700u64 {
+                let c = DVec3::new((k % 9) as f64, (k / 9 % 9) as f64, (k / 81) as f64);
+                let x = c * 0.0052 + DVec3::new(-0.02, -0.02, 0.003);
+                let v = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 0.4 - DVec3::splat(0.2);
+                p.push(
+                    k,
+                    0,
+                    rng.gen_range(0.0018..0.003),
+                    2120.0,
+                    x,
+                    v,
+                    DVec3::ZERO,
+                );
+            }
+            let mut params = SimParams::new(2e-6, 2e-4);
+            params.contact.rolling = crate::material::RollingModel::Epsd;
+            let mut sim = Sim::new(p, vec![disc(0.1)], coke(0.3), params).unwrap();
+            sim.scratch.members = Some(members);
+            sim.scratch.team = None;
+            sim.set_wall_velocity(0, DVec3::new(0.0, 0.0, 0.05));
+            sim.run(400).unwrap();
+            assert!(sim.rebuild_count() > 3);
+            assert_eq!(sim.scratch.team.as_ref().map(Team::size), Some(members));
+            bincode::serialize(&sim).unwrap()
         };
-        let pairs: Vec<[u32; 2]> = (0..10_000u32).map(|k| [k / 3, k / 3 + 1 + k % 3]).collect();
-        let old: Vec<(u64, ContactHistory)> = (0..10_000u32)
-            .filter(|k| k % 7 == 0)
-            .map(|k| (index_key(k / 3 + 1 + k % 3, k / 3), h(k as f64)))
-            .collect();
-        let got = carry_histories(&pairs, &old);
-        for (k, g) in got.iter().enumerate() {
-            let want = if k % 7 == 0 {
-                h(k as f64)
-            } else {
-                ContactHistory::default()
-            };
-            assert_eq!(*g, want, "pair {k}");
+        let one = run(1);
+        for m in [2, 3, 5] {
+            assert!(run(m) == one, "{m} members differ from one");
         }
     }
 }

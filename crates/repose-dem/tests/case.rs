@@ -1,6 +1,7 @@
 //! Case files: defaults, errors naming the file / line / key, overrides, round trip, examples.
-use repose_dem::case::{Case, CaseError, Rolling};
+use repose_dem::case::{Case, CaseError};
 use repose_dem::psd::SizeDistribution;
+use repose_dem::rolling::RollingModel;
 use std::path::{Path, PathBuf};
 
 fn example(name: &str) -> PathBuf {
@@ -113,7 +114,7 @@ fn set_overrides_apply_before_validation() {
     ];
     let c = Case::from_toml_str("[friction]\nmu_s = 0.6\n", "t", &sets, false).unwrap();
     assert_eq!(c.friction.mu_s, 0.45);
-    assert_eq!(c.contact.rolling, Rolling::Epsd);
+    assert_eq!(c.contact.rolling, RollingModel::Epsd);
     assert_eq!(c.particles.count, Some(500));
     assert_eq!(
         c.walls.mu_s,
@@ -162,7 +163,7 @@ fn examples_match_the_source_study() {
     assert_eq!(c.particles.size, SizeDistribution::Constant { d: 0.004 });
     assert_eq!(
         (c.friction.mu_s, c.friction.mu_r, c.contact.rolling),
-        (0.6, 0.3, Rolling::Cdt)
+        (0.6, 0.3, RollingModel::Cdt)
     );
     // SPEC §3: T_R ≈ 2.3e-4 s for d = 4 mm, dt = 0.15 T_R.
     assert!((c.rayleigh_time() - 2.3e-4).abs() < 0.05e-4);

@@ -1,0 +1,115 @@
+//! Optional wall-clock timers per phase of a step, for profiling (`REPOSE_DEM_PROFILE=1`).
+//!
+//! Off by default: then a timer is one relaxed load of a cached flag. When on, every timed
+//! section adds its elapsed nanoseconds to a process-wide counter; [`report`] returns the totals.
+//! Timers measure the calling thread's view of a section, so a parallel section's time includes
+//! waiting for the slowest thread.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
+use std::time::Instant;
+
+/// The timed phases of a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Half kick and drift (integration, first half).
+    KickDrift,
+    /// Removal of fallen grains at a rebuild.
+    Removal,
+    /// Binning, spatial sort and permutation of the particle arrays.
+    Sort,
+    /// The half neighbour list.
+    NeighbourList,
+    /// Re-keying and carrying the contact histories to the new list.
+    HistoryMerge,
+    /// Derived per-rebuild buffers (incidence, scratch, wall candidates).
+    Scratch,
+    /// Pair forces (the pair kernel).
+    Pairs,
+    /// Per-particle pass: pair sums, wall contacts, closing half kick, checks.
+    Particles,
+    /// Waiting at barriers between phases.
+    Sync,
+}
+
+const PHASES: [Phase; 9] = [
+    Phase::KickDrift,
+    Phase::Removal,
+    Phase::Sort,
+    Phase::NeighbourList,
+    Phase::HistoryMerge,
+    Phase::Scratch,
+    Phase::Pairs,
+    Phase::Particles,
+    Phase::Sync,
+];
+
+impl Phase {
+    /// Short name for tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::KickDrift => "kick+drift",
+            Phase::Removal => "removal",
+            Phase::Sort => "sort+permute",
+            Phase::NeighbourList => "neighbour list",
+            Phase::HistoryMerge => "history merge",
+            Phase::Scratch => "rebuild scratch",
+            Phase::Pairs => "pair kernel",
+            Phase::Particles => "particle pass",
+            Phase::Sync => "barrier wait",
+        }
+    }
+}
+
+static NANOS: [AtomicU64; 9] = [const { AtomicU64::new(0) }; 9];
+
+/// Whether `REPOSE_DEM_PROFILE` is set (to anything but "0"); read once.
+pub fn enabled() -> bool {
+    static ON: OnceLock<bool> = OnceLock::new();
+    *ON.get_or_init(|| std::env::var("REPOSE_DEM_PROFILE").is_ok_and(|v| v != "0"))
+}
+
+/// A running timer; adds its time to `phase` when dropped.
+pub struct Timer(Option<(Phase, Instant)>);
+
+/// Start timing `phase` (a no-op unless [`enabled`]).
+#[inline]
+pub fn time(phase: Phase) -> Timer {
+    Timer(enabled().then(|| (phase, Instant::now())))
+}
+
+impl Drop for Timer {
+    fn drop(&mut self) {
+        if let Some((p, t)) = self.0 {
+            add(p, t.elapsed().as_nanos() as u64);
+        }
+    }
+}
+
+/// Add `nanos` to `phase` (when [`enabled`]).
+#[inline]
+pub fn add(phase: Phase, nanos: u64) {
+    if enabled() {
+        NANOS[phase as usize].fetch_add(nanos, Ordering::Relaxed);
+    }
+}
+
+/// (phase name, seconds) of every phase so far.
+pub fn report() -> Vec<(&'static str, f64)> {
+    PHASES
+        .iter()
+        .map(|&p| {
+            (
+                p.name(),
+                NANOS[p as usize].load(Ordering::Relaxed) as f64 * 1e-9,
+            )
+        })
+        .collect()
+}
+
+/// Zero all counters.
+pub fn reset() {
+    for n in &NANOS {
+        n.store(0, Ordering::Relaxed);
+    }
+}

@@ -1,0 +1,609 @@
+//! The parallel step: forces, wall contacts and velocity-Verlet updates for a stretch of steps
+//! between two neighbour rebuilds, as one job of the [`Team`].
+//!
+//! **Partition.** Member t owns a contiguous range of particles and the pairs (i, j) of the half
+//! list with i in that range (the list is sorted by (i, j), so they are contiguous too). It
+//! evaluates those pairs and adds their loads to both particles, in ascending pair order, straight
+//! into the force and torque arrays. A pair whose j belongs to a later member (a *boundary* pair)
+//! is evaluated by the owner of j instead, at the start of the step, which adds its j side and
+//! leaves the i side in a slot for the owner of i.
+//!
+//! **Deterministic sums.** Every particle's force is gravity, then its pairs' loads in ascending
+//! pair order (first the pairs (a, p), a < p, then (p, b)), then its wall contacts in wall order:
+//! the sum is the same sequence of additions whatever the partition, hence bit-identical for any
+//! number of members. The boundary pairs (a, p) of a later member's particle p have a in an
+//! earlier range, so they come first in p's order: the owner of p adds them before its own pairs.
+//!
+//! **Fused passes, one barrier per step.** Once the ascending scan has passed particle p (the
+//! next pair's i is larger), p's sum is complete: p is finished at once (wall contacts, closing
+//! half kick, blow-up check, and the next step's half kick and drift), while its data is in cache.
+//! The members then meet at one barrier per step, where the last to arrive reduces the largest
+//! displacement and the blow-up checks and moves the walls. Boundary slots are waited for with a
+//! flag per member (set right after its boundary pairs, long before anyone needs them).
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use glam::DVec3;
+
+use crate::kernel::{Block, PairLoads, Ptr, View, BLOCK};
+use crate::law::{self, Coeffs, Contact};
+use crate::material::PairCoeff;
+use crate::real::V3;
+use crate::rolling::{rolling_inertia_of, RollingLaw, WithRolling};
+use crate::team::Team;
+use crate::wall::Wall;
+use crate::wall_cand::WallCandidates;
+
+/// Who does what: particle ranges, pair ranges and boundary pairs for a number of members.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Plan {
+    /// Particle range of member t: `first[t]..first[t + 1]`.
+    pub first: Vec<usize>,
+    /// Pair range of member t: `pair_first[t]..pair_first[t + 1]`.
+    pub pair_first: Vec<usize>,
+    /// Per member: the boundary pairs whose j it owns, ascending, with their slot.
+    pub incoming: Vec<Vec<(u32, u32)>>,
+    /// Per member: the slot of its first boundary pair (its slots are consecutive, ascending).
+    pub slot_first: Vec<u32>,
+    /// The i of each slot's pair.
+    pub slot_i: Vec<u32>,
+    /// Number of boundary pairs.
+    pub slots: usize,
+}
+
+impl Plan {
+    /// Ranges balancing `weight` (per particle) over `members`, and the boundary pairs of `pairs`
+    /// (sorted by (i, j)) for them.
+    pub fn new(members: usize, weight: &[u32], pairs: &[[u32; 2]]) -> Plan {
+        let n = weight.len();
+        let total: u64 = weight.iter().map(|&w| w as u64).sum();
+        let mut first = vec![0usize; members + 1];
+        let (mut acc, mut t) = (0u64, 1usize);
+        for (p, &w) in weight.iter().enumerate() {
+            while t < members && acc * members as u64 >= total * t as u64 {
+                first[t] = p;
+                t += 1;
+            }
+            acc += w as u64;
+        }
+        for f in first.iter_mut().take(members).skip(t) {
+            *f = n;
+        }
+        first[members] = n;
+        let pair_first: Vec<usize> = first
+            .iter()
+            .map(|&p| pairs.partition_point(|q| (q[0] as usize) < p))
+            .collect();
+        let owner = |p: usize| first.partition_point(|&f| f <= p) - 1;
+        let mut incoming = vec![Vec::new(); members];
+        let mut slot_first = vec![0u32; members + 1];
+        let mut slots = 0u32;
+        let mut slot_i = Vec::new();
+        for t in 0..members {
+            slot_first[t] = slots;
+            let end = first[t + 1];
+            for k in pair_first[t]..pair_first[t + 1] {
+                let j = pairs[k][1] as usize;
+                if j >= end {
+                    incoming[owner(j)].push((k as u32, slots));
+                    slot_i.push(pairs[k][0]);
+                    slots += 1;
+                }
+            }
+        }
+        slot_first[members] = slots;
+        Plan {
+            first,
+            pair_first,
+            incoming,
+            slot_first,
+            slot_i,
+            slots: slots as usize,
+        }
+    }
+
+    /// Number of members it was made for.
+    pub fn members(&self) -> usize {
+        self.first.len().saturating_sub(1)
+    }
+}
+
+/// Wall contact histories: one slot per (particle, wall), `stride` walls per particle.
+pub(crate) struct WallHist {
+    pub touching: Ptr<bool>,
+    pub xi: Ptr<DVec3>,
+    pub roll: Ptr<f64>,
+    pub roll_stride: usize,
+    pub stride: usize,
+}
+
+/// Everything a step reads and writes besides the kernel's view.
+pub(crate) struct Stepper<'a> {
+    pub view: View<'a>,
+    pub force: Ptr<DVec3>,
+    pub torque: Ptr<DVec3>,
+    pub x_ref: &'a [DVec3],
+    /// The walls; moved by the last member at the barrier, read by all in between.
+    pub walls: Ptr<Wall>,
+    pub wall_hist: WallHist,
+    pub cand: &'a WallCandidates,
+    pub plan: &'a Plan,
+    pub slots: Ptr<PairLoads>,
+    pub gravity: DVec3,
+    pub max_speed: f64,
+    pub half_skin: f64,
+}
+
+/// How a run of steps (a region) ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum End {
+    /// All requested force evaluations done.
+    Done,
+    /// A particle moved more than its skin budget in the last drift: rebuild the list.
+    Rebuild,
+    /// A wall moved too far for its candidate lists.
+    Walls,
+    /// The first particle (index) that failed the blow-up check.
+    BlewUp(usize),
+}
+
+/// What a region did.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Outcome {
+    /// Force evaluations done (each completes a step).
+    pub forces: u64,
+    /// Drifts done (each starts a step: counters advanced, walls moved).
+    pub drifts: u64,
+    /// Why it stopped.
+    pub end: End,
+}
+
+/// What to run.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Job {
+    /// Start with a half kick and drift (the first step of a run).
+    pub drift_first: bool,
+    /// Force evaluations to do at most.
+    pub forces: u64,
+    /// Apply the closing half kick and the blow-up check (false: the initial evaluation).
+    pub kick: bool,
+}
+
+/// Where a member is in its boundary slots during a force evaluation.
+struct Boundary<'f> {
+    next: usize,
+    end: usize,
+    /// The owners of the boundary pairs' j have filled the slots.
+    ready: bool,
+    step: u64,
+    flags: &'f [Flag],
+}
+
+/// A member's contribution to a barrier's decision, on its own cache line.
+#[repr(align(64))]
+#[derive(Default)]
+struct Local {
+    max_d2: std::cell::Cell<f64>,
+    fail: std::cell::Cell<usize>,
+}
+
+// SAFETY: each `Local` is written only by its member, and read by the last member at the
+// barrier, while the writer waits.
+unsafe impl Sync for Local {}
+
+#[repr(align(64))]
+#[derive(Default)]
+struct Flag(AtomicU64);
+
+/// The region's shared decision state, written by the last member at each barrier.
+struct Shared {
+    forces: std::cell::Cell<u64>,
+    drifts: std::cell::Cell<u64>,
+    end: std::cell::Cell<Option<End>>,
+}
+
+// SAFETY: written only inside the barrier's serial section, read after it.
+unsafe impl Sync for Shared {}
+
+impl Stepper<'_> {
+    /// Run `job` on `team` (whose size the plan was made for).
+    pub fn run(&self, team: &Team, job: Job) -> Outcome {
+        let m = team.size();
+        assert_eq!(m, self.plan.members(), "plan made for another team size");
+        let locals: Vec<Local> = (0..m).map(|_| Local::default()).collect();
+        let flags: Vec<Flag> = (0..m).map(|_| Flag::default()).collect();
+        let shared = Shared {
+            forces: 0.into(),
+            drifts: 0.into(),
+            end: None.into(),
+        };
+        team.run(&|t| self.member(team, t, job, &locals, &flags, &shared));
+        Outcome {
+            forces: shared.forces.get(),
+            drifts: shared.drifts.get(),
+            end: shared.end.get().unwrap_or(End::Done),
+        }
+    }
+
+    /// The work of member `t`.
+    fn member(
+        &self,
+        team: &Team,
+        t: usize,
+        job: Job,
+        locals: &[Local],
+        flags: &[Flag],
+        sh: &Shared,
+    ) {
+        let (a, b) = (self.plan.first[t], self.plan.first[t + 1]);
+        let me = &locals[t];
+        let mut block = Block::boxed();
+        let mut step = 0u64;
+        let decide = |drifted: bool, forced: bool| {
+            // the last member to arrive: combine and decide (the others wait)
+            let fail = locals
+                .iter()
+                .map(|l| l.fail.get())
+                .min()
+                .unwrap_or(usize::MAX);
+            if forced {
+                sh.forces.set(sh.forces.get() + 1);
+            }
+            if fail != usize::MAX {
+                sh.end.set(Some(End::BlewUp(fail)));
+                return;
+            }
+            if drifted {
+                sh.drifts.set(sh.drifts.get() + 1);
+                // SAFETY: every member waits at the barrier: nobody reads the walls now.
+                unsafe { self.move_walls() };
+                let d2 = locals.iter().map(|l| l.max_d2.get()).fold(0.0, f64::max);
+                if d2 > self.half_skin * self.half_skin {
+                    sh.end.set(Some(End::Rebuild));
+                } else if !self.walls_current() {
+                    sh.end.set(Some(End::Walls));
+                }
+            }
+            if sh.forces.get() >= job.forces && sh.end.get().is_none() {
+                sh.end.set(Some(End::Done));
+            }
+        };
+        me.fail.set(usize::MAX);
+        if job.drift_first {
+            let mut d2 = 0.0f64;
+            for p in a..b {
+                // SAFETY: p is this member's particle
+                d2 = d2.max(unsafe { self.kick_drift(p) });
+            }
+            me.max_d2.set(d2);
+            team.barrier(|| decide(true, false));
+            if sh.end.get().is_some_and(|e| e != End::Done) || job.forces == 0 {
+                return;
+            }
+        }
+        loop {
+            // every evaluation but the run's last is followed by the next step's drift
+            let drift = sh.forces.get() + 1 < job.forces;
+            step += 1;
+            me.max_d2.set(0.0);
+            // SAFETY: the plan gives disjoint particle and pair sets to the members, and the
+            // barrier separates steps (see the module notes).
+            unsafe {
+                self.forces_of(t, &mut block, step, flags, team, drift, job.kick, me);
+            }
+            team.barrier(|| decide(drift, true));
+            if sh.end.get().is_some() {
+                return;
+            }
+        }
+    }
+
+    /// One force evaluation of member `t`, with the closing half kick (if `kick`) and, if
+    /// `drift`, the next step's half kick and drift of each particle once its sum is complete.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn forces_of(
+        &self,
+        t: usize,
+        block: &mut Block,
+        step: u64,
+        flags: &[Flag],
+        team: &Team,
+        drift: bool,
+        kick: bool,
+        me: &Local,
+    ) {
+        let plan = self.plan;
+        let (a, b) = (plan.first[t], plan.first[t + 1]);
+        let v = &self.view;
+        for p in a..b {
+            self.force.set(p, self.gravity * v.mass[p]);
+            self.torque.set(p, DVec3::ZERO);
+        }
+        let mut ks = [0u32; BLOCK];
+        // boundary pairs (q, p) with p ours: their j side here, the i side to a slot
+        for chunk in plan.incoming[t].chunks(BLOCK) {
+            for (q, &(k, s)) in chunk.iter().enumerate() {
+                ks[q] = k;
+                self.slots.set(s as usize, PairLoads::default());
+            }
+            block.eval(v, &ks[..chunk.len()]);
+            for m in 0..block.live() {
+                let (_, j, q) = block.pair(m);
+                let l = block.loads(m);
+                self.force.set(j, self.force.get(j) - l.f);
+                self.torque.set(j, self.torque.get(j) + l.tj);
+                self.slots.set(chunk[q].1 as usize, l);
+            }
+        }
+        flags[t].0.store(step, Ordering::Release);
+        let mut fin = Boundary {
+            next: plan.slot_first[t] as usize,
+            end: plan.slot_first[t + 1] as usize,
+            ready: t + 1 == plan.members(),
+            step,
+            flags: &flags[t + 1..],
+        };
+        let mut done = a; // particles below this are finished
+        let (pa, pb) = (plan.pair_first[t], plan.pair_first[t + 1]);
+        let mut k0 = pa;
+        while k0 < pb {
+            let k1 = (k0 + BLOCK).min(pb);
+            // the boundary pairs' loads come from their slots, in `finish`
+            let mut n = 0;
+            for k in k0..k1 {
+                ks[n] = k as u32;
+                n += usize::from((v.pairs[k][1] as usize) < b);
+            }
+            block.eval(v, &ks[..n]);
+            // i's own pairs are consecutive and come after every pair where i is the j: sum
+            // them in registers (the same additions in the same order), j sides in memory
+            let mut cur = usize::MAX;
+            let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
+            for m in 0..block.live() {
+                let (i, j, _) = block.pair(m);
+                let l = block.loads(m);
+                if i != cur {
+                    if cur != usize::MAX {
+                        self.force.set(cur, fi);
+                        self.torque.set(cur, ti);
+                    }
+                    cur = i;
+                    fi = self.force.get(i);
+                    ti = self.torque.get(i);
+                }
+                fi += l.f;
+                ti += l.ti;
+                self.force.set(j, self.force.get(j) - l.f);
+                self.torque.set(j, self.torque.get(j) + l.tj);
+            }
+            if cur != usize::MAX {
+                self.force.set(cur, fi);
+                self.torque.set(cur, ti);
+            }
+            let upto = if k1 < pb { v.pairs[k1][0] as usize } else { b };
+            for p in done..upto {
+                self.finish(p, drift, kick, me, &mut fin, team);
+            }
+            done = upto;
+            k0 = k1;
+        }
+        for p in done..b {
+            self.finish(p, drift, kick, me, &mut fin, team);
+        }
+    }
+
+    /// Particle `p`'s boundary-pair loads, wall contacts, closing half kick and check, and with
+    /// `drift` the next step's half kick and drift.
+    #[inline(always)]
+    unsafe fn finish(
+        &self,
+        p: usize,
+        drift: bool,
+        kick: bool,
+        me: &Local,
+        fin: &mut Boundary,
+        team: &Team,
+    ) {
+        let v = &self.view;
+        let mut f = self.force.get(p);
+        let mut t = self.torque.get(p);
+        // its boundary pairs are its last pairs (largest j): their loads come after all others
+        while fin.next < fin.end && self.plan.slot_i[fin.next] as usize == p {
+            if !fin.ready {
+                team.wait_for(|| {
+                    fin.flags
+                        .iter()
+                        .all(|f| f.0.load(Ordering::Acquire) >= fin.step)
+                });
+                fin.ready = true;
+            }
+            let l = self.slots.get(fin.next);
+            f += l.f;
+            t += l.ti;
+            fin.next += 1;
+        }
+        let (mut vp, mut wp) = (v.v.get(p), v.omega.get(p));
+        let x = v.x.get(p);
+        let lost = !x.is_finite();
+        for k in 0..self.wall_hist.stride.min(self.walls.len()) {
+            let w = &*self.walls.as_ptr().add(k);
+            if w.active && (self.cand.may_touch(p, k) || lost) {
+                let (fw, tw) = self.wall(p, vp, wp, w, p * self.wall_hist.stride + k);
+                f += fw;
+                t += tw;
+            }
+        }
+        self.force.set(p, f);
+        self.torque.set(p, t);
+        if !kick {
+            return;
+        }
+        let h = 0.5 * v.dt;
+        let (hm, hi) = (h / v.mass[p], h / v.inertia[p]);
+        vp += f * hm;
+        wp += t * hi;
+        let ok = x.is_finite()
+            && vp.is_finite()
+            && wp.is_finite()
+            && vp.length_squared() <= self.max_speed * self.max_speed;
+        if !ok {
+            if p < me.fail.get() {
+                me.fail.set(p);
+            }
+            v.v.set(p, vp);
+            v.omega.set(p, wp);
+            return;
+        }
+        if drift {
+            vp += f * hm;
+            wp += t * hi;
+            let xn = x + vp * v.dt;
+            v.x.set(p, xn);
+            let d2 = (xn - self.x_ref[p]).length_squared();
+            me.max_d2.set(me.max_d2.get().max(d2));
+        }
+        v.v.set(p, vp);
+        v.omega.set(p, wp);
+    }
+
+    /// Half kick and drift of particle `p`; its squared displacement from the reference.
+    unsafe fn kick_drift(&self, p: usize) -> f64 {
+        let v = &self.view;
+        let h = 0.5 * v.dt;
+        let vp = v.v.get(p) + self.force.get(p) * (h / v.mass[p]);
+        let wp = v.omega.get(p) + self.torque.get(p) * (h / v.inertia[p]);
+        let x = v.x.get(p) + vp * v.dt;
+        v.v.set(p, vp);
+        v.omega.set(p, wp);
+        v.x.set(p, x);
+        (x - self.x_ref[p]).length_squared()
+    }
+
+    /// Move the walls by one step of their velocity.
+    ///
+    /// # Safety
+    /// No member reads the walls meanwhile.
+    unsafe fn move_walls(&self) {
+        for k in 0..self.walls.len() {
+            let w = &mut *self.walls.as_ptr().add(k);
+            if w.velocity != DVec3::ZERO {
+                w.shape.translate(w.velocity * self.view.dt);
+            }
+        }
+    }
+
+    /// Whether the wall candidate lists still hold for the walls as they are now.
+    fn walls_current(&self) -> bool {
+        // SAFETY: called at the barrier, where nobody writes the walls.
+        let walls = unsafe { std::slice::from_raw_parts(self.walls.as_ptr(), self.walls.len()) };
+        self.cand
+            .is_current(walls, self.view.radius.len(), self.half_skin)
+    }
+
+    /// Force and torque of wall `w` on particle `p` (velocity `vp`, spin `om`); history slot `h`.
+    #[inline(always)]
+    unsafe fn wall(&self, p: usize, vp: DVec3, om: DVec3, w: &Wall, h: usize) -> (DVec3, DVec3) {
+        struct Go<'s, 'a> {
+            s: &'s Stepper<'a>,
+            p: usize,
+            vp: DVec3,
+            om: DVec3,
+            w: &'s Wall,
+            h: usize,
+        }
+        impl WithRolling for Go<'_, '_> {
+            type Output = (DVec3, DVec3);
+            #[inline(always)]
+            fn run<R: RollingLaw>(self) -> (DVec3, DVec3) {
+                // SAFETY: as `Stepper::wall`.
+                unsafe {
+                    self.s
+                        .wall_with::<R>(self.p, self.vp, self.om, self.w, self.h)
+                }
+            }
+        }
+        self.view.model.rolling.with(Go {
+            s: self,
+            p,
+            vp,
+            om,
+            w,
+            h,
+        })
+    }
+
+    #[inline(always)]
+    unsafe fn wall_with<R: RollingLaw>(
+        &self,
+        p: usize,
+        vp: DVec3,
+        om: DVec3,
+        w: &Wall,
+        h: usize,
+    ) -> (DVec3, DVec3) {
+        let v = &self.view;
+        let wh = &self.wall_hist;
+        let r = v.radius[p];
+        let x = v.x.get(p);
+        let Some((n, delta)) = w.shape.contact(x, r) else {
+            if wh.touching.get(h) {
+                wh.touching.set(h, false);
+                wh.xi.set(h, DVec3::ZERO);
+                for q in 0..wh.roll_stride {
+                    wh.roll.set(h * wh.roll_stride + q, 0.0);
+                }
+            }
+            return (DVec3::ZERO, DVec3::ZERO);
+        };
+        // contact-point lever arm, as for pairs (LIGGGHTS: cr = radi − δ/2)
+        let cr = r - 0.5 * delta;
+        // synchronized Verlet: the normal at the half-step position x − (vp − vw)·dt/2
+        let n_kin = if v.sync {
+            w.shape
+                .contact(x - (0.5 * v.dt) * (vp - w.velocity), r)
+                .map_or(n, |(nh, _)| nh)
+        } else {
+            n
+        };
+        let v_rel = vp - w.velocity - (cr * om).cross(n_kin);
+        let m_p = v.mass[p];
+        let c = Contact {
+            n: V3::from_dvec3(n),
+            n_kin: V3::from_dvec3(n_kin),
+            delta,
+            v_rel: V3::from_dvec3(v_rel),
+            omega_rel: V3::from_dvec3(om),
+            r_eff: r,
+            m_eff: m_p,
+            i_r: if R::NEEDS_INERTIA {
+                rolling_inertia_of(v.inertia[p], m_p, r, None)
+            } else {
+                0.0
+            },
+        };
+        let m = w.material as usize * v.n_mat + v.material[p] as usize;
+        let k = coeffs(&v.coeffs[m], v.gt_ratio[m]);
+        let mut xi = V3::from_dvec3(wh.xi.get(h));
+        let mut roll = [0.0; crate::rolling::ROLL_MAX];
+        let nh = R::HISTORY.len();
+        for (q, r) in roll.iter_mut().enumerate().take(nh) {
+            *r = wh.roll.get(h * wh.roll_stride + q);
+        }
+        let o = law::contact_law::<f64, R>(&c, &k, &v.model, v.sync, v.dt, &mut xi, &mut roll);
+        wh.xi.set(h, xi.to_dvec3());
+        for (q, r) in roll.iter().enumerate().take(nh) {
+            wh.roll.set(h * wh.roll_stride + q, *r);
+        }
+        wh.touching.set(h, true);
+        let f = o.f_n.add(o.f_t).to_dvec3();
+        let t = law::friction_torque(cr, c.n, o.f_t)
+            .add(o.m_roll)
+            .to_dvec3();
+        (f, t)
+    }
+}
+
+#[inline(always)]
+fn coeffs(c: &PairCoeff, gt: f64) -> Coeffs<f64> {
+    Coeffs::splat(c, gt)
+}
