@@ -1,11 +1,13 @@
 //! Fixed-work step runner for profiling and the LIGGGHTS comparison.
 //!
 //! `cargo run --release -p repose-dem --example steps -- [--n N] [--settle S] [--save F]
-//! [--load F] [--dump F] [--steps K] [--collapse]`
+//! [--load F] [--dump F] [--steps K] [--collapse] [--skin M] [--precision double|mixed]
+//! [--save-particles F]`
 //!
 //! Builds the same settled 4 mm packing as `benches/step.rs` (or loads one saved with `--save`,
 //! bincode of the whole `Sim`; `--dump` writes it as a LIGGGHTS `dump custom` file), then runs K steps with the cylinder kept (default) or removed
-//! (`--collapse`) and prints one line: `steps K particles N wall_s T p_steps_per_s X rebuilds R`.
+//! (`--collapse`) and prints one line: `steps K particles N wall_s T p_steps_per_s X rebuilds R
+//! ... kernel ISA precision P`; `REPOSE_DEM_PROFILE=1` adds the time of each phase.
 //! The fixed workload makes instruction counts (`valgrind --tool=callgrind`) comparable across
 //! versions of the engine on a busy machine.
 
@@ -27,6 +29,15 @@ fn arg<T: std::str::FromStr>(args: &[String], flag: &str) -> Option<T> {
 }
 
 fn main() {
+    // inside a pool, as `repose simulate` runs (RAYON_NUM_THREADS threads, default all cores):
+    // the calling thread is then one of the workers, as in the CLI
+    let pool = rayon::ThreadPoolBuilder::new()
+        .build()
+        .expect("cannot start the worker threads");
+    pool.install(run);
+}
+
+fn run() {
     let args: Vec<String> = std::env::args().collect();
     let mut sim = match arg::<String>(&args, "--load") {
         Some(f) => {
@@ -69,6 +80,16 @@ fn main() {
         sim.params.skin = skin;
         sim.resync().expect("resync");
     }
+    if let Some(p) = arg::<String>(&args, "--precision") {
+        sim.params.precision = match p.as_str() {
+            "double" => repose_dem::kernel::Precision::Double,
+            "mixed" => repose_dem::kernel::Precision::Mixed,
+            _ => {
+                eprintln!("error: --precision: expected double or mixed, got {p:?}");
+                std::process::exit(2);
+            }
+        };
+    }
     if args.iter().any(|a| a == "--collapse") {
         sim.set_wall_active(1, false);
     }
@@ -94,11 +115,13 @@ fn main() {
         }
     }
     println!(
-        "steps {steps} particles {n} wall_s {wall_s:.4} p_steps_per_s {:.4e} rebuilds {} pairs {} contacts {} threads {}",
+        "steps {steps} particles {n} wall_s {wall_s:.4} p_steps_per_s {:.4e} rebuilds {} pairs {} contacts {} threads {} kernel {} precision {:?}",
         steps as f64 * n as f64 / wall_s,
         sim.rebuild_count() - r0,
         sim.pair_count(),
         sim.contact_count(),
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        repose_dem::kernel::selected().name(),
+        sim.params.precision
     );
 }

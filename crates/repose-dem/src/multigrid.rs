@@ -266,18 +266,45 @@ impl MultiGrid {
     /// indirection. Deterministic (unique keys). With one level, identical to
     /// `neighbor::spatial_order`.
     pub fn spatial_order(&self, x: &[DVec3], r: &[f64], id: &[u64]) -> Vec<u32> {
-        let mut keys: Vec<(u64, u64, u32)> = x
+        // a counting sort by (level, cell), then by (id, index) inside each cell (a cell holds a
+        // few grains): the order of a comparison sort on that key, in linear time
+        let mut base = Vec::with_capacity(self.grids.len() + 1);
+        base.push(0usize);
+        for g in &self.grids {
+            base.push(base[base.len() - 1] + g.len());
+        }
+        let bucket: Vec<u32> = x
             .par_iter()
             .zip(r)
-            .zip(id)
-            .enumerate()
-            .map(|(k, ((p, &rk), &i))| {
+            .with_min_len(4096)
+            .map(|(p, &rk)| {
                 let (l, c) = self.locate(*p, rk);
-                (((l as u64) << 48) | c as u64, i, k as u32)
+                (base[l] + c) as u32
             })
             .collect();
-        keys.par_sort_unstable();
-        keys.into_iter().map(|(_, _, k)| k).collect()
+        let mut start = vec![0u32; base[base.len() - 1] + 1];
+        for &b in &bucket {
+            start[b as usize + 1] += 1;
+        }
+        for c in 0..start.len() - 1 {
+            start[c + 1] += start[c];
+        }
+        let mut perm = vec![0u32; x.len()];
+        for (k, &b) in bucket.iter().enumerate() {
+            let f = &mut start[b as usize];
+            perm[*f as usize] = k as u32;
+            *f += 1;
+        }
+        // `start[c]` is now the end of bucket c; each bucket is in index order
+        let mut lo = 0usize;
+        for &hi in &start[..start.len() - 1] {
+            let hi = hi as usize;
+            if hi > lo + 1 {
+                perm[lo..hi].sort_unstable_by_key(|&k| (id[k as usize], k));
+            }
+            lo = hi.max(lo);
+        }
+        perm
     }
 
     /// Counting sort of the particles into (level, cell), stable in the index.

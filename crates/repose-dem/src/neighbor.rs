@@ -1,4 +1,4 @@
-//! Neighbour search: a uniform cell grid, spatial sort, half Verlet list and per-particle incidence.
+//! Neighbour search: a uniform cell grid, spatial sort and half Verlet list.
 //!
 //! The grid covers the bounding box of the particles; coordinates outside it are clamped into the
 //! border cells. Clamping is monotone and non-expansive per axis, so two particles closer than a
@@ -137,13 +137,17 @@ pub fn half_list(x: &[DVec3], r: &[f64], skin: f64, grid: &Grid, starts: &[u32])
     let chunks: Vec<Vec<[u32; 2]>> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
-            let mut out = Vec::new();
-            let mut js: Vec<u32> = Vec::new();
+            let mut out = Vec::with_capacity(8 * CHUNK);
+            // candidates are appended without a branch (the hit pattern is random) and the
+            // hits flushed to `out` when a row could overflow the buffer
+            let mut buf = [0u32; 128];
             for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let mut m = 0;
                 let xi = x[i];
                 let ri = r[i] + skin;
                 let ci = grid.coords(xi);
-                js.clear();
+                // rows in increasing (z, y) are increasing, disjoint index ranges of the
+                // cell-sorted array, so each particle's partners come out in ascending order
                 for z in ci[2].saturating_sub(1)..=(ci[2] + 1).min(d[2] - 1) {
                     for y in ci[1].saturating_sub(1)..=(ci[1] + 1).min(d[1] - 1) {
                         let x0 = ci[0].saturating_sub(1);
@@ -151,55 +155,34 @@ pub fn half_list(x: &[DVec3], r: &[f64], skin: f64, grid: &Grid, starts: &[u32])
                         // Cells x0..=x1 of one row are contiguous in the sorted array.
                         let a = starts[grid.index([x0, y, z])] as usize;
                         let b = starts[grid.index([x1, y, z]) + 1] as usize;
-                        for j in a.max(i + 1)..b {
-                            let cut = ri + r[j];
-                            if (x[j] - xi).length_squared() < cut * cut {
-                                js.push(j as u32);
+                        let lo = a.max(i + 1);
+                        if lo < b {
+                            if m + (b - lo) > buf.len() {
+                                out.extend(buf[..m].iter().map(|&j| [i as u32, j]));
+                                m = 0;
+                            }
+                            for (j, (xj, rj)) in (lo..).zip(x[lo..b].iter().zip(&r[lo..b])) {
+                                let cut = ri + rj;
+                                let hit = (*xj - xi).length_squared() < cut * cut;
+                                if m < buf.len() {
+                                    buf[m] = j as u32;
+                                    m += usize::from(hit);
+                                } else if hit {
+                                    // a row longer than the buffer (grains clamped together)
+                                    out.extend(buf[..m].iter().map(|&j| [i as u32, j]));
+                                    buf[0] = j as u32;
+                                    m = 1;
+                                }
                             }
                         }
                     }
                 }
-                js.sort_unstable();
-                out.extend(js.iter().map(|&j| [i as u32, j]));
+                out.extend(buf[..m].iter().map(|&j| [i as u32, j]));
             }
             out
         })
         .collect();
     chunks.concat()
-}
-
-/// For each particle, the pairs it belongs to, in ascending pair order (CSR). An entry is
-/// `pair << 1 | role`, role 0 when the particle is the pair's i, 1 when it is j.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Incidence {
-    /// `start[p]..start[p+1]` indexes `entries` for particle p.
-    pub start: Vec<u32>,
-    /// Encoded (pair, role).
-    pub entries: Vec<u32>,
-}
-
-impl Incidence {
-    /// Build for `n` particles from a pair list.
-    pub fn build(n: usize, pairs: &[[u32; 2]]) -> Incidence {
-        let mut start = vec![0u32; n + 1];
-        for p in pairs {
-            start[p[0] as usize + 1] += 1;
-            start[p[1] as usize + 1] += 1;
-        }
-        for k in 0..n {
-            start[k + 1] += start[k];
-        }
-        let mut fill = start.clone();
-        let mut entries = vec![0u32; 2 * pairs.len()];
-        for (k, p) in pairs.iter().enumerate() {
-            for (role, &q) in p.iter().enumerate() {
-                let slot = &mut fill[q as usize];
-                entries[*slot as usize] = ((k as u32) << 1) | role as u32;
-                *slot += 1;
-            }
-        }
-        Incidence { start, entries }
-    }
 }
 
 #[cfg(test)]
@@ -237,17 +220,5 @@ mod tests {
         }
         assert!(!brute.is_empty());
         assert_eq!(pairs, brute);
-        let inc = Incidence::build(n, &pairs);
-        assert_eq!(inc.entries.len(), 2 * pairs.len());
-        for p in 0..n {
-            let e = &inc.entries[inc.start[p] as usize..inc.start[p + 1] as usize];
-            assert!(
-                e.windows(2).all(|w| w[0] >> 1 < w[1] >> 1),
-                "ascending pair order"
-            );
-            for &v in e {
-                assert_eq!(pairs[(v >> 1) as usize][(v & 1) as usize], p as u32);
-            }
-        }
     }
 }

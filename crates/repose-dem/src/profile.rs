@@ -12,8 +12,8 @@ use std::time::Instant;
 /// The timed phases of a step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
-    /// Half kick and drift (integration, first half).
-    KickDrift,
+    /// The steps between two rebuilds (team job): pairs, walls, integration, barriers.
+    Steps,
     /// Removal of fallen grains at a rebuild.
     Removal,
     /// Binning, spatial sort and permutation of the particle arrays.
@@ -22,25 +22,19 @@ pub enum Phase {
     NeighbourList,
     /// Re-keying and carrying the contact histories to the new list.
     HistoryMerge,
-    /// Derived per-rebuild buffers (incidence, scratch, wall candidates).
+    /// Derived per-rebuild buffers (the team's partition, wall candidates).
     Scratch,
-    /// Pair forces (the pair kernel).
-    Pairs,
-    /// Per-particle pass: pair sums, wall contacts, closing half kick, checks.
-    Particles,
-    /// Waiting at barriers between phases.
+    /// Waiting at barriers and for boundary slots, summed over the members (inside `Steps`).
     Sync,
 }
 
-const PHASES: [Phase; 9] = [
-    Phase::KickDrift,
+const PHASES: [Phase; 7] = [
+    Phase::Steps,
     Phase::Removal,
     Phase::Sort,
     Phase::NeighbourList,
     Phase::HistoryMerge,
     Phase::Scratch,
-    Phase::Pairs,
-    Phase::Particles,
     Phase::Sync,
 ];
 
@@ -48,20 +42,18 @@ impl Phase {
     /// Short name for tables.
     pub fn name(self) -> &'static str {
         match self {
-            Phase::KickDrift => "kick+drift",
+            Phase::Steps => "steps (team)",
             Phase::Removal => "removal",
             Phase::Sort => "sort+permute",
             Phase::NeighbourList => "neighbour list",
             Phase::HistoryMerge => "history merge",
             Phase::Scratch => "rebuild scratch",
-            Phase::Pairs => "pair kernel",
-            Phase::Particles => "particle pass",
-            Phase::Sync => "barrier wait",
+            Phase::Sync => "waits (members)",
         }
     }
 }
 
-static NANOS: [AtomicU64; 9] = [const { AtomicU64::new(0) }; 9];
+static NANOS: [AtomicU64; 7] = [const { AtomicU64::new(0) }; 7];
 
 /// Whether `REPOSE_DEM_PROFILE` is set (to anything but "0"); read once.
 pub fn enabled() -> bool {

@@ -372,7 +372,8 @@ mod tests {
     #[test]
     fn lanes_equal_scalar_per_lane() {
         let xs = [1.5, -0.25, 3.0, 1e-300, 0.0, -7.0, 2.0, 9.5];
-        let ys = [2.0, 4.0, -1.0, 1e-10, 0.0, 3.0, 2.0, 0.1];
+        // no 0/0: the sign bit of a NaN is not specified (constant folding and SIMD differ)
+        let ys = [2.0, 4.0, -1.0, 1e-10, 0.5, 3.0, 2.0, 0.1];
         let (a, b) = (F64s::<8>(xs), F64s::<8>(ys));
         let q = (a * b + a) / b - a.sqrt();
         let m = a.gt(b);

@@ -326,7 +326,9 @@ impl Sim {
     /// Run `job` on the team (after [`Sim::prepare`]) with time step `dt` for the contact
     /// histories (0: evaluate without advancing them).
     fn region(&mut self, job: Job, dt: f64) -> Outcome {
+        let t_prep = profile::time(Phase::Scratch);
         self.prepare();
+        drop(t_prep);
         let stride = self.stride();
         let Particles {
             x,
@@ -384,7 +386,9 @@ impl Sim {
             max_speed: self.params.max_speed,
             half_skin: 0.5 * self.params.skin,
         };
+        let t_steps = profile::time(Phase::Steps);
         let out = stepper.run(sc.team.as_ref().expect("a team"), job);
+        drop(t_steps);
         for _ in 0..out.drifts {
             self.step_count += 1;
             self.time += self.params.dt;

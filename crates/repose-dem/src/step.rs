@@ -25,6 +25,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::DVec3;
 
+use crate::integrator::{drift, half_kick};
 use crate::kernel::{Block, PairLoads, Ptr, View, BLOCK};
 use crate::law::{self, Coeffs, Contact};
 use crate::material::PairCoeff;
@@ -47,6 +48,8 @@ pub(crate) struct Plan {
     pub slot_first: Vec<u32>,
     /// The i of each slot's pair.
     pub slot_i: Vec<u32>,
+    /// Per member: its first boundary pair (the end of its pair range if none).
+    pub first_boundary: Vec<usize>,
     /// Number of boundary pairs.
     pub slots: usize,
 }
@@ -79,12 +82,14 @@ impl Plan {
         let mut slot_first = vec![0u32; members + 1];
         let mut slots = 0u32;
         let mut slot_i = Vec::new();
+        let mut first_boundary = pair_first[1..].to_vec();
         for t in 0..members {
             slot_first[t] = slots;
             let end = first[t + 1];
             for k in pair_first[t]..pair_first[t + 1] {
                 let j = pairs[k][1] as usize;
                 if j >= end {
+                    first_boundary[t] = first_boundary[t].min(k);
                     incoming[owner(j)].push((k as u32, slots));
                     slot_i.push(pairs[k][0]);
                     slots += 1;
@@ -98,6 +103,7 @@ impl Plan {
             incoming,
             slot_first,
             slot_i,
+            first_boundary,
             slots: slots as usize,
         }
     }
@@ -349,10 +355,17 @@ impl Stepper<'_> {
         while k0 < pb {
             let k1 = (k0 + BLOCK).min(pb);
             // the boundary pairs' loads come from their slots, in `finish`
-            let mut n = 0;
-            for k in k0..k1 {
-                ks[n] = k as u32;
-                n += usize::from((v.pairs[k][1] as usize) < b);
+            let mut n = k1 - k0;
+            if k1 <= plan.first_boundary[t] {
+                for (q, k) in ks[..n].iter_mut().zip(k0 as u32..) {
+                    *q = k;
+                }
+            } else {
+                n = 0;
+                for k in k0..k1 {
+                    ks[n] = k as u32;
+                    n += usize::from((v.pairs[k][1] as usize) < b);
+                }
             }
             block.eval(v, &ks[..n]);
             // i's own pairs are consecutive and come after every pair where i is the j: sum
@@ -398,7 +411,7 @@ impl Stepper<'_> {
     unsafe fn finish(
         &self,
         p: usize,
-        drift: bool,
+        next: bool,
         kick: bool,
         me: &Local,
         fin: &mut Boundary,
@@ -440,8 +453,7 @@ impl Stepper<'_> {
         }
         let h = 0.5 * v.dt;
         let (hm, hi) = (h / v.mass[p], h / v.inertia[p]);
-        vp += f * hm;
-        wp += t * hi;
+        (vp, wp) = half_kick(vp, wp, f, t, hm, hi);
         let ok = x.is_finite()
             && vp.is_finite()
             && wp.is_finite()
@@ -454,10 +466,9 @@ impl Stepper<'_> {
             v.omega.set(p, wp);
             return;
         }
-        if drift {
-            vp += f * hm;
-            wp += t * hi;
-            let xn = x + vp * v.dt;
+        if next {
+            (vp, wp) = half_kick(vp, wp, f, t, hm, hi);
+            let xn = drift(x, vp, v.dt);
             v.x.set(p, xn);
             let d2 = (xn - self.x_ref[p]).length_squared();
             me.max_d2.set(me.max_d2.get().max(d2));
@@ -470,9 +481,10 @@ impl Stepper<'_> {
     unsafe fn kick_drift(&self, p: usize) -> f64 {
         let v = &self.view;
         let h = 0.5 * v.dt;
-        let vp = v.v.get(p) + self.force.get(p) * (h / v.mass[p]);
-        let wp = v.omega.get(p) + self.torque.get(p) * (h / v.inertia[p]);
-        let x = v.x.get(p) + vp * v.dt;
+        let (f, t) = (self.force.get(p), self.torque.get(p));
+        let (hm, hi) = (h / v.mass[p], h / v.inertia[p]);
+        let (vp, wp) = half_kick(v.v.get(p), v.omega.get(p), f, t, hm, hi);
+        let x = drift(v.x.get(p), vp, v.dt);
         v.v.set(p, vp);
         v.omega.set(p, wp);
         v.x.set(p, x);

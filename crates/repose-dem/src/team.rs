@@ -145,6 +145,7 @@ impl Team {
             serial();
             inner.generation.store(g.wrapping_add(1), Ordering::Release);
         } else {
+            let _t = crate::profile::time(crate::profile::Phase::Sync);
             let mut spins = 0;
             while inner.generation.load(Ordering::Acquire) == g {
                 if inner.poisoned.load(Ordering::Relaxed) {
@@ -157,6 +158,7 @@ impl Team {
 
     /// Wait until `ready()` holds (a flag set by another member), or panic if a member panicked.
     pub fn wait_for(&self, ready: impl Fn() -> bool) {
+        let _t = crate::profile::time(crate::profile::Phase::Sync);
         let mut spins = 0;
         while !ready() {
             if self.inner.poisoned.load(Ordering::Relaxed) {
