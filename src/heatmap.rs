@@ -12,19 +12,71 @@ fn colour(t: f64) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
 
-/// Heat map of `grid` (title names the method), with the calibration lines drawn when given.
+/// The calibration drawn on a heat map: the lines of the interpolated grid (hits and the
+/// intervals within target ± sd) and, optionally, those of the fitted response surface (its
+/// target iso-line and 95 % band).
+#[derive(Clone, Copy, Debug)]
+pub struct Contours<'a> {
+    pub interpolated: &'a [CalibrationLine],
+    pub surface: &'a [CalibrationLine],
+    pub target: f64,
+}
+
+/// What a heat map shows: the colour bar's label and the decimals written in the cells.
+#[derive(Clone, Copy, Debug)]
+pub struct Quantity<'a> {
+    pub label: &'a str,
+    pub decimals: usize,
+}
+
+/// An angle in degrees, one decimal.
+pub const ANGLE: Quantity<'static> = Quantity {
+    label: "angle (°)",
+    decimals: 1,
+};
+
+/// Heat map of an angle over `grid` (title names the method), with the calibration lines drawn
+/// when given.
 pub fn heat_map(
     grid: &Grid2,
     labels: (&str, &str),
     title: &str,
-    calib: Option<(&[CalibrationLine], f64)>,
+    calib: Option<Contours>,
+    path: &Path,
+) -> Result<()> {
+    heat_map_of(grid, labels, title, calib, ANGLE, path)
+}
+
+/// Heat map of any quantity over `grid`.
+pub fn heat_map_of(
+    grid: &Grid2,
+    labels: (&str, &str),
+    title: &str,
+    calib: Option<Contours>,
+    quantity: Quantity,
     path: &Path,
 ) -> Result<()> {
     register_font();
-    let root = BitMapBackend::new(path, (900, 730)).into_drawing_area();
+    let size = (900, 730);
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+    draw_heat_map(grid, labels, title, calib, quantity, &mut buf, size)?;
+    save_png(buf, size, path)
+}
+
+/// Draws the heat map into an RGB buffer of `size`.
+fn draw_heat_map(
+    grid: &Grid2,
+    labels: (&str, &str),
+    title: &str,
+    calib: Option<Contours>,
+    quantity: Quantity,
+    buf: &mut [u8],
+    size: (u32, u32),
+) -> Result<()> {
+    let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     // The legend goes into a strip below the chart, where it hides no cell.
-    let (main, foot) = root.split_vertically(700);
+    let (main, foot) = root.split_vertically(690);
     let (zmin, zmax) = grid.range();
     let span = (zmax - zmin).max(1e-9);
     let half = |axis: &[f64], k: usize| -> (f64, f64) {
@@ -66,7 +118,7 @@ pub fn heat_map(
         for (j, _) in grid.y.iter().enumerate() {
             let (a, b) = half(&grid.x, i);
             let (c, d) = half(&grid.y, j);
-            let z = grid.z[i][j];
+            let z = grid.z[[i, j]];
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [(a, c), (b, d)],
@@ -80,7 +132,7 @@ pub fn heat_map(
             };
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("{z:.1}"),
+                    format!("{z:.*}", quantity.decimals),
                     (
                         (a + b) / 2.0 - (b - a) * 0.22,
                         (c + d) / 2.0 + (d - c) * 0.12,
@@ -90,7 +142,38 @@ pub fn heat_map(
                 .map_err(|e| anyhow!("{e}"))?;
         }
     }
-    if let Some((lines, target)) = calib {
+    if let Some(Contours {
+        interpolated: lines,
+        surface,
+        target,
+    }) = calib
+    {
+        // The response surface: its 95 % band as thin dark bars, its iso-line as a black line.
+        chart
+            .draw_series(surface.iter().flat_map(|l| {
+                l.consistent.iter().map(move |&(a, b)| {
+                    PathElement::new([(l.x, a), (l.x, b)], RGBColor(40, 40, 40).stroke_width(1))
+                })
+            }))
+            .map_err(|e| anyhow!("{e}"))?;
+        let iso: Vec<(f64, f64)> = surface
+            .iter()
+            .filter_map(|l| l.hits.first().map(|&y| (l.x, y)))
+            .collect();
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                iso,
+                BLACK.stroke_width(2),
+            )))
+            .map_err(|e| anyhow!("{e}"))?;
+        if !surface.is_empty() {
+            foot.draw(&Text::new(
+                "black: quadratic response surface at the target, thin bars its 95 % band",
+                (80, 24),
+                (FONT_FAMILY, 14),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+        }
         // The band consistent with target ± sd: a white bar along each calibration line.
         let band: Vec<(f64, f64, f64)> = lines
             .iter()
@@ -139,7 +222,7 @@ pub fn heat_map(
     bar.configure_mesh()
         .disable_x_axis()
         .disable_mesh()
-        .y_desc("angle (°)")
+        .y_desc(quantity.label)
         .label_style((FONT_FAMILY, 14))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
@@ -152,9 +235,22 @@ pub fn heat_map(
         Rectangle::new([(0.0, a), (1.0, b)], colour(k as f64 / n as f64).filled())
     }))
     .map_err(|e| anyhow!("{e}"))?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
+}
+
+/// Writes an RGB buffer as a PNG file (through a temporary sibling and a rename).
+pub fn save_png(buf: Vec<u8>, size: (u32, u32), path: &Path) -> Result<()> {
+    let img = image::RgbImage::from_raw(size.0, size.1, buf)
+        .ok_or_else(|| anyhow!("{}: picture buffer of the wrong size", path.display()))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.partial"));
+    img.save_with_format(&tmp, image::ImageFormat::Png)
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Colours of the plotted series (the target is red).
@@ -183,7 +279,23 @@ pub fn line_plot(
         return Err(anyhow!("{}: nothing to plot (no points)", path.display()));
     }
     register_font();
-    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let size = (900, 600);
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+    draw_line_plot(xs, series, xlabel, target, calib, &mut buf, size)?;
+    save_png(buf, size, path)
+}
+
+/// Draws the line plot into an RGB buffer of `size`.
+fn draw_line_plot(
+    xs: &[f64],
+    series: &[(&str, Vec<(f64, f64)>)],
+    xlabel: &str,
+    target: Option<(f64, f64)>,
+    calib: Option<LineCalibration>,
+    buf: &mut [u8],
+    size: (u32, u32),
+) -> Result<()> {
+    let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let all: Vec<f64> = series
         .iter()
@@ -266,7 +378,6 @@ pub fn line_plot(
         .label_font((FONT_FAMILY, 15))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
 }

@@ -50,7 +50,23 @@ fn writes_the_results_and_a_complete_run_json() {
     assert_eq!(n("particles_on_plate") + n("fell_off"), 160.0);
     assert!(n("particles_on_plate") > 20.0);
     assert!((n("steps") * n("dt_s") - n("simulated_s")).abs() < 1e-9);
-    assert!(n("wall_s") > 0.0 && n("particle_steps_per_s") > 0.0);
+    // The wall time is the phases' plus filling and measuring; the rate counts every grain
+    // step of the phases (between the grains left on the plate and the grains poured, per step).
+    let phases = j["phases"].as_array().unwrap();
+    let phase_wall: f64 = phases.iter().map(|p| p["wall_s"].as_f64().unwrap()).sum();
+    let phase_steps: f64 = phases.iter().map(|p| p["steps"].as_f64().unwrap()).sum();
+    assert_eq!(phase_steps, n("steps"));
+    assert!(
+        (n("wall_s") - (phase_wall + n("fill_wall_s") + n("measure_wall_s"))).abs()
+            <= 1e-9 * n("wall_s")
+    );
+    let grain_steps = n("particle_steps_per_s") * phase_wall;
+    assert!(
+        grain_steps <= n("particles_initial") * n("steps") * (1.0 + 1e-9)
+            && grain_steps >= n("particles_on_plate") * n("steps") * (1.0 - 1e-9),
+        "{grain_steps} grain steps for {} steps",
+        n("steps")
+    );
     assert!(n("heap_height_mm") > 5.0 && n("heap_height_mm") < n("settled_fill_top_mm"));
     assert!(n("settled_fill_height_mm") > 10.0);
     assert_eq!(n("threads"), 2.0);
@@ -200,7 +216,7 @@ fn killed_after_checkpoint_resumes_bit_for_bit(
     // The ParaView series continues seamlessly too.
     let pvd = |d: &Path| std::fs::read_to_string(d.join("vtk/heap.pvd")).unwrap();
     assert_eq!(pvd(&a), pvd(&b));
-    let n = pvd(&a).matches("<DataSet").count();
+    let n = pvd(&a).matches("part=\"0\"").count(); // part 0: the grains, part 1: the walls
     let last = format!("vtk/heap_{:06}.vtu", n - 1);
     assert!(std::fs::read(a.join(&last)).unwrap() == std::fs::read(b.join(&last)).unwrap());
     let o = simulate(&["--resume", s(&b)]);
@@ -264,10 +280,21 @@ fn the_final_heap_is_rendered_and_measured_and_the_collapse_recorded() {
         assert!(v.boundary.is_empty());
     }
     let (reg, tri) = summary_angles(&m);
+    // against the heap's exact silhouettes (from heap.dump, without the renderer or the pipeline)
+    let spheres = repose_testkit::dump_spheres(&out.join("heap.dump"));
+    let exact_tri = repose_testkit::silhouette::triangle_angle_deg(&spheres, 0.050, 8);
     assert!(
-        reg > 10.0 && reg < 60.0 && tri > 10.0 && tri < 60.0,
-        "{reg} {tri}"
+        (tri - exact_tri).abs() < 0.15,
+        "triangle {tri} vs exact {exact_tri}"
     );
+    if let Some(exact_reg) =
+        repose_testkit::silhouette::regression_angle_deg(&spheres, 0.050, 8, (0.2, 0.8))
+    {
+        assert!(
+            (reg - exact_reg).abs() < 1.0,
+            "regression {reg} vs exact {exact_reg}"
+        );
+    }
     // The same JSON keys as `repose measure --json`.
     let raw: serde_json::Value = serde_json::from_str(&text).unwrap();
     let keys: Vec<&String> = raw.as_object().unwrap().keys().collect();

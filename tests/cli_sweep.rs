@@ -41,6 +41,7 @@ fn write_table(dir: &Path, grid: &[&str], f: impl Fn(&[f64]) -> f64, g: impl Fn(
             height_mm: 30.0,
             particles_on_plate: 1000,
             wall_s: 10.0,
+            silhouette: None,
         })
         .collect();
     std::fs::create_dir_all(dir).unwrap();
@@ -363,7 +364,7 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
         "--config",
         s(&case),
         "--grid",
-        "mu_s=0.3,0.8",
+        "mu_s,mu_r=0.3,0.8",
         "--out",
         s(&out),
         "--jobs",
@@ -375,7 +376,7 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
     ];
     let o = repose(&args);
     let e = stderr(&o);
-    let runs: Vec<PathBuf> = ["p0000_mu_s=0.3", "p0001_mu_s=0.8"]
+    let runs: Vec<PathBuf> = ["p0000_mu_s=mu_r=0.3", "p0001_mu_s=mu_r=0.8"]
         .iter()
         .map(|n| out.join("points").join(n))
         .collect();
@@ -393,8 +394,8 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
         assert_eq!(
             std::fs::read_to_string(r.join("case.toml"))
                 .unwrap()
-                .contains("mu_s = 0.8"),
-            r.ends_with("p0001_mu_s=0.8")
+                .contains("mu_s = 0.8\nmu_r = 0.8"),
+            r.ends_with("p0001_mu_s=mu_r=0.8")
         );
     }
     assert!(o.status.success(), "{e}");
@@ -402,13 +403,18 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
     assert_eq!(rows.len(), 2, "{e}");
     assert_eq!(rows[1].values, vec![0.8]);
     for r in &rows {
-        assert!(r.regression.0 > 5.0 && r.regression.0 < 70.0, "{r:?}");
-        assert!(r.triangle.0 > 5.0 && r.triangle.0 < 70.0, "{r:?}");
         assert!(
             r.particles_on_plate > 20 && r.particles_on_plate <= 160 && r.height_mm > 0.0,
             "{r:?}"
         );
     }
+    // More friction, a steeper and higher heap. On this ~5-grain-high heap, over seeds 1–5 the
+    // rise from μs = μr = 0.3 to 0.8 was 2.2–6.3° (triangle), 2.2–10.4° (regression) and
+    // 2.4–5.4 mm (height), against a view-to-view std of the triangle angle of 0.4–0.9°.
+    let (lo, hi) = (&rows[0], &rows[1]);
+    assert!(hi.triangle.0 > lo.triangle.0 + 1.5, "{lo:?} {hi:?}");
+    assert!(hi.regression.0 > lo.regression.0, "{lo:?} {hi:?}");
+    assert!(hi.height_mm > lo.height_mm + 1.0, "{lo:?} {hi:?}");
     assert!(out.join("sweep.png").exists() && out.join("sweep.toml").exists());
     assert_eq!(
         e.matches("[1/2]").count() + e.matches("[2/2]").count(),
@@ -566,9 +572,19 @@ fn an_interrupted_point_is_resumed_from_its_checkpoint() {
     assert_eq!(table_rows(&out).len(), 1);
 }
 
-/// Writes a finished point folder as `repose simulate` leaves it (only the files the sweep reads).
-fn fake_point(dir: &Path, regression: f64, triangle: f64, on_plate: u64) {
+/// Writes a finished point folder as `repose simulate` leaves it (only the files the sweep reads:
+/// the resolved case, which ties the results to the point, and the results).
+fn fake_point(
+    dir: &Path,
+    case: &Path,
+    set: &[String],
+    regression: f64,
+    triangle: f64,
+    on_plate: u64,
+) {
     std::fs::create_dir_all(dir).unwrap();
+    let resolved = repose_dem::case::Case::load(case, set, false).unwrap();
+    std::fs::write(dir.join("case.toml"), resolved.to_toml()).unwrap();
     let m = serde_json::json!({
         "views": [], "failures": [],
         "summary": {
@@ -579,7 +595,11 @@ fn fake_point(dir: &Path, regression: f64, triangle: f64, on_plate: u64) {
         }
     });
     std::fs::write(dir.join("measurement.json"), m.to_string()).unwrap();
-    let r = serde_json::json!({"particles_on_plate": on_plate, "wall_s": 12.5});
+    // a complete run.json (the committed one of the full case), with this point's numbers
+    let mut r: serde_json::Value =
+        serde_json::from_str(include_str!("../benches/results/coke-psd-full/run.json")).unwrap();
+    r["particles_on_plate"] = on_plate.into();
+    r["wall_s"] = 12.5.into();
     std::fs::write(dir.join("run.json"), r.to_string()).unwrap();
 }
 
@@ -603,6 +623,8 @@ fn finished_points_make_the_table_and_heat_maps_without_running_again() {
         let name = format!("p{k:04}_mu_s={ms}_mu_r={mr}");
         fake_point(
             &out.join("points").join(name),
+            &case,
+            &[format!("friction.mu_s={ms}"), format!("friction.mu_r={mr}")],
             20.0 + 10.0 * ms + 20.0 * mr,
             18.0 + 10.0 * ms + 20.0 * mr,
             900 + k as u64,

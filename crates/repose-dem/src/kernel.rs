@@ -627,7 +627,6 @@ mod tests {
     use crate::rolling::RollingModel;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-    use std::io::Write;
 
     /// Random particles (3 materials) and a pair list mixing touching, separated, coincident
     /// and grazing pairs, with random histories.
@@ -838,23 +837,21 @@ mod tests {
         out
     }
 
-    /// The lane kernels this machine runs; the ones it lacks are named on standard error (not
-    /// captured by the test harness), so a run says which kernels it checked.
-    fn isas(test: &str) -> Vec<Isa> {
-        let mut ran = vec![];
-        for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
-            let line = if isa.supported() {
-                ran.push(isa);
-                format!("{test}: kernel {} checked", isa.name())
+    /// The kernels this CPU can run; says which it cannot, visibly (a passing test's output
+    /// is hidden), so that a run on a CPU without AVX-512 does not pass off as having tested it.
+    fn isas() -> Vec<Isa> {
+        let (run, lacking): (Vec<Isa>, Vec<Isa>) = [Isa::Portable, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .partition(|i| i.supported());
+        repose_testkit::note(&format!(
+            "kernels compared bit for bit with the scalar one: {run:?}{}",
+            if lacking.is_empty() {
+                String::new()
             } else {
-                format!(
-                    "SKIPPED {test}: kernel {} not run (this CPU lacks it)",
-                    isa.name()
-                )
-            };
-            let _ = writeln!(std::io::stderr(), "{line}");
-        }
-        ran
+                format!("; SKIPPED {lacking:?}: this CPU lacks them")
+            }
+        ));
+        run
     }
 
     /// Runs `steps` evaluations on one world with the scalar law and with `isa` (and the same
@@ -933,7 +930,7 @@ mod tests {
 
     #[test]
     fn lane_kernels_are_bit_identical_to_the_scalar_law() {
-        let isas = isas("lane_kernels_are_bit_identical_to_the_scalar_law");
+        let isas = isas();
         assert!(isas.contains(&Isa::Portable));
         let cases = models().into_iter().flat_map(|m| [(m, false), (m, true)]);
         for (s, (model, sync)) in cases.enumerate() {
@@ -967,7 +964,7 @@ mod tests {
 
     #[test]
     fn mixed_precision_lanes_equal_scalar_f32_and_stay_close_to_double() {
-        let isas = isas("mixed_precision_lanes_equal_scalar_f32_and_stay_close_to_double");
+        let isas = isas();
         let model = ContactModel {
             rolling: RollingModel::Epsd,
             ..ContactModel::default()

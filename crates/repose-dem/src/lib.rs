@@ -1,5 +1,6 @@
 //! repose-dem: discrete element simulation of the cylinder-lift heap test (SPEC.md §1–4).
 
+pub mod atomic;
 pub mod calibrate;
 pub mod case;
 pub mod checkpoint;
@@ -21,6 +22,7 @@ pub mod particles;
 pub mod profile;
 pub mod psd;
 pub mod real;
+pub mod rest;
 pub mod rolling;
 pub mod scenario;
 pub mod sim;
