@@ -232,7 +232,7 @@ fn a_run_stopped_by_a_signal_checkpoints_and_resumes_to_the_same_heap() {
         let log = d(&format!("{name}.log"));
         let mut args = base.to_vec();
         args.extend(["--out", s(&out)]);
-        let mut child = repose(&args)
+        let child = repose(&args)
             .env("REPOSE_CRASH_LOG", &log)
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
