@@ -69,6 +69,9 @@ fn recover(first: &[&str], out: &Path) {
     let nothing = ["no interrupted run to resume", "no such run folder"];
     if o.status.code() == Some(2) && nothing.iter().any(|n| stderr(&o).contains(n)) {
         assert_exit(&run(first), 0);
+    } else if o.status.code() == Some(2) && stderr(&o).contains("this run is complete") {
+        // A timed kill that came after the last file was in place: nothing is left to do (the
+        // caller checks the folder and the heap).
     } else {
         assert_exit(&o, 0);
     }
