@@ -1,5 +1,6 @@
 //! `repose calibrate --sweep DIR --target DEG [--sd DEG]`: the friction parameters whose
-//! simulated angle matches a measured one, from the table of a sweep (issue 4).
+//! simulated angle matches a measured one, from the table of a sweep. (`--photos DIR` calibrates
+//! from photos with simulations chosen adaptively instead: `crate::calibrate_photos`.)
 //!
 //! One axis: the parameter values where the (piecewise-linear) angle equals the target and the
 //! intervals where it lies within target ± sd. Two axes: for every first-axis value (the grid
@@ -45,11 +46,28 @@ or the table is missing or garbled."
 )]
 pub struct Args {
     /// The sweep folder (reads DIR/sweep.csv, written by `repose sweep`)
-    #[arg(long, value_name = "DIR")]
-    pub sweep: PathBuf,
-    /// The measured angle to match, degrees
-    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
-    pub target: f64,
+    #[arg(
+        long,
+        value_name = "DIR",
+        required_unless_present = "photos",
+        conflicts_with = "photos"
+    )]
+    pub sweep: Option<PathBuf>,
+    /// The measured angle to match, degrees (with --sweep)
+    #[arg(
+        long,
+        value_name = "DEG",
+        allow_hyphen_values = true,
+        required_unless_present = "photos",
+        conflicts_with = "photos"
+    )]
+    pub target: Option<f64>,
+    /// Calibrate from a folder of photos of the heap instead: simulations chosen adaptively
+    /// (needs --config, --vary, --out; see `crate::calibrate_photos`)
+    #[arg(long, value_name = "DIR", requires_all = ["config", "out"])]
+    pub photos: Option<PathBuf>,
+    #[command(flatten)]
+    pub photo: crate::calibrate_photos::PhotoArgs,
     /// Its standard deviation, degrees: report the parameters within target ± sd
     #[arg(long, value_name = "DEG", default_value_t = 0.0)]
     pub sd: f64,
@@ -62,6 +80,16 @@ pub struct Args {
     /// Print one JSON object instead of the table
     #[arg(long)]
     pub json: bool,
+}
+
+/// The options of the sweep mode, resolved.
+struct SweepArgs {
+    sweep: PathBuf,
+    target: f64,
+    sd: f64,
+    method: Method,
+    refine: u32,
+    json: bool,
 }
 
 /// The calibration of one method.
@@ -373,6 +401,25 @@ fn format_surface(labels: &[String], sf: &SurfaceResult) -> String {
 
 /// Runs `repose calibrate`.
 pub fn run(args: Args) -> Result<ExitCode> {
+    if let Some(photos) = &args.photos {
+        return crate::calibrate_photos::run(photos, &args.photo, args.json);
+    }
+    let (Some(sweep), Some(target)) = (args.sweep.clone(), args.target) else {
+        bail!("give --sweep DIR --target DEG, or --photos DIR");
+    };
+    run_sweep(args, sweep, target)
+}
+
+/// `repose calibrate --sweep DIR --target DEG`.
+fn run_sweep(args: Args, sweep: PathBuf, target: f64) -> Result<ExitCode> {
+    let args = SweepArgs {
+        sweep,
+        target,
+        sd: args.sd,
+        method: args.method,
+        refine: args.refine,
+        json: args.json,
+    };
     if !args.target.is_finite() || !args.sd.is_finite() || args.sd < 0.0 {
         bail!(
             "--target must be a finite angle and --sd a finite number ≥ 0 (got {} and {})",

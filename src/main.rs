@@ -4,10 +4,13 @@ use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 mod angle_history;
 mod batch;
 mod calibrate;
+mod calibrate_photos;
 mod children;
 mod compare;
 mod demo;
+mod design;
 mod export_liggghts;
+mod gp;
 mod heatmap;
 mod measure;
 mod npy;
@@ -51,7 +54,7 @@ enum Command {
     ExportLiggghts(export_liggghts::Args),
     /// Run a case over a parameter grid
     Sweep(sweep::Args),
-    /// Friction parameters consistent with a measured angle, from a sweep
+    /// Friction parameters consistent with a measured angle (from a sweep) or with photos (adaptive runs)
     Calibrate(calibrate::Args),
     /// One self-contained HTML report of a photo folder, run, comparison or sweep
     Report(report::Args),

@@ -24,6 +24,11 @@ pub struct Reference {
     pub opts: MeasureOptions,
     /// Height of the map grid, mm.
     pub height_mm: f64,
+    /// The measurement of the photos.
+    pub measured: HeapMeasurement,
+    /// Per measured view, the RMSE of that view's own binary map against the mean map: how far
+    /// one look at the heap is from the heap's mean silhouette.
+    pub view_rmse: Vec<f64>,
 }
 
 /// The images of a folder (name order) with their file names.
@@ -67,25 +72,47 @@ impl Reference {
         let height_mm = 2.0 * tallest + 2.0;
         let map = heap_map(&views, &m, &opts, DEFAULT_CELL_MM, height_mm)
             .with_context(|| format!("--reference {}: map", dir.display()))?;
+        let view_rmse = m
+            .views
+            .iter()
+            .map(|v| {
+                let one = HeapMeasurement {
+                    views: vec![v.clone()],
+                    failures: Vec::new(),
+                    summary: None,
+                };
+                let own = heap_map(&views, &one, &opts, DEFAULT_CELL_MM, height_mm)?;
+                Ok(compare_maps(&map, &own)?.rmse)
+            })
+            .collect::<Result<Vec<f64>, repose_vision::silhouette_map::MapError>>()
+            .with_context(|| format!("--reference {}: map of one view", dir.display()))?;
         Ok(Reference {
             dir: dir.to_path_buf(),
             map,
             opts,
             height_mm,
+            measured: m,
+            view_rmse,
         })
     }
 
-    /// The silhouette RMSE and IoU of a finished run folder (its views/ and measurement.json)
-    /// against the reference.
-    pub fn score(&self, run: &Path) -> Result<(f64, f64)> {
+    /// The mean map of a finished run folder (its views/ and measurement.json) on the
+    /// reference's grid.
+    pub fn map_of(&self, run: &Path) -> Result<SilhouetteMap> {
         let views = load_folder(&run.join(crate::sim_measure::VIEWS_DIR))?;
         let path = run.join(crate::sim_measure::MEASUREMENT_JSON);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("{}: cannot read", path.display()))?;
         let m: HeapMeasurement = serde_json::from_str(&text)
             .with_context(|| format!("{}: not a repose measurement", path.display()))?;
-        let map = heap_map(&views, &m, &self.opts, self.map.cell_mm, self.height_mm)
-            .with_context(|| format!("{}: map", run.display()))?;
+        heap_map(&views, &m, &self.opts, self.map.cell_mm, self.height_mm)
+            .with_context(|| format!("{}: map", run.display()))
+    }
+
+    /// The silhouette RMSE and IoU of a finished run folder (its views/ and measurement.json)
+    /// against the reference.
+    pub fn score(&self, run: &Path) -> Result<(f64, f64)> {
+        let map = self.map_of(run)?;
         let c = compare_maps(&self.map, &map)
             .with_context(|| format!("{} against {}", run.display(), self.dir.display()))?;
         Ok((c.rmse, c.iou))

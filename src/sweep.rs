@@ -170,6 +170,11 @@ impl Sweep {
         Ok(sweep)
     }
 
+    /// The resolved base case (config + overrides).
+    pub fn base(&self) -> &Case {
+        &self.base
+    }
+
     /// The plate diameter of the base case, mm.
     pub fn plate_diameter_mm(&self) -> f64 {
         self.base.geometry.plate_diameter * 1e3
