@@ -31,11 +31,12 @@ use crate::sweep::{PointStatus, Sweep};
 use anyhow::{anyhow, bail, Context, Result};
 use ndarray::Array2;
 use repose_dem::case::Case;
-use repose_dem::sweep::{resolve_alias, short_name, Point, Row};
+use repose_dem::sweep::{resolve_alias, short_name, Point, Row, Shard};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::{mpsc, Mutex};
+use std::time::{Duration, Instant};
 
 /// Which terms the misfit keeps.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -90,6 +91,11 @@ pub struct PhotoArgs {
     /// Accept a time step above 0.5 T_R (passed to every run)
     #[arg(long)]
     pub force: bool,
+    /// Run only shard I of N of every batch (the runs whose index is I modulo N) and wait for
+    /// the other shards' runs in the same folder: every shard proposes the same next batch, as
+    /// the proposals depend on the finished runs only
+    #[arg(long, value_name = "I/N", requires = "photos")]
+    pub shard: Option<Shard>,
 }
 
 /// One calibrated parameter: the case keys it sets and its range.
@@ -381,6 +387,7 @@ fn calibrate(photos: &Path, args: &PhotoArgs, json: bool, children: &Children) -
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = args.jobs.map_or(cores, |j| j as usize).max(1);
     let d = cal.params.len();
+    let shard = args.shard.unwrap_or(Shard { i: 0, n: 1 });
     let mut ledger = read_proposals(out)?;
     if ledger.is_empty() {
         let n0 = (2 * d + 2).min(budget);
@@ -407,11 +414,15 @@ fn calibrate(photos: &Path, args: &PhotoArgs, json: bool, children: &Children) -
     );
     let mut outcomes: Vec<Outcome> = Vec::new();
     loop {
-        let todo: Vec<Proposal> = ledger[outcomes.len()..].to_vec();
+        let (todo, others): (Vec<Proposal>, Vec<Proposal>) = ledger[outcomes.len()..]
+            .iter()
+            .cloned()
+            .partition(|p| shard.owns(&cal.point(p)));
         let threads = (cores / jobs.min(todo.len()).max(1)).max(1);
-        outcomes.extend(run_batch(
-            &cal, &exe, &todo, jobs, threads, children, budget,
-        ));
+        let mut batch = run_batch(&cal, &exe, &todo, jobs, threads, children, budget);
+        batch.extend(wait_for_others(&cal, &others, children));
+        batch.sort_by_key(|o| o.proposal.index);
+        outcomes.extend(batch);
         if let Some(signal) = children.stopped_by() {
             eprintln!(
                 "repose calibrate: stopped by {}; rerun the same command to continue",
@@ -529,6 +540,38 @@ fn run_batch(
         }
     });
     done.sort_by_key(|o| o.proposal.index);
+    done
+}
+
+/// The outcomes of runs that other shards run in the same folder, once they are finished
+/// (polled; a note every minute says what is awaited). Returns early when stopped.
+fn wait_for_others(cal: &Cal, others: &[Proposal], children: &Children) -> Vec<Outcome> {
+    let mut done = Vec::new();
+    let mut waiting = others.to_vec();
+    let mut last_note: Option<Instant> = None;
+    while !waiting.is_empty() && children.stopped_by().is_none() {
+        waiting.retain(|p| {
+            let point = cal.point(p);
+            let result = match cal.sweep.status(&point) {
+                PointStatus::Finished => cal.sweep.row(&cal.sweep.point_dir(&point), &point),
+                PointStatus::Unusable(why) => Err(anyhow!(why)),
+                _ => return true,
+            };
+            done.push(cal.score(p, result));
+            false
+        });
+        if let Some(p) = waiting.first() {
+            if last_note.is_none_or(|t| t.elapsed() > Duration::from_secs(60)) {
+                last_note = Some(Instant::now());
+                eprintln!(
+                    "repose calibrate: waiting for {} run(s) of other shards (e.g. {})",
+                    waiting.len(),
+                    cal.sweep.point_dir(&cal.point(p)).display()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(500));
+        }
+    }
     done
 }
 

@@ -224,7 +224,8 @@ fn photos_of_a_hidden_pair_are_calibrated_back_and_the_calibration_resumes() {
 
     // Another seed is another calibration: refused, the folder untouched.
     let mut other = calibrate_args(&photos, &case, &out, "12");
-    other[other.len() - 3] = "4";
+    let seed_at = other.len() - 3;
+    other[seed_at] = "4";
     let o = repose(&other);
     assert_eq!(o.status.code(), Some(2));
     assert!(
@@ -284,4 +285,51 @@ fn bad_options_are_refused_before_anything_runs() {
     let o = repose(&["calibrate", "--target", "30"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--sweep"), "{}", stderr(&o));
+}
+
+#[test]
+fn two_shards_share_one_calibration() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = common::tiny_case(dir.path(), 0.0, 0.2);
+    let (hidden, _, _) = hidden_run(dir.path(), &case, 2);
+    let photos = hidden.join("views");
+    let out = dir.path().join("cal");
+    // Both shards at once, each running its half of every batch of 2 and waiting for the other's.
+    let spawn = |shard: &str| {
+        let mut a = calibrate_args(&photos, &case, &out, "8");
+        a.extend(["--shard", shard]);
+        Command::new(cargo_bin("repose")).args(&a).output()
+    };
+    let (a, b) = std::thread::scope(|sc| {
+        let a = sc.spawn(|| spawn("0/2").unwrap());
+        let b = sc.spawn(|| spawn("1/2").unwrap());
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    assert!(a.status.success(), "shard 0: {}", stderr(&a));
+    assert!(b.status.success(), "shard 1: {}", stderr(&b));
+    let proposals: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(out.join("proposals.json")).unwrap())
+            .unwrap();
+    assert_eq!(proposals.len(), 8);
+    // Each shard ran only its own runs (one line per run it finished itself).
+    for (o, mine) in [(&a, 0), (&b, 1)] {
+        for k in 0..8 {
+            let line = format!("[{}/8] p{k:04}_", k + 1);
+            assert_eq!(
+                stderr(o).contains(&line),
+                k % 2 == mine,
+                "run {k}: {}",
+                stderr(o)
+            );
+        }
+    }
+    // Without --shard, every run is found finished, and the result is the shards'.
+    let o = repose(&calibrate_args(&photos, &case, &out, "8"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        stderr(&o).matches("reused (finished earlier)").count(),
+        8,
+        "{}",
+        stderr(&o)
+    );
 }
