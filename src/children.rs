@@ -6,8 +6,9 @@
 //!   only, which stops the children in order), and asks the kernel to send it SIGTERM when the
 //!   parent dies, even by SIGKILL (`PR_SET_PDEATHSIG`, Linux).
 //!
-//! A stopped child is a killed `repose simulate`: its run folder keeps its last checkpoint and
-//! the next sweep resumes it.
+//! A stopped child is a stopped `repose simulate`: it writes a checkpoint and exits, and the next
+//! sweep resumes it. `repose simulate` uses the same watcher, with no children, as its own stop
+//! flag ([`Children::stopped_by`]).
 use std::process::{Child, Command, ExitStatus};
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::Mutex;

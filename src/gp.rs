@@ -254,23 +254,8 @@ fn standardise(
     Ok((x.clone(), yn, mean, scale))
 }
 
-/// The standard normal cumulative distribution (erfc by Numerical Recipes' Chebyshev fit,
-/// relative error below 1.2e-7 everywhere).
-pub fn normal_cdf(z: f64) -> f64 {
-    let x = -z / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.5 * x.abs());
-    let poly = -x * x - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07
-                            + t * (-1.135_203_98
-                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
-    let erfc = t * poly.exp();
-    let erfc = if x >= 0.0 { erfc } else { 2.0 - erfc };
-    0.5 * erfc
-}
+/// The standard normal cumulative distribution (the measurement's own, shared).
+use repose_vision::stats::normal_cdf;
 
 /// Expected improvement below `best` of a normal prediction (mean, sd), for minimisation.
 pub fn expected_improvement(mean: f64, sd: f64, best: f64) -> f64 {

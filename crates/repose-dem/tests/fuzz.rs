@@ -13,12 +13,8 @@ use std::path::Path;
 
 /// `cases` per property, or `REPOSE_FUZZ_CASES` for a longer hunt.
 fn config(cases: u32) -> Config {
-    let cases = std::env::var("REPOSE_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(cases);
     Config {
-        cases,
+        cases: repose_testkit::fuzz_cases(cases),
         failure_persistence: None,
         ..Config::default()
     }

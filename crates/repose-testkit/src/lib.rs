@@ -63,6 +63,14 @@ pub fn require(available: bool, test: &str, what: &str, hint: &str) -> bool {
     false
 }
 
+/// The number of cases per fuzz property: `default`, or `REPOSE_FUZZ_CASES` for a longer hunt.
+pub fn fuzz_cases(default: u32) -> u32 {
+    std::env::var("REPOSE_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 /// Writes `line` straight to the process's standard error, so that it is shown even for a
 /// passing test (the harness captures only `print!`/`eprint!`): for what a test did and did not
 /// check on this machine, e.g. which SIMD kernels the CPU let it compare.

@@ -11,12 +11,8 @@ use std::io::Cursor;
 use std::path::Path;
 
 fn config(cases: u32) -> Config {
-    let cases = std::env::var("REPOSE_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(cases);
     Config {
-        cases,
+        cases: repose_testkit::fuzz_cases(cases),
         failure_persistence: None,
         ..Config::default()
     }
