@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Side-by-side speed of repose and LIGGGHTS on the same settled 4 mm packing (issue 6).
+# Side-by-side speed of repose and LIGGGHTS on the same settled 4 mm packing.
 #
 #   benches/vs_liggghts.sh [STEPS]        (default 2000 steps per phase)
 #
@@ -12,8 +12,10 @@
 # 4. both codes run STEPS steps of the settled packing (cylinder kept), then STEPS steps of the
 #    collapse (cylinder removed); repose with RAYON_NUM_THREADS=2, LIGGGHTS with `mpirun -np 2`
 #    (its "Loop time" line);
-# 5. prints `settled: repose X p-steps/s, LIGGGHTS Y p-steps/s, ratio Z` and `collapse: ...` and
-#    appends them to benches/RESULTS.md with the date, machine and load.
+# 5. does that RUNS times (default 3), the two codes in turn, and prints
+#    `collapse: repose X (min, max) p-steps/s, LIGGGHTS Y (min, max), ratio Z (min, max)` and
+#    `settled: ...` (medians over the rounds; the ratio per round), the CPU model and the repose
+#    kernel chosen, and appends them to benches/RESULTS.md with the date and load.
 #
 # Differences: repose's collapse run starts from the packing; LIGGGHTS' follows its settled run
 # (STEPS more steps of an already settled bed). Wall-clock figures: the load average is recorded
@@ -55,38 +57,51 @@ run $STEPS
 unfix wcyl
 run $STEPS
 EOF
-echo "running LIGGGHTS (mpirun -np 2)..." >&2
-(cd "$DECK" && mpirun --allow-run-as-root ${MPIRUN_ARGS:-} -np 2 liggghts -in in.bench -log log.bench >/dev/null)
-mapfile -t LOOPS < <(grep '^Loop time' "$DECK/log.bench")
-if [ "${#LOOPS[@]}" -lt 2 ]; then
-    echo "error: $DECK/log.bench: expected two 'Loop time' lines" >&2
-    exit 1
-fi
 # "Loop time of T on P procs for N steps with M atoms"
 lig_rate() { awk '{print $9 * $12 / $4}' <<<"$1"; }
-LIG_SETTLED=$(lig_rate "${LOOPS[0]}")
-LIG_COLLAPSE=$(lig_rate "${LOOPS[1]}")
+rep_field() { awk -v k="$2" '{for (i = 1; i < NF; i++) if ($i == k) print $(i + 1)}' <<<"$1"; }
+# RUNS rounds, each side in turn (LIGGGHTS, then repose) so that both see the same machine
+RUNS="${RUNS:-3}"
+LS=(); LC=(); RS=(); RC=()
+for r in $(seq 1 "$RUNS"); do
+    echo "round $r of $RUNS: LIGGGHTS (mpirun -np 2)..." >&2
+    (cd "$DECK" && mpirun --allow-run-as-root ${MPIRUN_ARGS:-} -np 2 liggghts -in in.bench -log log.bench >/dev/null)
+    mapfile -t LOOPS < <(grep '^Loop time' "$DECK/log.bench")
+    if [ "${#LOOPS[@]}" -lt 2 ]; then
+        echo "error: $DECK/log.bench: expected two 'Loop time' lines" >&2
+        exit 1
+    fi
+    LS+=("$(lig_rate "${LOOPS[0]}")"); LC+=("$(lig_rate "${LOOPS[1]}")")
+    echo "round $r of $RUNS: repose (2 threads)..." >&2
+    OUT_S=$(RAYON_NUM_THREADS=2 "$STEPPER" --load "$WORK/pack4mm.bin" --steps "$STEPS")
+    OUT_C=$(RAYON_NUM_THREADS=2 "$STEPPER" --load "$WORK/pack4mm.bin" --steps "$STEPS" --collapse)
+    RS+=("$(rep_field "$OUT_S" p_steps_per_s)"); RC+=("$(rep_field "$OUT_C" p_steps_per_s)")
+done
+KERNEL="$(rep_field "$OUT_S" kernel) ($(rep_field "$OUT_S" precision))"
 
-echo "running repose (2 threads)..." >&2
-rep_rate() { awk '{for (i = 1; i < NF; i++) if ($i == "p_steps_per_s") print $(i + 1)}' <<<"$1"; }
-REP_SETTLED=$(rep_rate "$(RAYON_NUM_THREADS=2 "$STEPPER" --load "$WORK/pack4mm.bin" --steps "$STEPS")")
-REP_COLLAPSE=$(rep_rate "$(RAYON_NUM_THREADS=2 "$STEPPER" --load "$WORK/pack4mm.bin" --steps "$STEPS" --collapse)")
-
-line() { awk -v p="$1" -v r="$2" -v l="$3" \
-    'BEGIN{printf "%s: repose %.3g p-steps/s, LIGGGHTS %.3g p-steps/s, ratio %.2f\n", p, r, l, r / l}'; }
-S=$(line settled "$REP_SETTLED" "$LIG_SETTLED")
-C=$(line collapse "$REP_COLLAPSE" "$LIG_COLLAPSE")
+# median, min, max of each side and of the per-round ratios
+line() {  # phase, repose rates, LIGGGHTS rates (space-separated)
+    python3 - "$1" "$2" "$3" <<'PY'
+import statistics as st, sys
+p, r, l = sys.argv[1], [float(x) for x in sys.argv[2].split()], [float(x) for x in sys.argv[3].split()]
+q = [a / b for a, b in zip(r, l)]
+f = lambda v, u="": f"{st.median(v):.3g}{u} (min {min(v):.3g}, max {max(v):.3g})"
+print(f"{p}: repose {f(r)} p-steps/s, LIGGGHTS {f(l)} p-steps/s, ratio {st.median(q):.2f} (min {min(q):.2f}, max {max(q):.2f}) over {len(q)} rounds")
+PY
+}
+S=$(line settled "${RS[*]}" "${LS[*]}")
+C=$(line collapse "${RC[*]}" "${LC[*]}")
 echo "$C"
 echo "$S"
-
 CPU=$(lscpu | sed -n 's/^Model name: *//p' | head -1)
+echo "CPU: $CPU ($(nproc) cores); repose kernel $KERNEL"
 LOAD=$(cut -d' ' -f1-3 /proc/loadavg)
 {
     echo
     echo "### vs_liggghts.sh, $(date -u '+%Y-%m-%d %H:%M UTC')"
     echo
-    echo "Machine: $(nproc) cores, $CPU; load average $LOAD (1/5/15 min) at the end."
-    echo "12,315 grains (4 mm), $STEPS steps per phase, repose 2 threads, LIGGGHTS mpirun -np 2."
+    echo "Machine: $(nproc) cores, $CPU; load average $LOAD (1/5/15 min) at the end; repose kernel $KERNEL."
+    echo "12,315 grains (4 mm), $STEPS steps per phase, repose 2 threads, LIGGGHTS mpirun -np 2; median (min, max) of $RUNS rounds."
     echo
     echo "    $C"
     echo "    $S"
