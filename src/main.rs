@@ -8,6 +8,7 @@ mod demo;
 mod export_liggghts;
 mod heatmap;
 mod measure;
+mod povray;
 mod render;
 mod sim_measure;
 mod simulate;

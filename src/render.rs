@@ -1,7 +1,10 @@
 //! `repose render`: draw a simulated heap (a LAMMPS/LIGGGHTS `dump custom` file, or a run folder
-//! holding `heap.dump`) into the views of SPEC.md §5, as images the photo pipeline measures.
+//! holding `heap.dump`) into the views of SPEC.md §5, as images the photo pipeline measures:
+//! clean silhouettes (the default), ray-traced lab photographs (`--style photo --preset NAME`),
+//! or POV-Ray scenes of the same set-ups (`--style pov`, rendered too with `--povray`).
 use anyhow::{bail, Context, Result};
 use image::DynamicImage;
+use repose_vision::photo::{self, camera::Projection, PhotoOptions, PhotoView};
 use repose_vision::render::{try_render_views, Layout, RenderOptions, Sphere};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -23,6 +26,17 @@ impl Unit {
             Unit::Mm => 1e-3,
         }
     }
+}
+
+/// What `repose render` draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Style {
+    /// the clean orthographic silhouettes the measurement of a simulation uses
+    Silhouette,
+    /// ray-traced lab photographs (see --preset)
+    Photo,
+    /// POV-Ray scene files of the photo set-up (rendered as well with --povray)
+    Pov,
 }
 
 #[derive(clap::Args)]
@@ -48,8 +62,91 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Unit::M)]
     pub unit: Unit,
     /// Draw a light heap on a dark background instead of a dark heap on a light one
+    /// (silhouette style)
     #[arg(long)]
     pub light_heap: bool,
+    /// Picture style
+    #[arg(long, value_enum, default_value_t = Style::Silhouette)]
+    pub style: Style,
+    /// Photo set-up (photo and pov styles): coke-front, backlit, sand-dark or phone
+    #[arg(long, default_value = "coke-front", value_name = "NAME")]
+    pub preset: String,
+    /// Camera elevation above the plate top, degrees (photo and pov styles; default: the
+    /// preset's)
+    #[arg(long, value_name = "DEG")]
+    pub elevation_deg: Option<f64>,
+    /// A pinhole camera at this distance from the heap, mm (default: the preset's camera)
+    #[arg(long, value_name = "MM", conflicts_with = "orthographic")]
+    pub camera_distance_mm: Option<f64>,
+    /// An orthographic camera, whatever the preset's
+    #[arg(long)]
+    pub orthographic: bool,
+    /// Save JPEG files at this quality (1-100) instead of the preset's format
+    #[arg(long, value_name = "Q", value_parser = clap::value_parser!(u8).range(1..=100), conflicts_with = "lossless")]
+    pub jpeg_quality: Option<u8>,
+    /// Save lossless PNG files, whatever the preset's format
+    #[arg(long)]
+    pub lossless: bool,
+    /// Seed of the grain textures, soft-shadow sampling and sensor noise
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// With --style pov: also render the scenes with POV-Ray (`povray` on PATH) and develop
+    /// them through the preset's camera (vignetting, noise, JPEG) into view_NN.png/.jpg
+    #[arg(long)]
+    pub povray: bool,
+}
+
+/// The photo set-up of the command line: the preset, with the given overrides.
+pub fn photo_options(args: &Args) -> Result<PhotoOptions> {
+    let Some(mut o) = photo::preset::preset(&args.preset) else {
+        bail!(
+            "unknown preset '{}' (choose one of {})",
+            args.preset,
+            photo::preset::preset_names()
+        );
+    };
+    o.views = args.views;
+    o.px_per_mm = args.px_per_mm;
+    o.plate_diameter_mm = args.plate_diameter_mm;
+    o.seed = args.seed;
+    if let Some(e) = args.elevation_deg {
+        o.elevation_deg = e;
+    }
+    if let Some(d) = args.camera_distance_mm {
+        o.projection = Projection::Perspective { distance_mm: d };
+    }
+    if args.orthographic {
+        o.projection = Projection::Orthographic;
+    }
+    if let Some(q) = args.jpeg_quality {
+        o.sensor.jpeg_quality = Some(q);
+    }
+    if args.lossless {
+        o.sensor.jpeg_quality = None;
+    }
+    Ok(o)
+}
+
+/// Writes photographs (JPEG files as encoded, others as PNG) into `dir`, each through a
+/// temporary file.
+pub fn write_photo_views(dir: &Path, views: &[PhotoView]) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the folder {}", dir.display()))?;
+    for v in views {
+        let path = dir.join(&v.name);
+        let tmp = dir.join(format!(".{}.partial", v.name));
+        match &v.photo.jpeg {
+            Some(bytes) => std::fs::write(&tmp, bytes).map_err(anyhow::Error::from),
+            None => v
+                .photo
+                .image
+                .save_with_format(&tmp, image::ImageFormat::Png)
+                .map_err(anyhow::Error::from),
+        }
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// The dump file of an input: the file itself, or `heap.dump` in a folder.
@@ -167,6 +264,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     );
     let dump = dump_path(&args.input)?;
     let spheres = spheres_from_dump(&dump, args.unit)?;
+    match args.style {
+        Style::Silhouette => {}
+        Style::Photo => return run_photo(&args, &dump, &spheres),
+        Style::Pov => return crate::povray::run(&args, &dump, &spheres),
+    }
     let (lay, views) =
         try_render_views(&spheres, &opts).with_context(|| format!("{}", dump.display()))?;
     let views: Vec<(String, DynamicImage)> = views
@@ -188,4 +290,37 @@ pub fn run(args: Args) -> Result<ExitCode> {
     );
     println!("measure them with: repose measure {}", args.out.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// `repose render --style photo`.
+fn run_photo(args: &Args, dump: &Path, spheres: &[Sphere]) -> Result<ExitCode> {
+    let o = photo_options(args)?;
+    let t0 = std::time::Instant::now();
+    let (lay, views) =
+        photo::render_photos(spheres, &o).with_context(|| format!("{}", dump.display()))?;
+    write_photo_views(&args.out, &views)?;
+    println!(
+        "rendered {} spheres of {} as {} '{}' photographs of {}×{} px at {} px/mm ({}, elevation {}°) in {} ({:.1} s)",
+        spheres.len(),
+        dump.display(),
+        views.len(),
+        args.preset,
+        lay.width,
+        lay.height,
+        o.px_per_mm,
+        describe_projection(o.projection),
+        o.elevation_deg,
+        args.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    println!("measure them with: repose measure {}", args.out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// "orthographic" or "pinhole at 450 mm".
+pub fn describe_projection(p: Projection) -> String {
+    match p {
+        Projection::Orthographic => "orthographic".into(),
+        Projection::Perspective { distance_mm } => format!("pinhole at {distance_mm} mm"),
+    }
 }

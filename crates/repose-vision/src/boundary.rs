@@ -26,15 +26,9 @@ const BASE_MARGIN: usize = 3;
 const REACH: usize = 8;
 const WIN: usize = 8;
 
-/// Extract the boundary over the plate.
-pub fn extract(
-    v: &Luma,
-    lv: &Levels,
-    t: f64,
-    fixed_threshold: Option<f64>,
-    plate: &Plate,
-) -> Result<Boundary, MeasureError> {
-    let (w, _h) = (v.width, v.height);
+/// The columns over the plate and the row just above the blur of the plate top where the
+/// boundary search starts.
+fn plate_columns(w: usize, plate: &Plate) -> Result<(usize, usize, usize), MeasureError> {
     let c0 = ((plate.left - 0.5).ceil().max(0.0)) as usize;
     let c1 = (((plate.right - 0.5).floor()) as usize).min(w - 1);
     if c1 <= c0 + 4 {
@@ -44,20 +38,71 @@ pub fn extract(
     }
     // start 5 px above the plate top: the blur mixes the slab's grey into the rows just above
     let ys = (plate.base_row.ceil() as usize).saturating_sub(2 + BASE_MARGIN);
+    Ok((c0, c1, ys))
+}
+
+/// Extract the boundary over the plate, the heap in each column being the run of pixels on the
+/// heap side of the grey level `t` going up from the plate top (gaps of up to 2 px bridged).
+pub fn extract(
+    v: &Luma,
+    lv: &Levels,
+    t: f64,
+    fixed_threshold: Option<f64>,
+    plate: &Plate,
+) -> Result<Boundary, MeasureError> {
+    let (c0, c1, ys) = plate_columns(v.width, plate)?;
+    let lut = lv.heap_lut(t);
+    let top = column_tops(c0, c1, ys, |x, y| lut[v.get(x, y) as usize])?;
+    refine(v, lv, fixed_threshold, plate, c0, ys, top)
+}
+
+/// Extract the boundary over the plate from a heap mask (255: what the air cannot reach, see
+/// `segment`): in each column the first mask pixel from the top, which the grey levels then
+/// locate to sub-pixel precision.
+pub fn extract_masked(
+    v: &Luma,
+    lv: &Levels,
+    mask: &image::GrayImage,
+    fixed_threshold: Option<f64>,
+    plate: &Plate,
+) -> Result<Boundary, MeasureError> {
+    let (c0, c1, ys) = plate_columns(v.width, plate)?;
+    let (w, raw) = (v.width, mask.as_raw());
+    // the air comes from above: the heap's top is the first mask pixel from the image top
+    // (gaps lower down, between the grains on the plate, do not matter)
+    let top: Vec<usize> = (c0..=c1)
+        .map(|x| (0..=ys).find(|&y| raw[y * w + x] != 0).unwrap_or(ys + 1))
+        .collect();
+    if top.iter().any(|&t| t == 0) {
+        return Err(MeasureError::OffImage(
+            "the heap reaches the top edge of the image: leave some background above the \
+             heap's top"
+                .into(),
+        ));
+    }
+    refine(v, lv, fixed_threshold, plate, c0, ys, top)
+}
+
+/// For columns c0..=c1, the top row of the run of `is_heap` pixels going up from row `ys`
+/// (gaps of up to `GAP` px bridged); `ys + 1` where the column is not heap at `ys`.
+fn column_tops(
+    c0: usize,
+    c1: usize,
+    ys: usize,
+    is_heap: impl Fn(usize, usize) -> bool,
+) -> Result<Vec<usize>, MeasureError> {
     let n = c1 - c0 + 1;
     let mut top = vec![ys + 1; n];
-    let lut = lv.heap_lut(t);
-    let mut active: Vec<bool> = (c0..=c1).map(|x| lut[v.get(x, ys) as usize]).collect();
+    let mut active: Vec<bool> = (c0..=c1).map(|x| is_heap(x, ys)).collect();
     let mut gap = vec![0usize; n];
     let mut open = active.iter().filter(|a| **a).count();
     let mut y = ys;
     loop {
-        let row = v.row(y);
         for i in 0..n {
             if !active[i] {
                 continue;
             }
-            if lut[row[c0 + i] as usize] {
+            if is_heap(c0 + i, y) {
                 top[i] = y;
                 gap[i] = 0;
             } else {
@@ -75,9 +120,25 @@ pub fn extract(
     }
     if open > 0 && active.iter().zip(&top).any(|(a, &tp)| *a && tp == 0) {
         return Err(MeasureError::OffImage(
-            "the heap reaches the top edge of the image".into(),
+            "the heap reaches the top edge of the image: leave some background above the \
+             heap's top"
+                .into(),
         ));
     }
+    Ok(top)
+}
+
+/// From the coarse column tops to sub-pixel heights above the base line.
+fn refine(
+    v: &Luma,
+    lv: &Levels,
+    fixed_threshold: Option<f64>,
+    plate: &Plate,
+    c0: usize,
+    ys: usize,
+    top: Vec<usize>,
+) -> Result<Boundary, MeasureError> {
+    let (w, n) = (v.width, top.len());
     let topf: Vec<f64> = top.iter().map(|&t| t as f64).collect();
     let med = running_median(&topf, (w / 200).max(4));
     let heap_px = (plate.base_row - plate.apex_row as f64).max(1.0);
@@ -123,7 +184,7 @@ pub fn extract(
         }
     }
     interpolate_invalid(&mut hs, &valid);
-    let x = (c0..=c1).map(|c| c as f64 + 0.5).collect();
+    let x = (c0..c0 + n).map(|c| c as f64 + 0.5).collect();
     Ok(Boundary {
         x,
         h: hs,

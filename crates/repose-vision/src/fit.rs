@@ -3,6 +3,43 @@
 use crate::boundary::Boundary;
 use crate::error::MeasureError;
 use crate::result::Line;
+use serde::{Deserialize, Serialize};
+
+/// How the flank lines are fitted over the height band.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum FitMethod {
+    /// SPEC.md §5: the points whose height is in the band, then again the points over the
+    /// x range where that first line lies in the band
+    #[default]
+    #[serde(rename = "two-pass")]
+    TwoPass,
+    /// the first pass alone: the points whose height lies in the band (as tools that select
+    /// points by height do; biased low by 1–2° on real heaps)
+    #[serde(rename = "height-band")]
+    HeightBand,
+}
+
+impl std::str::FromStr for FitMethod {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "two-pass" | "twopass" => Ok(FitMethod::TwoPass),
+            "height-band" | "heightband" => Ok(FitMethod::HeightBand),
+            _ => Err(format!(
+                "unknown fit '{s}' (expected two-pass or height-band)"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for FitMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            FitMethod::TwoPass => "two-pass",
+            FitMethod::HeightBand => "height-band",
+        })
+    }
+}
 
 /// Ordinary least squares h = a x + b; None for fewer than 3 points or no x spread.
 pub fn fit_line(x: &[f64], h: &[f64]) -> Option<Line> {
@@ -64,6 +101,7 @@ pub fn flank_fits(
     band: (f64, f64),
     height: f64,
     apex_i: usize,
+    method: FitMethod,
 ) -> Result<(Line, Line), MeasureError> {
     let (hlo, hhi) = (band.0 * height, band.1 * height);
     let side = |left: bool| -> Result<Line, MeasureError> {
@@ -83,11 +121,15 @@ pub fn flank_fits(
         let (x, h) = pick(&|i| b.h[i] >= hlo && b.h[i] <= hhi);
         let first = fit_line(&x, &h).ok_or_else(|| {
             MeasureError::Fit(format!(
-                "the {name} flank has only {} boundary points in the height band",
-                x.len()
+                "only {} points of the heap's {name} flank lie between {:.0} % and {:.0} % of \
+                 its height: that flank is hidden, cut off or merged with the background \
+                 (see the mask in the overlay)",
+                x.len(),
+                100.0 * band.0,
+                100.0 * band.1
             ))
         })?;
-        if first.slope == 0.0 {
+        if first.slope == 0.0 || method == FitMethod::HeightBand {
             return Ok(first);
         }
         let xa = (hlo - first.intercept) / first.slope;
@@ -100,7 +142,9 @@ pub fn flank_fits(
     let r = side(false)?;
     if !(l.slope > 0.0 && r.slope < 0.0) {
         return Err(MeasureError::Fit(format!(
-            "the flanks do not slope up towards the apex (left slope {:.3}, right slope {:.3})",
+            "the outline found does not rise from both sides to a top (left flank slope {:.3}, \
+             right flank slope {:.3}): it is not the outline of a heap; look at the mask in the \
+             overlay for what was taken as heap",
             l.slope, r.slope
         )));
     }
@@ -160,7 +204,7 @@ mod tests {
         assert!((triangle_angle_deg(a, 200.0) - 35.0).abs() < 0.01);
         let (hh, i) = apex(&b, 0);
         assert!((hh - t * 99.5).abs() < 1e-9 && (i == 99 || i == 100));
-        let (l, r) = flank_fits(&b, (0.2, 0.8), hh, i).unwrap();
+        let (l, r) = flank_fits(&b, (0.2, 0.8), hh, i, FitMethod::TwoPass).unwrap();
         assert!((slope_angle_deg(l.slope) - 35.0).abs() < 1e-9);
         assert!((slope_angle_deg(r.slope) - 35.0).abs() < 1e-9);
     }

@@ -2,6 +2,7 @@
 //!
 //! Plain functions over image types, one concern per module. This crate does not know
 //! about DEM: simulated heaps come in as spheres (`render`) or as images.
+pub mod background;
 pub mod binarize;
 pub mod boundary;
 pub mod compare;
@@ -9,14 +10,19 @@ pub mod error;
 pub mod fit;
 pub mod image_io;
 pub mod overlay;
+pub mod photo;
 pub mod pipeline;
 pub mod plate;
 pub mod plot;
 pub mod render;
 pub mod result;
+pub mod segment;
 pub mod silhouette_map;
 pub mod stats;
 pub mod synth;
 
 pub use error::MeasureError;
-pub use pipeline::{load_image, measure_view, measure_views, summarize, MeasureOptions, Polarity};
+pub use pipeline::{
+    load_image, measure_view, measure_view_diagnosed, measure_views, summarize, FitMethod,
+    MeasureOptions, Polarity, ViewDiagnostics,
+};

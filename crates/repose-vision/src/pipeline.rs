@@ -1,14 +1,16 @@
 //! The measurement pipeline of SPEC.md §5, view by view and per heap.
+use crate::binarize::detect_levels;
 pub use crate::binarize::Polarity;
-use crate::binarize::{detect_levels, histogram, otsu, Levels};
-use crate::boundary::extract;
+use crate::boundary::extract_masked;
 pub use crate::error::MeasureError;
+pub use crate::fit::FitMethod;
 use crate::fit::{apex, area_px, flank_fits, slope_angle_deg, triangle_angle_deg};
 pub use crate::image_io::load_image;
 use crate::image_io::{to_luma8, Luma};
-use crate::plate::find_plate;
+use crate::plate::{find_plate, Plate};
 use crate::result::{FlankAngles, HeapMeasurement, MeanStd, Summary, ViewFailure, ViewMeasurement};
-use image::{DynamicImage, GenericImageView};
+use crate::segment::segment;
+use image::{DynamicImage, GenericImageView, GrayImage};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -29,6 +31,8 @@ pub struct MeasureOptions {
     pub base_row: Option<f64>,
     /// fill `ViewMeasurement::boundary`
     pub keep_boundary: bool,
+    /// how the flank lines are fitted (SPEC §5: two passes; or the first, by height, alone)
+    pub fit: FitMethod,
 }
 
 impl Default for MeasureOptions {
@@ -41,6 +45,7 @@ impl Default for MeasureOptions {
             threshold: None,
             base_row: None,
             keep_boundary: true,
+            fit: FitMethod::TwoPass,
         }
     }
 }
@@ -78,42 +83,16 @@ fn check_options(o: &MeasureOptions, height: u32) -> Result<(), MeasureError> {
     Ok(())
 }
 
-/// The heap/air threshold: the user's, else Otsu's over the rows between the apex and the base
-/// within the plate, if it lies between the background and heap levels; else their mid-level.
-fn heap_threshold(
-    v: &Luma,
-    lv: &Levels,
-    o: &MeasureOptions,
-    apex_row: usize,
-    base: f64,
-    l: f64,
-    r: f64,
-) -> f64 {
-    if let Some(t) = o.threshold {
-        return t as f64;
-    }
-    let mid = 0.5 * (lv.background + lv.heap);
-    let (x0, x1) = (l.max(0.0) as usize, (r as usize).min(v.width));
-    let (y0, y1) = (
-        apex_row.saturating_sub(20),
-        (base as usize).saturating_sub(1),
-    );
-    if x1 <= x0 || y1 <= y0 {
-        return mid;
-    }
-    let hist = histogram(v, x0, x1, y0, y1);
-    match otsu(&hist) {
-        Some(t) => {
-            let t = t as f64 + 0.5;
-            let (a, b) = (lv.background.min(lv.heap), lv.background.max(lv.heap));
-            if t > a + 0.1 * (b - a) && t < b - 0.1 * (b - a) {
-                t
-            } else {
-                mid
-            }
-        }
-        None => mid,
-    }
+/// What the pipeline found in a view, also when it could not measure it: for the overlay of a
+/// failed view and for `--debug-masks`.
+#[derive(Clone, Debug, Default)]
+pub struct ViewDiagnostics {
+    /// the heap mask (255: what the air cannot reach — heap, plate, pedestal; 0: air)
+    pub mask: Option<GrayImage>,
+    /// the plate, when it was found
+    pub plate: Option<Plate>,
+    /// the boundary points (column, row), when they were found
+    pub boundary: Vec<[f64; 2]>,
 }
 
 /// Measure one view. `name` goes into the result; `azimuth_deg` is the view's azimuth.
@@ -122,6 +101,48 @@ pub fn measure_view(
     name: &str,
     azimuth_deg: f64,
     opts: &MeasureOptions,
+) -> Result<ViewMeasurement, MeasureError> {
+    measure_view_diagnosed(img, name, azimuth_deg, opts).0
+}
+
+/// [`measure_view`], also returning what was found on the way.
+pub fn measure_view_diagnosed(
+    img: &DynamicImage,
+    name: &str,
+    azimuth_deg: f64,
+    opts: &MeasureOptions,
+) -> (Result<ViewMeasurement, MeasureError>, ViewDiagnostics) {
+    let mut diag = ViewDiagnostics::default();
+    let r = measure_into(img, name, azimuth_deg, opts, &mut diag);
+    (r, diag)
+}
+
+/// For every column, the first row of the mask (255), or the image height.
+fn mask_tops(mask: &GrayImage) -> Vec<usize> {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let raw = mask.as_raw();
+    let mut first = vec![h; w];
+    let mut open = w;
+    for y in 0..h {
+        for (x, f) in first.iter_mut().enumerate() {
+            if *f == h && raw[y * w + x] != 0 {
+                *f = y;
+                open -= 1;
+            }
+        }
+        if open == 0 {
+            break;
+        }
+    }
+    first
+}
+
+fn measure_into(
+    img: &DynamicImage,
+    name: &str,
+    azimuth_deg: f64,
+    opts: &MeasureOptions,
+    diag: &mut ViewDiagnostics,
 ) -> Result<ViewMeasurement, MeasureError> {
     let (iw, ih) = img.dimensions();
     if iw < MIN_SIZE || ih < MIN_SIZE {
@@ -135,28 +156,31 @@ pub fn measure_view(
     let luma = to_luma8(img);
     let v = Luma::new(&luma);
     let lv = detect_levels(&v, opts.polarity)?;
-    let t_init = opts
-        .threshold
-        .map(|t| t as f64)
-        .unwrap_or(0.5 * (lv.background + lv.heap));
-    let plate = find_plate(&v, &lv, t_init, opts.base_row)?;
-    let t = heap_threshold(
-        &v,
-        &lv,
-        opts,
-        plate.apex_row,
-        plate.base_row,
-        plate.left,
-        plate.right,
-    );
-    let b = extract(&v, &lv, t, opts.threshold.map(|t| t as f64), &plate)?;
+    let fixed = opts.threshold.map(|t| t as f64);
+    let t_init = fixed.unwrap_or(0.5 * (lv.background + lv.heap));
+    let seg = segment(&v, &lv, fixed);
+    let first = mask_tops(&seg.mask);
+    diag.mask = Some(seg.mask);
+    let mask = diag.mask.as_ref().expect("just set");
+    let plate = find_plate(&v, &lv, t_init, opts.base_row, &first, &seg.background)?;
+    diag.plate = Some(plate.clone());
+    let b = extract_masked(&v, &lv, mask, fixed, &plate)?;
+    diag.boundary =
+        b.x.iter()
+            .zip(&b.h)
+            .zip(&b.valid)
+            .filter(|(_, ok)| **ok)
+            .map(|((x, h), _)| [*x, plate.base_row - h])
+            .collect();
     let (height_px, apex_i) = apex(&b, (b.h.len() / 200).max(2));
     if height_px.is_nan() || height_px < 5.0 {
         return Err(MeasureError::NoHeap(format!(
-            "the heap is only {height_px:.1} px high above the base line"
+            "the heap is only {height_px:.1} px high above the plate top (row {:.1}); is the \
+             heap in the picture, above the plate?",
+            plate.base_row
         )));
     }
-    let (lf, rf) = flank_fits(&b, opts.band, height_px, apex_i)?;
+    let (lf, rf) = flank_fits(&b, opts.band, height_px, apex_i, opts.fit)?;
     let plate_px = plate.right - plate.left;
     let mm_per_px = opts.mm_per_px.unwrap_or(opts.plate_diameter_mm / plate_px);
     let mut warnings = Vec::new();
@@ -185,12 +209,7 @@ pub fn measure_view(
     let triangle_deg = triangle_angle_deg(area_mm2, opts.plate_diameter_mm);
     let (left, right) = (slope_angle_deg(lf.slope), slope_angle_deg(rf.slope));
     let boundary = if opts.keep_boundary {
-        b.x.iter()
-            .zip(&b.h)
-            .zip(&b.valid)
-            .filter(|(_, ok)| **ok)
-            .map(|((x, h), _)| [*x, plate.base_row - h])
-            .collect()
+        diag.boundary.clone()
     } else {
         Vec::new()
     };

@@ -6,9 +6,13 @@
 //! step of that row profile below the heap's upper half, located where the profile crosses the
 //! mid-level of the step. The slab's bottom is the next step. In the rows of the slab, the
 //! plate edges are where each row leaves the slab level towards the background on either side.
+use crate::background::Background;
 use crate::binarize::{crossing, median, Levels};
 use crate::error::MeasureError;
 use crate::image_io::Luma;
+
+/// Rows the level below the plate top must hold for (px).
+const BASE_PERSIST: usize = 8;
 
 /// What was found of the plate and the heap's position.
 #[derive(Clone, Debug, PartialEq)]
@@ -84,8 +88,10 @@ pub struct Step {
 }
 
 /// The first lasting step of `p` at or after index `from`: a departure of more than `delta`
-/// from the local level (mean of the 6 samples ending 4 before) that lasts 3 samples.
-pub fn first_step(p: &[f64], from: usize, delta: f64) -> Option<Step> {
+/// from the local level (mean of the 6 samples ending 4 before) that lasts 3 samples, to a new
+/// level that then holds (within a quarter of the step) for `persist` samples — a plate's
+/// front face is a plateau, a band of glints across a heap is not.
+pub fn first_step(p: &[f64], from: usize, delta: f64, persist: usize) -> Option<Step> {
     let n = p.len();
     let start = from.max(10);
     let mean = |a: usize, b: usize| p[a..b].iter().sum::<f64>() / (b - a) as f64;
@@ -123,6 +129,13 @@ pub fn first_step(p: &[f64], from: usize, delta: f64) -> Option<Step> {
         if s * (after - r) <= delta {
             continue;
         }
+        let tol = 0.25 * (after - before).abs();
+        if p[(hi + 2).min(n)..(hi + 2 + persist).min(n)]
+            .iter()
+            .any(|&q| (q - after).abs() > tol)
+        {
+            continue;
+        }
         let mid = 0.5 * (before + after);
         let pos = crossing(p, mid, peak_j, (hi - lo) + 2)?;
         return Some(Step { pos, before, after });
@@ -140,15 +153,18 @@ fn row_profile(v: &Luma, x0: usize, x1: usize, y0: usize, y1: usize) -> Vec<f64>
         .collect()
 }
 
-/// Find the plate: base line (unless `base_row` is given), slab bottom and edges.
+/// Find the plate: base line (unless `base_row` is given), slab bottom and edges. `first`: for
+/// every column, the first row of the heap (or of anything else standing on the plate's side
+/// of the heap/air decision), e.g. [`first_heap_rows`]; `bg`: the backdrop's level.
 pub fn find_plate(
     v: &Luma,
     lv: &Levels,
     t: f64,
     base_row: Option<f64>,
+    first: &[usize],
+    bg: &Background,
 ) -> Result<Plate, MeasureError> {
     let (w, h) = (v.width, v.height);
-    let first = first_heap_rows(v, lv, t);
     let firstf: Vec<f64> = first.iter().map(|&y| y as f64).collect();
     let smooth = running_median(&firstf, (w / 200).max(4));
     let (apex_col, apex_rowf) = smooth
@@ -170,7 +186,7 @@ pub fn find_plate(
             // first pass: a narrow band around the apex
             let half = (w / 20).max(3);
             let (x0, x1) = (apex_col.saturating_sub(half), (apex_col + half + 1).min(w));
-            let b1 = base_in_band(v, &smooth, x0, x1, delta)?;
+            let b1 = base_in_band(v, lv, &smooth, x0, x1, delta)?;
             // second pass: the columns of the heap's upper half, contiguous around the apex
             let limit = apex_rowf + 0.5 * (b1 - apex_rowf);
             let mut x0 = apex_col;
@@ -182,7 +198,7 @@ pub fn find_plate(
                 x1 += 1;
             }
             if x1 - x0 > 2 * half {
-                base_in_band(v, &smooth, x0, x1, delta)?
+                base_in_band(v, lv, &smooth, x0, x1, delta)?
             } else {
                 b1
             }
@@ -199,10 +215,10 @@ pub fn find_plate(
     let y_from = (base.ceil() as usize + 3).min(h);
     let prof = row_profile(v, x0, x1, y_from, h);
     let slab_delta = (0.04 * lv.contrast()).max(2.0);
-    let slab_bottom = first_step(&prof, 10, slab_delta)
+    let slab_bottom = first_step(&prof, 10, slab_delta, 3)
         .map(|s| s.pos + y_from as f64)
         .unwrap_or(h as f64);
-    let (left, right, edges_from_heap) = match plate_edges(v, lv, base, slab_bottom, apex_col) {
+    let (left, right, edges_from_heap) = match plate_edges(v, lv, bg, base, slab_bottom, apex_col) {
         Ok((l, r)) => (l, r, false),
         // with the base row given, a plate that cannot be seen is replaced by the heap's toe
         Err(MeasureError::NoPlate(_)) if base_row.is_some() => {
@@ -222,9 +238,13 @@ pub fn find_plate(
     })
 }
 
-/// The base line from the row profile of columns `x0..x1` (rows from below their heap tops).
+/// The base line from the row profile of columns `x0..x1` (rows from below their heap tops):
+/// the first lasting step of the mean grey level to a plateau that is smooth along the rows
+/// (the plate's front face), not to another band of grains (rows of glints or of gaps between
+/// grains make steps in the mean too, but the rows after them are as rough as before).
 fn base_in_band(
     v: &Luma,
+    lv: &Levels,
     tops: &[f64],
     x0: usize,
     x1: usize,
@@ -235,28 +255,137 @@ fn base_in_band(
     let y0 = (low_top as usize + 4).min(h);
     if y0 + 16 >= h {
         return Err(MeasureError::NoPlate(
-            "the heap reaches the bottom of the image; no plate below it".into(),
+            "the heap reaches the bottom of the image: there is no plate below it in the picture"
+                .into(),
         ));
     }
     let prof = row_profile(v, x0, x1, y0, h);
-    first_step(&prof, 10, delta)
-        .map(|s| s.pos + y0 as f64)
-        .ok_or_else(|| {
-            MeasureError::NoPlate(
-                "no horizontal edge (plate top) below the heap; give the base row".into(),
+    let rough: Vec<f64> = (y0..h).map(|y| row_roughness(v, x0, x1, y)).collect();
+    let floor = (2.5 * 1.13 * lv.noise).max(1.5);
+    let mean = |p: &[f64], a: f64, b: f64| {
+        let (a, b) = (a.max(0.0) as usize, (b.max(0.0) as usize).min(p.len()));
+        let b = b.max(a + 1).min(p.len());
+        p[a.min(b - 1)..b].iter().sum::<f64>() / (b - a.min(b - 1)) as f64
+    };
+    let (coarse, tol) = match texture_edge(&rough, floor) {
+        // a textured heap ends where the rows turn smooth
+        Some(e) => {
+            let step = (mean(&prof, e + 2.0, e + 8.0) - mean(&prof, e - 8.0, e - 2.0)).abs();
+            (e + y0 as f64, (0.25 * step).max(4.0 * lv.noise).max(2.0))
+        }
+        None => {
+            let mut from = 10;
+            let step = loop {
+                let Some(step) = first_step(&prof, from, delta, BASE_PERSIST) else {
+                    return Err(MeasureError::NoPlate(
+                        "no horizontal edge (the plate top) below the heap: the plate's front \
+                         face does not show as a band under the heap; give the plate top's row \
+                         with --base-row"
+                            .into(),
+                    ));
+                };
+                let (before, after) = (
+                    mean(&rough, step.pos - 8.0, step.pos - 2.0),
+                    mean(&rough, step.pos + 2.0, step.pos + 8.0),
+                );
+                if after <= floor.max(0.6 * before) {
+                    break step;
+                }
+                from = (step.pos.ceil() as usize + 2).max(from + 1);
+            };
+            (
+                step.pos + y0 as f64,
+                (0.25 * (step.after - step.before).abs()).max(2.0),
             )
-        })
+        }
+    };
+    let once = base_by_columns(v, x0, x1, coarse, tol).unwrap_or(coarse);
+    Ok(base_by_columns(v, x0, x1, once, tol).unwrap_or(once))
 }
 
-/// Sub-pixel plate edges from the rows of the slab.
-fn plate_edges(
+/// Where a textured heap's rows (roughness well above the smooth rows') give way to smooth rows
+/// that stay smooth for `BASE_PERSIST` rows: index into `rough` of the first smooth row. None
+/// when the heap itself is smooth (then the grey levels must tell).
+fn texture_edge(rough: &[f64], floor: f64) -> Option<f64> {
+    if rough.len() < 16 {
+        return None;
+    }
+    let mut top: Vec<f64> = rough[..6].to_vec();
+    let heap = median(&mut top);
+    let mut all = rough.to_vec();
+    all.sort_by(|a, b| a.total_cmp(b));
+    let smooth = all[all.len() / 5].max(0.5 * floor);
+    if heap < 2.0 * smooth.max(floor) {
+        return None;
+    }
+    let thr = smooth + 0.3 * (heap - smooth);
+    (4..rough.len().saturating_sub(BASE_PERSIST))
+        .find(|&i| rough[i..i + BASE_PERSIST].iter().all(|&r| r < thr))
+        .map(|i| i as f64)
+}
+
+/// Mean absolute difference of neighbouring pixels along row y over columns x0..x1.
+fn row_roughness(v: &Luma, x0: usize, x1: usize, y: usize) -> f64 {
+    let r = &v.row(y)[x0..x1];
+    if r.len() < 2 {
+        return 0.0;
+    }
+    r.windows(2)
+        .map(|p| (p[1] as i32 - p[0] as i32).unsigned_abs())
+        .sum::<u32>() as f64
+        / (r.len() - 1) as f64
+}
+
+/// The plate top, column by column, near the row `coarse`: in each column, where the grey level
+/// leaves the slab's own level (within `tol`) going up, located at the mid-level between the
+/// slab and what lies 2–4 px above; the median over the columns. Column by column, because the
+/// heap's lowest layer is not one level: dark grains, bright gaps between them (the light panel
+/// seen through), glints, each meeting the plate top at the same row. None if few columns tell.
+fn base_by_columns(v: &Luma, x0: usize, x1: usize, coarse: f64, tol: f64) -> Option<f64> {
+    let h = v.height;
+    let c = coarse.round() as usize;
+    if c < 12 || c + 11 > h {
+        return None;
+    }
+    let mut found = Vec::with_capacity(x1 - x0);
+    let mut slab: Vec<f64> = Vec::with_capacity(5);
+    for x in x0..x1 {
+        slab.clear();
+        slab.extend((c + 5..c + 11).map(|y| v.get(x, y) as f64));
+        let s = median(&mut slab);
+        let Some(yn) = (c.saturating_sub(10)..c + 5)
+            .rev()
+            .find(|&y| (v.get(x, y) as f64 - s).abs() > tol)
+        else {
+            continue;
+        };
+        // the level beyond the edge: follow the profile up while it keeps moving away from the
+        // slab's level (the rest of a blurred edge), at most 4 px
+        let g = |y: usize| v.get(x, y) as f64;
+        let away = (g(yn) - s).signum();
+        let mut top = yn;
+        while top > 0 && yn - top < 4 && away * (g(top - 1) - g(top)) > 0.0 {
+            top -= 1;
+        }
+        let prof: Vec<f64> = (top..(yn + 3).min(h)).map(g).collect();
+        if let Some(p) = crossing(&prof, 0.5 * (g(top) + s), yn - top, yn - top + 1) {
+            found.push(p + top as f64);
+        }
+    }
+    (found.len() * 2 >= x1 - x0).then(|| median(&mut found))
+}
+
+/// Sub-pixel plate edges from the rows of the slab: in each row, where the slab's level gives
+/// way to the backdrop's (from the model, so that vignetting does not count as slab).
+pub fn plate_edges(
     v: &Luma,
     lv: &Levels,
+    bg: &Background,
     base: f64,
     slab_bottom: f64,
     apex_col: usize,
 ) -> Result<(f64, f64), MeasureError> {
-    let (w, h) = (v.width, v.height);
+    let h = v.height;
     let band = slab_bottom - base;
     let m = (band / 4.0).clamp(1.0, 6.0);
     let (ya, yb) = (
@@ -265,56 +394,61 @@ fn plate_edges(
     );
     if yb < ya {
         return Err(MeasureError::NoPlate(format!(
-            "the plate slab is too thin ({band:.1} px) to find its edges"
+            "the plate's front face is too thin ({band:.1} px) to find its edges"
         )));
     }
-    let sep = (0.08 * lv.contrast()).max(3.0 * lv.noise);
+    edges_in_rows(v, lv, bg, ya, yb.min(ya + 40), apex_col)
+}
+
+/// The plate edges from rows `ya..=yb` of the slab (see [`plate_edges`]).
+pub fn edges_in_rows(
+    v: &Luma,
+    lv: &Levels,
+    bg: &Background,
+    ya: usize,
+    yb: usize,
+    apex_col: usize,
+) -> Result<(f64, f64), MeasureError> {
+    let w = v.width;
+    let sep = (0.06 * lv.contrast()).max(3.0 * lv.noise);
+    let min_step = (4.0 * lv.noise).max(0.03 * lv.contrast()).max(3.0);
     let (mut ls, mut rs) = (Vec::new(), Vec::new());
     let (mut off_left, mut off_right) = (0usize, 0usize);
     let half = (w / 20).max(3);
-    // rows from the plate top down, while the edges stay where the first rows put them (a
-    // pedestal or table below a slab whose bottom was not seen has other edges)
-    for y in ya..=yb.min(ya + 40) {
+    for y in ya..=yb {
         let row: Vec<f64> = v.row(y).iter().map(|&g| g as f64).collect();
         let mut mid: Vec<f64> =
             row[apex_col.saturating_sub(half)..(apex_col + half + 1).min(w)].to_vec();
         let slab = median(&mut mid);
-        let bl = row[..6.min(w)].iter().sum::<f64>() / 6.0f64.min(w as f64);
-        let br = row[w.saturating_sub(6)..].iter().sum::<f64>() / 6.0f64.min(w as f64);
-        // the border pixels of a slab row must be background, not slab
-        let need = sep.max(0.5 * (slab - lv.background).abs());
-        if (slab - bl).abs() < need || (slab - br).abs() < need {
-            if (slab - lv.background).abs() >= 2.0 * sep {
-                // a slab that stands out, reaching the border
-                off_left += ((slab - bl).abs() < need) as usize;
-                off_right += ((slab - br).abs() < need) as usize;
-            }
-            continue;
-        }
-        let (Some(l), Some(r)) = (
-            edge_in_row(&row, slab, bl, apex_col, -1),
-            edge_in_row(&row, slab, br, apex_col, 1),
-        ) else {
+        // a slab that reaches the border: the border pixels look like slab, not backdrop
+        let runs_off = |x0: usize, x1: usize| {
+            let border = row[x0..x1].iter().sum::<f64>() / (x1 - x0) as f64;
+            let b = bg.at(0.5 * (x0 + x1) as f64, y as f64 + 0.5);
+            (slab - b).abs() > sep && (border - slab).abs() < (border - b).abs()
+        };
+        let l = edge_in_row(&row, apex_col, -1, min_step);
+        let r = edge_in_row(&row, apex_col, 1, min_step);
+        off_left += (l.is_none() && runs_off(0, 6.min(w))) as usize;
+        off_right += (r.is_none() && runs_off(w.saturating_sub(6), w)) as usize;
+        let (Some(l), Some(r)) = (l, r) else {
             continue;
         };
-        if ls.len() >= 3 {
-            let (ml, mr) = (median(&mut ls.clone()), median(&mut rs.clone()));
-            if (l - ml).abs() > 2.0 || (r - mr).abs() > 2.0 {
-                break;
-            }
-        }
         ls.push(l);
         rs.push(r);
     }
+    // the edges most rows agree on (within 1 px); rows with shadows, or below a slab whose
+    // bottom was not seen (pedestal, table), disagree
     let robust = |v: &mut Vec<f64>| -> Option<f64> {
-        if v.is_empty() {
-            return None;
-        }
-        let med = median(&mut v.clone());
+        // most agreeing rows; among equals, the upper rows
+        let best = v
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| (v.iter().filter(|&&x| (x - c).abs() <= 1.0).count(), i, c))
+            .max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)))?;
         let inl: Vec<f64> = v
             .iter()
             .cloned()
-            .filter(|x| (x - med).abs() <= 1.0)
+            .filter(|x| (x - best.2).abs() <= 1.0)
             .collect();
         Some(inl.iter().sum::<f64>() / inl.len() as f64)
     };
@@ -325,15 +459,18 @@ fn plate_edges(
             "right"
         };
         return Err(MeasureError::OffImage(format!(
-            "the plate runs off the {side} edge of the image"
+            "the plate runs off the {side} edge of the image: its front face reaches the border \
+             (leave some background beside the plate in every view)"
         )));
     }
     let (l, r) = (robust(&mut ls), robust(&mut rs));
     match (l, r) {
         (Some(l), Some(r)) if l > 1.0 && r < w as f64 - 1.0 => Ok((l, r)),
         _ => Err(MeasureError::NoPlate(
-            "cannot find the plate's left and right edges: the band below the base line does not \
-             stand out from the background on both sides (or reaches the image border)"
+            "cannot find the plate's left and right ends: under the heap there is no band \
+             (the plate's front face) that differs from the backdrop beside it; light the \
+             plate's front face or use a plate that contrasts with the backdrop, or give the \
+             scale with --mm-per-px and the plate top with --base-row"
                 .into(),
         )),
     }
@@ -381,28 +518,43 @@ fn heap_toe_edges(
     Ok((l, r))
 }
 
-/// Sub-pixel column where `row` leaves the slab level towards the background level `bg`,
-/// scanning from `from` in direction `dir` (-1 left, +1 right).
-fn edge_in_row(row: &[f64], slab: f64, bg: f64, from: usize, dir: isize) -> Option<f64> {
+/// Sub-pixel column of the plate's end in one row of its front face: the steepest step of the
+/// row (3-px means either side) from `from` towards the border in direction `dir` (-1 left,
+/// +1 right), located where the row crosses the mid-level of the plateaus either side. The
+/// steepest step, not a level: a cylinder's front face is shaded, brighter in the middle and
+/// darker at the ends, and may be near the backdrop's level there. None: no step of `min_step`.
+fn edge_in_row(row: &[f64], from: usize, dir: isize, min_step: f64) -> Option<f64> {
     let w = row.len() as isize;
-    let mut x = from as isize;
-    let mut run = 0;
-    let coarse = loop {
-        x += dir;
-        if x <= 0 || x >= w - 1 {
-            return None;
-        }
-        let g = row[x as usize];
-        if (g - bg).abs() < (g - slab).abs() {
-            run += 1;
-            if run == 3 {
-                break x - 2 * dir;
-            }
+    let mean3 = |a: isize| (row[a as usize] + row[(a + 1) as usize] + row[(a + 2) as usize]) / 3.0;
+    let mut steps: Vec<(f64, isize)> = Vec::new();
+    let mut x = from as isize + 3 * dir;
+    while x >= 4 && x < w - 4 {
+        // means of the 3 px before x (towards the slab) and the 3 px from x on
+        let (inner, outer) = if dir > 0 {
+            (mean3(x - 3), mean3(x))
         } else {
-            run = 0;
-        }
-    };
-    let c = coarse as usize;
+            (mean3(x + 1), mean3(x - 2))
+        };
+        steps.push(((outer - inner).abs(), x));
+        x += dir;
+    }
+    let d_max = steps.iter().map(|s| s.0).fold(0.0, f64::max);
+    // a step stands out from the row's own ripple (noise, JPEG, shading)
+    let mut ds: Vec<f64> = steps.iter().map(|s| s.0).collect();
+    let ripple = 8.0 * median(&mut ds);
+    if d_max < min_step.max(ripple) {
+        return None;
+    }
+    // the outermost strong step: shadows on the face (of grains over the rim) are inside it
+    let thr = (0.5 * d_max).max(min_step).max(ripple);
+    let last = steps.iter().rposition(|s| s.0 >= thr)?;
+    // the peak of that step
+    let mut k = last;
+    while k > 0 && steps[k - 1].0 >= steps[k].0 {
+        k -= 1;
+    }
+    let best = steps[k];
+    let c = best.1 as usize;
     let side = |a: isize, b: isize| -> Option<f64> {
         let (a, b) = (c as isize + dir * a, c as isize + dir * b);
         let (lo, hi) = (a.min(b), a.max(b));
@@ -411,8 +563,8 @@ fn edge_in_row(row: &[f64], slab: f64, bg: f64, from: usize, dir: isize) -> Opti
         }
         Some(row[lo as usize..=hi as usize].iter().sum::<f64>() / (hi - lo + 1) as f64)
     };
-    let bg_l = side(4, 10).unwrap_or(bg);
-    let slab_l = side(-10, -4).unwrap_or(slab);
+    let bg_l = side(4, 10)?;
+    let slab_l = side(-10, -4)?;
     crossing(row, 0.5 * (bg_l + slab_l), c.saturating_sub(1), 5)
 }
 
@@ -429,7 +581,7 @@ mod tests {
                 100.0 + 60.0 * 0.5 * (1.0 + erf(x))
             })
             .collect();
-        let s = first_step(&p, 10, 10.0).unwrap();
+        let s = first_step(&p, 10, 10.0, 8).unwrap();
         assert!((s.pos - 40.3).abs() < 0.02, "{}", s.pos);
         assert!((s.before - 100.0).abs() < 0.5 && (s.after - 160.0).abs() < 0.5);
     }
