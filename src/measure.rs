@@ -887,6 +887,7 @@ mod tests {
             right_fit: line,
             boundary: vec![],
             warnings: vec![],
+            camera: None,
         }
     }
 

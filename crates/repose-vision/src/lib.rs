@@ -5,6 +5,7 @@
 pub mod background;
 pub mod binarize;
 pub mod boundary;
+pub mod camera_effect;
 pub mod compare;
 pub mod error;
 pub mod fit;
@@ -14,12 +15,14 @@ pub mod photo;
 pub mod pipeline;
 pub mod plate;
 pub mod plot;
+pub mod pov;
 pub mod render;
 pub mod result;
 pub mod segment;
 pub mod silhouette_map;
 pub mod stats;
 pub mod synth;
+pub mod tilt;
 
 pub use error::MeasureError;
 pub use pipeline::{

@@ -376,6 +376,7 @@ mod tests {
             right_fit,
             boundary,
             warnings: vec![],
+            camera: None,
         }
     }
 

@@ -10,6 +10,7 @@ use crate::image_io::{to_luma8, Luma};
 use crate::plate::{find_plate, Plate};
 use crate::result::{FlankAngles, HeapMeasurement, MeanStd, Summary, ViewFailure, ViewMeasurement};
 use crate::segment::segment;
+use crate::tilt::{self, PlateEllipse};
 use image::{DynamicImage, GenericImageView, GrayImage};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -33,6 +34,12 @@ pub struct MeasureOptions {
     pub keep_boundary: bool,
     /// how the flank lines are fitted (SPEC §5: two passes; or the first, by height, alone)
     pub fit: FitMethod,
+    /// the camera's distance from the plate centre, mm, for a camera close to the heap (a phone
+    /// at arm's length); None: far away (orthographic)
+    pub camera_distance_mm: Option<f64>,
+    /// correct the angles for a camera above the plate top (found from the plate's ellipse) or
+    /// close to the heap; false: measure as seen and only report the camera's effect
+    pub camera_correction: bool,
 }
 
 impl Default for MeasureOptions {
@@ -46,6 +53,8 @@ impl Default for MeasureOptions {
             base_row: None,
             keep_boundary: true,
             fit: FitMethod::TwoPass,
+            camera_distance_mm: None,
+            camera_correction: true,
         }
     }
 }
@@ -73,6 +82,14 @@ fn check_options(o: &MeasureOptions, height: u32) -> Result<(), MeasureError> {
             "the height band must satisfy 0 <= low < high <= 1 (got {lo},{hi})"
         )));
     }
+    if let Some(d) = o.camera_distance_mm {
+        if !(d.is_finite() && d > o.plate_diameter_mm) {
+            return Err(MeasureError::BadOption(format!(
+                "the camera distance must be more than the plate diameter, {} mm (got {d})",
+                o.plate_diameter_mm
+            )));
+        }
+    }
     if let Some(b) = o.base_row {
         if !(b.is_finite() && b > 0.0 && b < height as f64) {
             return Err(MeasureError::BadOption(format!(
@@ -93,6 +110,8 @@ pub struct ViewDiagnostics {
     pub plate: Option<Plate>,
     /// the boundary points (column, row), when they were found
     pub boundary: Vec<[f64; 2]>,
+    /// the plate top's ellipse, when the camera looks down on it
+    pub ellipse: Option<PlateEllipse>,
 }
 
 /// Measure one view. `name` goes into the result; `azimuth_deg` is the view's azimuth.
@@ -137,6 +156,44 @@ fn mask_tops(mask: &GrayImage) -> Vec<usize> {
     first
 }
 
+/// The plate seen from above (its top face an ellipse), or as found if the camera is level. A
+/// close camera (distance given) sees the bottom rim sag more than the top one: the ratio comes
+/// from the camera model at the elevation of a first estimate.
+fn tilted_plate(
+    v: &Luma,
+    lv: &crate::binarize::Levels,
+    bg: &crate::background::Background,
+    plate: Plate,
+    opts: &MeasureOptions,
+) -> Result<(Plate, Option<PlateEllipse>), MeasureError> {
+    let Some((p, e)) = tilt::detect(v, lv, bg, &plate, 1.0)? else {
+        return Ok((plate, None));
+    };
+    let Some(d) = opts.camera_distance_mm else {
+        return Ok((p, Some(e)));
+    };
+    let mm_per_px = opts.plate_diameter_mm / (p.right - p.left);
+    let offset = crate::camera_effect::axis_offset_deg(e.centre_row, v.height as f64, mm_per_px, d);
+    let cam = crate::camera_effect::ViewCamera {
+        elevation_deg: crate::camera_effect::elevation_from_sagitta(
+            e.sagitta_px / e.half_width_px,
+            Some(d),
+            offset,
+            opts.plate_diameter_mm,
+        ),
+        distance_mm: Some(d),
+        axis_offset_deg: offset,
+    };
+    let thickness_mm =
+        (plate.slab_bottom - plate.base_row) * opts.plate_diameter_mm / (2.0 * e.half_width_px);
+    let rho =
+        crate::camera_effect::sag_ratio(&cam, opts.plate_diameter_mm, thickness_mm).unwrap_or(1.0);
+    Ok(match tilt::detect(v, lv, bg, &plate, rho)? {
+        Some((p, e)) => (p, Some(e)),
+        None => (plate, None),
+    })
+}
+
 fn measure_into(
     img: &DynamicImage,
     name: &str,
@@ -164,6 +221,12 @@ fn measure_into(
     let mask = diag.mask.as_ref().expect("just set");
     let plate = find_plate(&v, &lv, t_init, opts.base_row, &first, &seg.background)?;
     diag.plate = Some(plate.clone());
+    let (plate, ellipse) = match opts.base_row {
+        Some(_) => (plate, None),
+        None => tilted_plate(&v, &lv, &seg.background, plate, opts)?,
+    };
+    diag.plate = Some(plate.clone());
+    diag.ellipse = ellipse.clone();
     let b = extract_masked(&v, &lv, mask, fixed, &plate)?;
     diag.boundary =
         b.x.iter()
@@ -180,7 +243,21 @@ fn measure_into(
             plate.base_row
         )));
     }
-    let (lf, rf) = flank_fits(&b, opts.band, height_px, apex_i, opts.fit)?;
+    // seen from above, the plate top's far half shows behind the heap's toe: it is not flank
+    let (fit_b, area_b) = match &ellipse {
+        None => (b.clone(), b.clone()),
+        Some(e) => {
+            let mut f = b.clone();
+            let mut a = b.clone();
+            for i in 0..b.h.len() {
+                let rim = e.far_rim(b.x[i]);
+                f.valid[i] &= b.h[i] > rim + 2.0;
+                a.h[i] = b.h[i].max(rim);
+            }
+            (f, a)
+        }
+    };
+    let (lf, rf) = flank_fits(&fit_b, opts.band, height_px, apex_i, opts.fit)?;
     let plate_px = plate.right - plate.left;
     let mm_per_px = opts.mm_per_px.unwrap_or(opts.plate_diameter_mm / plate_px);
     let mut warnings = Vec::new();
@@ -205,7 +282,7 @@ fn measure_into(
             b.valid.len()
         ));
     }
-    let area_mm2 = area_px(&b, plate.left, plate.right) * mm_per_px * mm_per_px;
+    let area_mm2 = area_px(&area_b, plate.left, plate.right) * mm_per_px * mm_per_px;
     let triangle_deg = triangle_angle_deg(area_mm2, opts.plate_diameter_mm);
     let (left, right) = (slope_angle_deg(lf.slope), slope_angle_deg(rf.slope));
     let boundary = if opts.keep_boundary {
@@ -213,7 +290,7 @@ fn measure_into(
     } else {
         Vec::new()
     };
-    let m = ViewMeasurement {
+    let mut m = ViewMeasurement {
         image: name.to_string(),
         azimuth_deg,
         regression_deg: FlankAngles {
@@ -233,7 +310,10 @@ fn measure_into(
         right_fit: rf,
         boundary,
         warnings,
+        camera: None,
     };
+    let thickness_mm = (plate.slab_bottom - plate.base_row).max(1.0) * mm_per_px;
+    crate::camera_effect::apply(&mut m, ellipse.as_ref(), thickness_mm, ih as f64, opts);
     let nums = [
         m.regression_deg.mean,
         m.triangle_deg,

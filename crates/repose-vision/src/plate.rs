@@ -215,8 +215,8 @@ pub fn find_plate(
     let y_from = (base.ceil() as usize + 3).min(h);
     let prof = row_profile(v, x0, x1, y_from, h);
     let slab_delta = (0.04 * lv.contrast()).max(2.0);
-    let slab_bottom = first_step(&prof, 10, slab_delta, 3)
-        .map(|s| s.pos + y_from as f64)
+    let slab_bottom = slab_bottom_step(&prof, slab_delta, w / 2)
+        .map(|p| p + y_from as f64)
         .unwrap_or(h as f64);
     let (left, right, edges_from_heap) = match plate_edges(v, lv, bg, base, slab_bottom, apex_col) {
         Ok((l, r)) => (l, r, false),
@@ -236,6 +236,43 @@ pub fn find_plate(
         apex_row,
         edges_from_heap,
     })
+}
+
+/// The bottom of the plate's front face in the row profile below its top: the first lasting
+/// step out of the face's level that is at least half as big as the biggest within `range`
+/// rows (the face → pedestal or → backdrop step; not the end of a shadow of grains on the
+/// face's upper rows, which is a step into the face's level; not a pedestal → table step
+/// further down).
+fn slab_bottom_step(prof: &[f64], delta: f64, range: usize) -> Option<f64> {
+    let mut steps = Vec::new();
+    let mut from = 10;
+    while steps.len() < 12 {
+        let Some(s) = first_step(prof, from, delta, 3) else {
+            break;
+        };
+        if s.pos > range as f64 {
+            break;
+        }
+        // past this step and the 10 samples its local level looks back over
+        from = (s.pos.ceil() as usize + 10).max(from + 1);
+        steps.push(s);
+    }
+    let big = steps.iter().max_by(|a, b| {
+        (a.after - a.before)
+            .abs()
+            .total_cmp(&(b.after - b.before).abs())
+    })?;
+    let size = (big.after - big.before).abs();
+    // the face's own level: most of the rows down to the biggest step
+    let mut face: Vec<f64> = prof[..(big.pos as usize).clamp(1, prof.len())].to_vec();
+    let face = median(&mut face);
+    steps
+        .iter()
+        .find(|s| {
+            (s.after - s.before).abs() >= 0.5 * size
+                && (s.before - face).abs() < (s.after - face).abs()
+        })
+        .map(|s| s.pos)
 }
 
 /// The base line from the row profile of columns `x0..x1` (rows from below their heap tops):
@@ -342,37 +379,62 @@ fn row_roughness(v: &Luma, x0: usize, x1: usize, y: usize) -> f64 {
 /// heap's lowest layer is not one level: dark grains, bright gaps between them (the light panel
 /// seen through), glints, each meeting the plate top at the same row. None if few columns tell.
 fn base_by_columns(v: &Luma, x0: usize, x1: usize, coarse: f64, tol: f64) -> Option<f64> {
-    let h = v.height;
     let c = coarse.round() as usize;
-    if c < 12 || c + 11 > h {
+    let mut found: Vec<f64> = (x0..x1)
+        .filter_map(|x| face_top_in_column(v, x, c, tol))
+        .collect();
+    (found.len() * 2 >= x1 - x0).then(|| median(&mut found))
+}
+
+/// The top of the plate's front face in column x near row `c` (within −10…+4 px): where the
+/// grey level, going up from the face's own level (the median of rows c+5…c+10), first leaves
+/// it by more than `tol`, located at the mid-level between the face and what lies beyond.
+pub fn face_top_in_column(v: &Luma, x: usize, c: usize, tol: f64) -> Option<f64> {
+    face_edge_in_column(v, x, c, tol, -1)
+}
+
+/// The top (`dir` = −1) or bottom (`dir` = +1) edge of the plate's front face in column x near
+/// row `c`: see [`face_top_in_column`]; for the bottom, the face's level is taken above the
+/// edge and the search goes down.
+pub fn face_edge_in_column(v: &Luma, x: usize, c: usize, tol: f64, dir: isize) -> Option<f64> {
+    let h = v.height as isize;
+    let c = c as isize;
+    if c < 12 || c + 12 > h {
         return None;
     }
-    let mut found = Vec::with_capacity(x1 - x0);
-    let mut slab: Vec<f64> = Vec::with_capacity(5);
-    for x in x0..x1 {
-        slab.clear();
-        slab.extend((c + 5..c + 11).map(|y| v.get(x, y) as f64));
-        let s = median(&mut slab);
-        let Some(yn) = (c.saturating_sub(10)..c + 5)
-            .rev()
-            .find(|&y| (v.get(x, y) as f64 - s).abs() > tol)
-        else {
-            continue;
-        };
-        // the level beyond the edge: follow the profile up while it keeps moving away from the
-        // slab's level (the rest of a blurred edge), at most 4 px
-        let g = |y: usize| v.get(x, y) as f64;
-        let away = (g(yn) - s).signum();
-        let mut top = yn;
-        while top > 0 && yn - top < 4 && away * (g(top - 1) - g(top)) > 0.0 {
-            top -= 1;
-        }
-        let prof: Vec<f64> = (top..(yn + 3).min(h)).map(g).collect();
-        if let Some(p) = crossing(&prof, 0.5 * (g(top) + s), yn - top, yn - top + 1) {
-            found.push(p + top as f64);
-        }
+    let g = |y: isize| v.get(x, y as usize) as f64;
+    // inside the face: 5…10 px from the edge, away from the search direction
+    let mut slab: Vec<f64> = (5..11).map(|k| g(c - dir * k)).collect();
+    let s = median(&mut slab);
+    let yn = (-4..=10)
+        .map(|k| c + dir * k)
+        .find(|&y| (g(y) - s).abs() > tol)?;
+    // the level beyond the edge: follow the profile on while it keeps moving away from the
+    // face's level (the rest of a blurred edge), at most 4 px
+    let away = (g(yn) - s).signum();
+    let mut far = yn;
+    while (far + dir) >= 0
+        && (far + dir) < h
+        && (far - yn).abs() < 4
+        && away * (g(far + dir) - g(far)) > 0.0
+    {
+        far += dir;
     }
-    (found.len() * 2 >= x1 - x0).then(|| median(&mut found))
+    // the profile from the face into the beyond, in image order
+    let (lo, hi) = if dir < 0 {
+        (far, (yn + 2).min(h - 1))
+    } else {
+        ((yn - 2).max(0), far)
+    };
+    let prof: Vec<f64> = (lo..=hi).map(g).collect();
+    let near = if dir < 0 { yn - lo } else { yn - 1 - lo };
+    crossing(
+        &prof,
+        0.5 * (g(far) + s),
+        near.max(0) as usize,
+        1 + (far - yn).unsigned_abs(),
+    )
+    .map(|p| p + lo as f64)
 }
 
 /// Sub-pixel plate edges from the rows of the slab: in each row, where the slab's level gives
@@ -542,29 +604,43 @@ fn edge_in_row(row: &[f64], from: usize, dir: isize, min_step: f64) -> Option<f6
     // a step stands out from the row's own ripple (noise, JPEG, shading)
     let mut ds: Vec<f64> = steps.iter().map(|s| s.0).collect();
     let ripple = 8.0 * median(&mut ds);
-    if d_max < min_step.max(ripple) {
+    let thr = min_step.max(ripple);
+    if d_max < thr {
         return None;
     }
-    // the outermost strong step: shadows on the face (of grains over the rim) are inside it
-    let thr = (0.5 * d_max).max(min_step).max(ripple);
-    let last = steps.iter().rposition(|s| s.0 >= thr)?;
-    // the peak of that step
-    let mut k = last;
-    while k > 0 && steps[k - 1].0 >= steps[k].0 {
-        k -= 1;
-    }
-    let best = steps[k];
-    let c = best.1 as usize;
-    let side = |a: isize, b: isize| -> Option<f64> {
-        let (a, b) = (c as isize + dir * a, c as isize + dir * b);
+    let side = |c: isize, a: isize, b: isize| -> Option<Vec<f64>> {
+        let (a, b) = (c + dir * a, c + dir * b);
         let (lo, hi) = (a.min(b), a.max(b));
-        if lo < 0 || hi >= w {
+        (lo >= 0 && hi < w).then(|| row[lo as usize..=hi as usize].to_vec())
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    // the outermost clear step: shadows on the face (of grains over the rim) and, seen from
+    // above, the heap's toe on the plate are inside it, and may be stronger; a clear step
+    // separates two levels that differ by more than the noise beyond it (a shadow sampled
+    // with few rays, a textured backdrop)
+    let mut k = steps.len();
+    let (c, bg_l, slab_l) = loop {
+        k = steps[..k].iter().rposition(|s| s.0 >= thr)?;
+        // the peak of that step
+        while k > 0 && steps[k - 1].0 >= steps[k].0 {
+            k -= 1;
+        }
+        let c = steps[k].1;
+        if let (Some(near), Some(mut far), Some(inner)) =
+            (side(c, 4, 10), side(c, 4, 14), side(c, -10, -4))
+        {
+            let (o, i) = (mean(&near), mean(&inner));
+            let m = median(&mut far);
+            let mut dev: Vec<f64> = far.iter().map(|x| (x - m).abs()).collect();
+            let noise = 1.4826 * median(&mut dev);
+            if (o - i).abs() >= thr.max(4.0 * noise) {
+                break (c as usize, o, i);
+            }
+        }
+        if k == 0 {
             return None;
         }
-        Some(row[lo as usize..=hi as usize].iter().sum::<f64>() / (hi - lo + 1) as f64)
     };
-    let bg_l = side(4, 10)?;
-    let slab_l = side(-10, -4)?;
     crossing(row, 0.5 * (bg_l + slab_l), c.saturating_sub(1), 5)
 }
 

@@ -266,6 +266,7 @@ mod tests {
             right_fit: line(),
             boundary: vec![],
             warnings: vec![],
+            camera: None,
         }
     }
 

@@ -49,6 +49,24 @@ pub struct ViewMeasurement {
     /// anything the user should know (e.g. "plate edge found on one side only")
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// a camera above the plate top or close to the heap, and what it did to the angles
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraReport>,
+}
+
+/// The camera of a view as far as it moves the angles: found from the plate's top face (seen as
+/// an ellipse from above) and, for a close camera, its distance as given.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CameraReport {
+    /// how far the camera looks down on the plate top, degrees
+    pub elevation_deg: f64,
+    /// the camera's distance from the plate centre (given), mm; None: far away
+    pub distance_mm: Option<f64>,
+    /// whether `regression_deg` and `triangle_deg` are corrected for the camera
+    pub corrected: bool,
+    /// the angles as seen minus the corrected ones: the camera's effect, degrees
+    pub regression_effect_deg: f64,
+    pub triangle_effect_deg: f64,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

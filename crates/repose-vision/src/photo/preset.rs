@@ -7,9 +7,10 @@
 //!   silhouette with Fresnel rim reflections, the slab a grey band.
 //! - `sand-dark`: light matte sand on black velvet, a mid-grey painted plate, light from the
 //!   upper right.
-//! - `phone`: a phone photograph of the front-lit coke: a pinhole camera 450 mm away looking
-//!   down by 6°, room light from above, warm white balance, strong vignetting and noise, JPEG
-//!   at quality 82.
+//! - `phone`: a phone photograph of the front-lit coke: a pinhole camera (a phone's 3× lens)
+//!   600 mm away looking down by 6° at the heap's middle (7.5° to the plate centre), light from a window or ceiling
+//!   panel in front and above, warm white balance, strong vignetting and noise, JPEG at
+//!   quality 82.
 use super::camera::Projection;
 use super::post::Sensor;
 use super::shade::{Backdrop, Light, LightShape, Look, Material};
@@ -28,7 +29,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ),
     (
         "phone",
-        "phone-like: pinhole 450 mm away, 6° above the plate, JPEG 82",
+        "phone-like: pinhole 600 mm away looking down by 6°, JPEG 82",
     ),
 ];
 
@@ -185,13 +186,14 @@ pub fn preset(name: &str) -> Option<PhotoOptions> {
         ),
         "phone" => {
             let mut look = coke_front();
+            // a window or ceiling panel in front and above, and the room
             look.lights = vec![
-                softbox(15.0, 50.0, 600.0, 1500.0, 0.8),
-                softbox(35.0, 8.0, 220.0, 900.0, 0.5),
+                softbox(20.0, 25.0, 700.0, 1500.0, 0.8),
+                softbox(35.0, 8.0, 220.0, 900.0, 0.3),
             ];
-            look.ambient = [0.3, 0.3, 0.3];
+            look.ambient = [0.35, 0.35, 0.35];
             PhotoOptions {
-                projection: Projection::Perspective { distance_mm: 450.0 },
+                projection: Projection::Perspective { distance_mm: 600.0 },
                 elevation_deg: 6.0,
                 ..base(
                     look,

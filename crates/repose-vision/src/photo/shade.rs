@@ -197,6 +197,81 @@ fn rgb(a: [f64; 3]) -> DVec3 {
     DVec3::from_array(a)
 }
 
+/// Direct light from one light: a k × k jittered grid of points (or directions) on the light;
+/// adaptive like POV-Ray's area lights: the four corners first, and the full grid, four times
+/// finer than `samples` asks, only where they disagree (in a penumbra), so that soft shadows are
+/// smooth without tracing many rays where the light is wholly seen or wholly hidden.
+#[allow(clippy::too_many_arguments)]
+fn light_contribution(
+    scene: &Scene,
+    cam: &Camera,
+    light: &Light,
+    mat: &Material,
+    albedo: DVec3,
+    n: DVec3,
+    geometric_n: DVec3,
+    origin: DVec3,
+    view: DVec3,
+    rng: &mut Rng,
+) -> DVec3 {
+    let (a1, a2) = light.axes(cam);
+    let centre = light.toward(cam);
+    let sample = |su: f64, sv: f64| -> (DVec3, f64) {
+        match light.shape {
+            LightShape::Area { distance_mm, .. } => {
+                let q = cam.aim + centre * distance_mm + a1 * su + a2 * sv;
+                let d = q - origin;
+                let len = d.length();
+                (d / len, len)
+            }
+            LightShape::Directional {
+                angular_diameter_deg,
+            } => {
+                let r = 0.5 * angular_diameter_deg.to_radians();
+                ((centre + (a1 * su + a2 * sv) * r).normalize(), 1e7)
+            }
+        }
+    };
+    // one grid pass (k = 0: the light's four corners): (radiance, visible samples)
+    let pass = |k: usize, rng: &mut Rng| -> (DVec3, usize) {
+        let mut acc = DVec3::ZERO;
+        let mut seen = 0;
+        let kk = k.max(2);
+        for s in 0..kk * kk {
+            let (su, sv) = if k == 0 {
+                ((s % 2) as f64 * 2.0 - 1.0, (s / 2) as f64 * 2.0 - 1.0)
+            } else {
+                (
+                    ((s % k) as f64 + rng.f()) / k as f64 * 2.0 - 1.0,
+                    ((s / k) as f64 + rng.f()) / k as f64 * 2.0 - 1.0,
+                )
+            };
+            let (l, dist) = sample(su, sv);
+            let nl = n.dot(l);
+            if nl <= 0.0 || geometric_n.dot(l) <= 0.0 || scene.occluded(origin, l, dist) {
+                continue;
+            }
+            seen += 1;
+            acc += albedo * nl;
+            if mat.specular > 0.0 {
+                let h = (l + view).normalize();
+                acc += DVec3::splat(mat.specular * n.dot(h).max(0.0).powf(mat.shininess));
+            }
+        }
+        (acc / (kk * kk) as f64, seen)
+    };
+    let e = rgb(light.intensity);
+    if light.samples <= 1 {
+        return e * pass(1, rng).0;
+    }
+    let (first, seen) = pass(0, rng);
+    if seen == 0 || seen == 4 {
+        return e * first;
+    }
+    let k = ((4 * light.samples) as f64).sqrt().ceil() as usize;
+    e * pass(k, rng).0
+}
+
 /// Radiance (linear RGB) leaving `hit` towards the camera (`view`: unit vector from the point
 /// to the eye).
 pub fn shade(
@@ -243,43 +318,7 @@ pub fn shade(
     out += albedo * rgb(look.ambient);
     let origin = hit.p + hit.n * 1e-4;
     for light in &look.lights {
-        let e = rgb(light.intensity) / light.samples.max(1) as f64;
-        let (a1, a2) = light.axes(cam);
-        let centre = light.toward(cam);
-        let k = (light.samples.max(1) as f64).sqrt().ceil() as usize;
-        for s in 0..light.samples.max(1) {
-            // stratified over a k × k grid, jittered
-            let (su, sv) = (
-                ((s % k) as f64 + rng.f()) / k as f64 * 2.0 - 1.0,
-                ((s / k) as f64 + rng.f()) / k as f64 * 2.0 - 1.0,
-            );
-            let (l, dist) = match light.shape {
-                LightShape::Area { distance_mm, .. } => {
-                    let q = cam.aim + centre * distance_mm + a1 * su + a2 * sv;
-                    let d = q - origin;
-                    let len = d.length();
-                    (d / len, len)
-                }
-                LightShape::Directional {
-                    angular_diameter_deg,
-                } => {
-                    let r = 0.5 * angular_diameter_deg.to_radians();
-                    ((centre + (a1 * su + a2 * sv) * r).normalize(), 1e7)
-                }
-            };
-            let nl = n.dot(l);
-            if nl <= 0.0 || hit.n.dot(l) <= 0.0 {
-                continue;
-            }
-            if scene.occluded(origin, l, dist) {
-                continue;
-            }
-            out += albedo * e * nl;
-            if mat.specular > 0.0 {
-                let h = (l + view).normalize();
-                out += e * mat.specular * n.dot(h).max(0.0).powf(mat.shininess);
-            }
-        }
+        out += light_contribution(scene, cam, light, mat, albedo, n, hit.n, origin, view, rng);
     }
     let panel = rgb(look.backdrop.emission);
     if panel.max_element() > 0.0 && hit.surface != Surface::Backdrop {
