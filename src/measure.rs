@@ -8,7 +8,8 @@ use anyhow::{bail, Context, Result};
 use image::DynamicImage;
 use rayon::prelude::*;
 use repose_vision::overlay::draw_overlay;
-use repose_vision::pipeline::{self, MeasureOptions, Polarity};
+use repose_vision::overlay_failure::draw_failure_overlay;
+use repose_vision::pipeline::{self, FitMethod, MeasureOptions, Polarity};
 use repose_vision::plot::summary_plot;
 use repose_vision::result::{HeapMeasurement, ViewFailure, ViewMeasurement};
 use std::collections::{HashMap, HashSet};
@@ -50,6 +51,25 @@ pub struct Args {
     /// With --json: include each view's boundary points (column, row) in the output
     #[arg(long, requires = "json")]
     pub boundary: bool,
+    /// How the flank lines are fitted: two-pass (SPEC.md §5: points by height, then refitted
+    /// over the x range where that line lies in the band) or height-band (the first pass
+    /// alone, as tools that select points by height; reads 1-2° lower on real heaps)
+    #[arg(long, value_name = "two-pass|height-band", default_value = "two-pass", value_parser = parse_fit)]
+    pub fit: FitMethod,
+    /// Distance from the camera's lens to the plate centre, mm, for a camera close to the heap
+    /// (a phone): its perspective is then corrected too. Without it the camera is taken to be
+    /// far away (a telephoto lens)
+    #[arg(long, value_name = "MM", value_parser = parse_positive)]
+    pub camera_distance_mm: Option<f64>,
+    /// Measure the angles as seen, not corrected for a camera above the plate top (found from
+    /// the plate's elliptical top face) or close to the heap; the camera's estimated effect is
+    /// still reported
+    #[arg(long)]
+    pub no_camera_correction: bool,
+    /// Write every view's heap mask (white: what the air cannot reach) as <stem>_mask.png into
+    /// this folder (created if needed)
+    #[arg(long, value_name = "DIR")]
+    pub debug_masks: Option<PathBuf>,
 }
 
 /// File name extensions (lower case) of the images a folder is searched for.
@@ -120,7 +140,8 @@ pub fn has_image_extension(path: &Path) -> bool {
 /// Whether a file name is one `repose measure --overlay` writes.
 pub fn is_own_output(path: &Path) -> bool {
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-    name == SUMMARY_NAME || name.to_ascii_lowercase().ends_with("_overlay.png")
+    let lower = name.to_ascii_lowercase();
+    name == SUMMARY_NAME || lower.ends_with("_overlay.png") || lower.ends_with("_mask.png")
 }
 
 /// The images of a folder in name order, and the skipped own outputs.
@@ -284,6 +305,11 @@ pub fn parse_polarity(s: &str) -> Result<Polarity, String> {
     s.parse::<Polarity>().map_err(|e| e.to_string())
 }
 
+/// Parses `--fit`.
+pub fn parse_fit(s: &str) -> Result<FitMethod, String> {
+    s.parse::<FitMethod>()
+}
+
 /// Parses a finite number > 0.
 pub fn parse_positive(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
@@ -311,6 +337,9 @@ pub fn options(args: &Args) -> MeasureOptions {
         threshold: args.threshold,
         base_row: args.base_row,
         keep_boundary: args.overlay.is_some() || args.boundary,
+        fit: args.fit,
+        camera_distance_mm: args.camera_distance_mm,
+        camera_correction: !args.no_camera_correction,
         ..MeasureOptions::default()
     }
 }
@@ -324,14 +353,17 @@ struct Outcome {
     write_error: Option<String>,
 }
 
-/// Measures one view and, if asked, writes its overlay; the image is dropped afterwards.
-fn process(
-    src: ViewSource,
-    azimuth_deg: f64,
-    opts: &MeasureOptions,
-    overlay: Option<&Path>,
-    forbidden: &HashSet<PathBuf>,
-) -> Outcome {
+/// Where the pictures of one view go.
+struct Pictures<'a> {
+    overlay: Option<&'a Path>,
+    mask: Option<&'a Path>,
+    forbidden: &'a HashSet<PathBuf>,
+}
+
+/// Measures one view and, if asked, writes its overlay (also for a view that could not be
+/// measured: what was found, and why it stopped) and its mask; the image is dropped
+/// afterwards.
+fn process(src: ViewSource, azimuth_deg: f64, opts: &MeasureOptions, out: &Pictures) -> Outcome {
     let name = src.name;
     let img = match src.image.load() {
         Ok(img) => img,
@@ -345,16 +377,25 @@ fn process(
         }
     };
     let size = Some((img.width(), img.height()));
-    let result = pipeline::measure_view(&img, &name, azimuth_deg, opts).map_err(|e| e.to_string());
-    let write_error = match (&result, overlay) {
-        (Ok(m), Some(path)) => write_png(&draw_overlay(&img, m), path, forbidden).err(),
-        _ => None,
-    };
+    let (result, diag) = pipeline::measure_view_diagnosed(&img, &name, azimuth_deg, opts);
+    let result = result.map_err(|e| e.to_string());
+    let mut errors = Vec::new();
+    if let Some(path) = out.overlay {
+        let picture = match &result {
+            Ok(m) => draw_overlay(&img, m),
+            Err(e) => draw_failure_overlay(&img, &name, azimuth_deg, &diag, e),
+        };
+        errors.extend(write_png(&picture, path, out.forbidden).err());
+    }
+    if let (Some(path), Some(mask)) = (out.mask, &diag.mask) {
+        let rgb = image::DynamicImage::ImageLuma8(mask.clone()).to_rgb8();
+        errors.extend(write_png(&rgb, path, out.forbidden).err());
+    }
     Outcome {
         name,
         size,
         result,
-        write_error,
+        write_error: (!errors.is_empty()).then(|| errors.join("; ")),
     }
 }
 
@@ -420,13 +461,23 @@ fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
             Input::Image(p) | Input::Dump(p) => absolute(p),
         })
         .collect();
+    let mask_paths: Option<Vec<PathBuf>> = args.debug_masks.as_ref().map(|dir| {
+        overlay_names(&names)
+            .into_iter()
+            .map(|f| dir.join(f.replace("_overlay.png", "_mask.png")))
+            .collect()
+    });
     let outcomes: Vec<Outcome> = sources
         .into_par_iter()
         .enumerate()
         .map(|(k, src)| {
             let az = k as f64 * 180.0 / n as f64;
-            let ov = overlay_paths.as_ref().map(|v| v[k].as_path());
-            process(src, az, &opts, ov, &forbidden)
+            let out = Pictures {
+                overlay: overlay_paths.as_ref().map(|v| v[k].as_path()),
+                mask: mask_paths.as_ref().map(|v| v[k].as_path()),
+                forbidden: &forbidden,
+            };
+            process(src, az, &opts, &out)
         })
         .collect();
 
@@ -580,6 +631,22 @@ pub fn format_table(heap: &HeapMeasurement, view_names: &[String]) -> String {
             let _ = writeln!(s, "\nno view could be measured");
         }
     }
+    let notes: Vec<String> = heap
+        .views
+        .iter()
+        .filter_map(|v| {
+            let k = view_names.iter().position(|n| n == &v.image)?;
+            Some(
+                v.warnings
+                    .iter()
+                    .map(move |w| format!("  view {} ({}): {w}", k + 1, short(&v.image))),
+            )
+        })
+        .flatten()
+        .collect();
+    if !notes.is_empty() {
+        let _ = writeln!(s, "\nnotes:\n{}", notes.join("\n"));
+    }
     s
 }
 
@@ -637,11 +704,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
     for note in &collected.notes {
         eprintln!("note: {note}");
     }
-    if let Some(dir) = &args.overlay {
-        if let Err(e) = std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the overlay folder {}", dir.display()))
-        {
-            return input_error(&e, &args);
+    for (dir, what) in [(&args.overlay, "overlay"), (&args.debug_masks, "mask")] {
+        if let Some(dir) = dir {
+            if let Err(e) = std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create the {what} folder {}", dir.display()))
+            {
+                return input_error(&e, &args);
+            }
         }
     }
     let report = measure_all(&collected.inputs, &args)?;
@@ -668,9 +737,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
     }
     if let Some(dir) = &args.overlay {
-        if measured > 0 {
-            eprintln!("overlays written to {}", dir.display());
-        }
+        eprintln!("overlays written to {}", dir.display());
+    }
+    if let Some(dir) = &args.debug_masks {
+        eprintln!("heap masks written to {}", dir.display());
     }
     Ok(ExitCode::from(exit_code(
         measured,
@@ -804,7 +874,13 @@ mod tests {
             image: ViewImage::Ready(img),
         };
         let opts = MeasureOptions::default();
-        let o = process(src, 0.0, &opts, Some(&path), &HashSet::new());
+        let none = HashSet::new();
+        let out = Pictures {
+            overlay: Some(&path),
+            mask: None,
+            forbidden: &none,
+        };
+        let o = process(src, 0.0, &opts, &out);
         let m = o.result.unwrap();
         assert!((m.regression_deg.mean - truth.regression_mean_deg).abs() < 1.0);
         assert_eq!(o.size, Some((700, 500)));
@@ -817,7 +893,12 @@ mod tests {
             image: ViewImage::File(input.clone()),
         };
         let before = std::fs::read(&input).unwrap();
-        let o = process(src, 0.0, &opts, Some(&input), &forbidden);
+        let out = Pictures {
+            overlay: Some(&input),
+            mask: None,
+            forbidden: &forbidden,
+        };
+        let o = process(src, 0.0, &opts, &out);
         assert!(o.result.is_ok());
         assert!(o.write_error.unwrap().contains("one of the input images"));
         let path = input;

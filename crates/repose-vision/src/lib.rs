@@ -11,6 +11,7 @@ pub mod error;
 pub mod fit;
 pub mod image_io;
 pub mod overlay;
+pub mod overlay_failure;
 pub mod photo;
 pub mod pipeline;
 pub mod plate;

@@ -99,7 +99,7 @@ pub fn triangle_corners(m: &ViewMeasurement) -> Option<[(f64, f64); 3]> {
     ])
 }
 
-fn draw_boundary(img: &mut RgbImage, pts: &[[f64; 2]], t: u32) {
+pub(crate) fn draw_boundary(img: &mut RgbImage, pts: &[[f64; 2]], t: u32) {
     let r = t as i32;
     for p in pts.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
         let c = (p[0].round() as i32, p[1].round() as i32);
@@ -112,21 +112,21 @@ fn draw_boundary(img: &mut RgbImage, pts: &[[f64; 2]], t: u32) {
 }
 
 fn draw_base(img: &mut RgbImage, m: &ViewMeasurement, t: u32) {
-    if !(m.base_row.is_finite() && m.plate_left.is_finite() && m.plate_right.is_finite()) {
+    draw_plate(img, m.base_row, m.plate_left, m.plate_right, t);
+}
+
+/// The base line (plate top) between the plate's ends, extended a little, with ticks at the
+/// ends.
+pub(crate) fn draw_plate(img: &mut RgbImage, base_row: f64, left: f64, right: f64, t: u32) {
+    if !(base_row.is_finite() && left.is_finite() && right.is_finite()) {
         return;
     }
-    let width = (m.plate_right - m.plate_left).abs();
+    let width = (right - left).abs();
     let pad = 0.06 * width;
-    let y = m.base_row;
-    thick_line(
-        img,
-        (m.plate_left - pad, y),
-        (m.plate_right + pad, y),
-        BASE,
-        t,
-    );
+    let y = base_row;
+    thick_line(img, (left - pad, y), (right + pad, y), BASE, t);
     let tick = 0.06 * width;
-    for x in [m.plate_left, m.plate_right] {
+    for x in [left, right] {
         thick_line(img, (x, y - tick), (x, y + tick), BASE, t);
     }
 }
@@ -185,7 +185,7 @@ pub fn legend_lines(m: &ViewMeasurement) -> Vec<(String, Rgb<u8>)> {
     ]
 }
 
-fn short_name(image: &str) -> &str {
+pub(crate) fn short_name(image: &str) -> &str {
     std::path::Path::new(image)
         .file_name()
         .and_then(|s| s.to_str())
@@ -194,10 +194,14 @@ fn short_name(image: &str) -> &str {
 
 /// Text on a dark box in the top-left corner, sized to the image.
 fn draw_legend(img: &mut RgbImage, m: &ViewMeasurement) {
+    draw_text_box(img, &legend_lines(m));
+}
+
+/// Lines of coloured text on a dark box in the top-left corner, sized to the image.
+pub(crate) fn draw_text_box(img: &mut RgbImage, lines: &[(String, Rgb<u8>)]) {
     let font = font();
     let px = (img.height() as f32 / 38.0).clamp(11.0, 40.0);
     let scale = PxScale::from(px);
-    let lines = legend_lines(m);
     let scaled = font.as_scaled(scale);
     let line_h = (scaled.height() + scaled.line_gap()).ceil() as i32;
     let text_w = lines
@@ -230,7 +234,7 @@ fn darken(img: &mut RgbImage, w: u32, h: u32) {
     }
 }
 
-fn put(img: &mut RgbImage, x: i32, y: i32, c: Rgb<u8>) {
+pub(crate) fn put(img: &mut RgbImage, x: i32, y: i32, c: Rgb<u8>) {
     if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
         img.put_pixel(x as u32, y as u32, c);
     }
