@@ -4,6 +4,7 @@
 //! measure every view in parallel (view k of n at azimuth k·180°/n), draw overlays, then
 //! print a table or one JSON object. Exit code 0: all views measured; 1: some failed;
 //! 2: none could be measured, or no input.
+use crate::run_dir::{self, RunDir};
 use anyhow::{bail, Context, Result};
 use image::DynamicImage;
 use rayon::prelude::*;
@@ -17,17 +18,21 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Options of `repose measure`.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct Args {
     /// A folder of views (all its .png/.jpg/.jpeg/.tif/.tiff/.bmp images, in name order) or
     /// the view images in azimuth order; view k of n is at azimuth k·180°/n
-    #[arg(required = true, value_name = "DIR | FILE")]
+    #[arg(
+        required_unless_present = "batch",
+        conflicts_with = "batch",
+        value_name = "DIR | FILE"
+    )]
     pub inputs: Vec<PathBuf>,
     /// Diameter of the plate under the heap, mm: sets the scale and the triangle's base
     #[arg(long, value_name = "MM", default_value_t = 120.0, value_parser = parse_positive)]
     pub plate_diameter_mm: f64,
     /// Scale in mm per pixel; overrides the scale taken from the plate width in the image
-    #[arg(long, value_name = "MM", value_parser = parse_positive)]
+    #[arg(long, value_name = "MM", value_parser = parse_scale)]
     pub mm_per_px: Option<f64>,
     /// Height band of the flank fits: fractions (0.2,0.8) or percent (20,80) of the heap height
     #[arg(long, value_name = "LOW,HIGH", default_value = "0.2,0.8", value_parser = parse_band, allow_hyphen_values = true)]
@@ -70,6 +75,13 @@ pub struct Args {
     /// this folder (created if needed)
     #[arg(long, value_name = "DIR")]
     pub debug_masks: Option<PathBuf>,
+    /// Measure every subfolder of ROOT as one heap; write ROOT/heaps.csv (one row per heap)
+    /// and ROOT/views.csv (one row per view)
+    #[arg(long, value_name = "ROOT")]
+    pub batch: Option<PathBuf>,
+    /// Also write one self-contained HTML report (numbers, table, overlays, summary plot)
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
 }
 
 /// File name extensions (lower case) of the images a folder is searched for.
@@ -85,43 +97,88 @@ pub enum Input {
     Dump(PathBuf),
 }
 
-/// The result of collecting the inputs: the inputs in order, and notes for the user.
+/// The result of collecting the inputs: the inputs in order, and notes and warnings for the
+/// user.
 #[derive(Debug, Default)]
 pub struct Collected {
     pub inputs: Vec<Input>,
     pub notes: Vec<String>,
+    pub warnings: Vec<String>,
 }
 
 /// Classifies every command-line argument, in order: a folder becomes its images in name
-/// order (our own `*_overlay.png` and `summary.png` are skipped, with a note); a file with
-/// an image extension is an image; another file that starts like a LAMMPS dump is a dump;
-/// anything else is tried as an image (the loader then says what is wrong with it).
-/// Errors: a path that does not exist, or a folder without images.
+/// order (our own `*_overlay.png` and `summary.png` are skipped, with a note; so are entries
+/// that are not files, such as broken symbolic links or FIFOs, with a warning, since they
+/// change the number of views and so the azimuths); a run folder of `repose simulate` becomes
+/// the images of its `views/` (or its `heap.dump` when it has no images at all); a file with an image
+/// extension is an image; a `.dump` file, or another file that starts like a LAMMPS dump, is a
+/// dump; anything else is tried as an image (the loader then says what is wrong with it).
+/// Errors: a path that does not exist, a device, or a folder without images.
 pub fn collect_inputs(args: &[PathBuf]) -> Result<Collected> {
     let mut out = Collected::default();
     for arg in args {
         let meta = std::fs::metadata(arg).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound if arg.is_symlink() => anyhow::anyhow!(
+                "{}: a broken symbolic link (its target does not exist)",
+                arg.display()
+            ),
             std::io::ErrorKind::NotFound => {
                 anyhow::anyhow!("{}: no such file or folder", arg.display())
             }
             _ => anyhow::anyhow!("{}: {e}", arg.display()),
         })?;
         if meta.is_dir() {
-            let (images, skipped) = list_images(arg)?;
-            for s in skipped {
+            let run = RunDir::new(arg);
+            let is_run =
+                run.path(run_dir::RUN_JSON).is_file() || run.path(run_dir::HEAP_DUMP).is_file();
+            let views = run.path(run_dir::VIEWS);
+            let dump_only = is_run
+                && !views.is_dir()
+                && run.path(run_dir::HEAP_DUMP).is_file()
+                && list_folder(arg)?.images.is_empty();
+            if dump_only {
+                out.notes.push(format!(
+                    "{} is a run folder without views/: measuring its {}",
+                    arg.display(),
+                    run_dir::HEAP_DUMP
+                ));
+                out.inputs.push(Input::Dump(run.path(run_dir::HEAP_DUMP)));
+                continue;
+            }
+            let dir = if is_run && views.is_dir() {
+                out.notes.push(format!(
+                    "{} is a run folder: measuring its views ({})",
+                    arg.display(),
+                    views.display()
+                ));
+                views
+            } else {
+                arg.clone()
+            };
+            let listing = list_folder(&dir)?;
+            for s in listing.own_outputs {
                 out.notes.push(format!(
                     "skipping {}: it looks like an output of `repose measure --overlay`",
                     s.display()
                 ));
             }
-            if images.is_empty() {
+            for (p, what) in listing.not_files {
+                out.warnings.push(format!(
+                    "skipping {}: {what}, not an image file (the views are numbered without it)",
+                    p.display()
+                ));
+            }
+            if listing.images.is_empty() {
                 bail!(
                     "no images in {} (looked for {})",
-                    arg.display(),
+                    dir.display(),
                     IMAGE_EXTENSIONS.join(", ")
                 );
             }
-            out.inputs.extend(images.into_iter().map(Input::Image));
+            out.inputs
+                .extend(listing.images.into_iter().map(Input::Image));
+        } else if let Some(kind) = repose_dem::dump::not_readable_kind(&meta) {
+            bail!("{}: is {kind}, not an image or dump file", arg.display());
         } else {
             out.inputs.push(classify_file(arg));
         }
@@ -146,30 +203,68 @@ pub fn is_own_output(path: &Path) -> bool {
 
 /// The images of a folder in name order, and the skipped own outputs.
 pub fn list_images(dir: &Path) -> Result<(Vec<PathBuf>, Vec<PathBuf>)> {
+    let l = list_folder(dir)?;
+    Ok((l.images, l.own_outputs))
+}
+
+/// What a folder holds under image names.
+#[derive(Debug, Default)]
+pub struct Listing {
+    /// The image files, in name order.
+    pub images: Vec<PathBuf>,
+    /// Our own `--overlay` outputs (skipped).
+    pub own_outputs: Vec<PathBuf>,
+    /// Entries with an image name that are not files (broken links, FIFOs, devices), with
+    /// what they are.
+    pub not_files: Vec<(PathBuf, &'static str)>,
+}
+
+/// Lists the entries of `dir` with an image extension (see [`Listing`]). Sub-folders are
+/// ignored; nothing is opened, so a FIFO cannot block the listing.
+pub fn list_folder(dir: &Path) -> Result<Listing> {
     let entries = std::fs::read_dir(dir)
         .with_context(|| format!("cannot read the folder {}", dir.display()))?;
-    let mut images = Vec::new();
-    let mut skipped = Vec::new();
+    let mut l = Listing::default();
     for e in entries {
         let e = e.with_context(|| format!("cannot read the folder {}", dir.display()))?;
         let path = e.path();
-        if !path.is_file() || !has_image_extension(&path) {
+        if !has_image_extension(&path) {
             continue;
         }
-        if is_own_output(&path) {
-            skipped.push(path);
-        } else {
-            images.push(path);
+        match std::fs::metadata(&path) {
+            Err(_) if path.is_symlink() => l.not_files.push((path, "a broken symbolic link")),
+            Err(_) => l.not_files.push((path, "unreadable")),
+            Ok(m) if m.is_dir() => {}
+            Ok(m) if !m.is_file() => l.not_files.push((path, special_kind(&m))),
+            Ok(_) if is_own_output(&path) => l.own_outputs.push(path),
+            Ok(_) => l.images.push(path),
         }
     }
-    images.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
-    skipped.sort();
-    Ok((images, skipped))
+    l.images.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+    l.own_outputs.sort();
+    l.not_files.sort();
+    Ok(l)
+}
+
+/// What a path that is neither a file nor a folder is.
+fn special_kind(m: &std::fs::Metadata) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    let t = m.file_type();
+    if t.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if t.is_socket() {
+        "a socket"
+    } else {
+        "a device"
+    }
 }
 
 /// Classifies one file argument (see [`collect_inputs`]).
 pub fn classify_file(path: &Path) -> Input {
-    if !has_image_extension(path) && looks_like_dump(path) {
+    let dump_name = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("dump"));
+    if !has_image_extension(path) && (dump_name || looks_like_dump(path)) {
         Input::Dump(path.to_path_buf())
     } else {
         Input::Image(path.to_path_buf())
@@ -236,10 +331,16 @@ pub fn expand_input(input: &Input) -> Vec<ViewSource> {
                     image: ViewImage::Ready(img),
                 })
                 .collect(),
-            Err(e) => vec![ViewSource {
-                name: p.display().to_string(),
-                image: ViewImage::Failed(format!("{e:#}")),
-            }],
+            Err(e) => {
+                // The view is named after the file: the message need not repeat it.
+                let name = p.display().to_string();
+                let msg = format!("{e:#}");
+                let msg = msg.strip_prefix(&format!("{name}: ")).unwrap_or(&msg);
+                vec![ViewSource {
+                    image: ViewImage::Failed(format!("cannot render the dump: {msg}")),
+                    name,
+                }]
+            }
         },
     }
 }
@@ -315,6 +416,22 @@ pub fn parse_positive(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("'{s}' is not a number greater than 0")),
+    }
+}
+
+/// The plausible scales of a heap photo, mm per pixel: from a microscope's 0.1 µm to a 100-px
+/// picture of a 10 m stockpile.
+pub const SCALE_RANGE_MM_PER_PX: (f64, f64) = (1e-4, 100.0);
+
+/// Parses `--mm-per-px`: a number in [`SCALE_RANGE_MM_PER_PX`].
+pub fn parse_scale(s: &str) -> Result<f64, String> {
+    let (lo, hi) = SCALE_RANGE_MM_PER_PX;
+    match s.trim().parse::<f64>() {
+        Ok(v) if (lo..=hi).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "'{s}' is not a plausible scale: give the millimetres per pixel, between {lo} and {hi} \
+             (e.g. 0.1 for 10 px/mm)"
+        )),
     }
 }
 
@@ -434,17 +551,17 @@ fn usual_size(sizes: &[Option<(u32, u32)>]) -> Option<(u32, u32)> {
 }
 
 /// Everything measured, plus the messages for stderr, in view order.
-struct Report {
-    heap: HeapMeasurement,
-    messages: Vec<String>,
-    write_errors: usize,
-    total: usize,
+pub(crate) struct Report {
+    pub heap: HeapMeasurement,
+    pub messages: Vec<String>,
+    pub write_errors: usize,
+    pub total: usize,
     /// every view's name, in view order (measured and failed)
-    names: Vec<String>,
+    pub names: Vec<String>,
 }
 
 /// Measures all views of `inputs` in parallel; deterministic whatever the thread count.
-fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
+pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
     let opts = options(args);
     let sources: Vec<ViewSource> = inputs.iter().flat_map(expand_input).collect();
     let n = sources.len();
@@ -697,12 +814,20 @@ fn input_error(e: &anyhow::Error, args: &Args) -> Result<ExitCode> {
 
 /// `repose measure`.
 pub fn run(args: Args) -> Result<ExitCode> {
+    if let Some(root) = &args.batch {
+        return crate::batch::run(&args, root);
+    }
+    // A report needs the overlays: drawn into a temporary folder unless --overlay gives one.
+    let (args, _report_overlays) = crate::report::with_overlays(args)?;
     let collected = match collect_inputs(&args.inputs) {
         Ok(c) => c,
         Err(e) => return input_error(&e, &args),
     };
     for note in &collected.notes {
         eprintln!("note: {note}");
+    }
+    for w in &collected.warnings {
+        eprintln!("warning: {w}");
     }
     for (dir, what) in [(&args.overlay, "overlay"), (&args.debug_masks, "mask")] {
         if let Some(dir) = dir {
@@ -737,10 +862,17 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
     }
     if let Some(dir) = &args.overlay {
-        eprintln!("overlays written to {}", dir.display());
+        if _report_overlays.is_none() {
+            eprintln!("overlays written to {}", dir.display());
+        }
     }
     if let Some(dir) = &args.debug_masks {
         eprintln!("heap masks written to {}", dir.display());
+    }
+    if let Some(file) = &args.report {
+        let dir = args.overlay.as_deref().expect("with_overlays sets it");
+        crate::report::write_measure_report(file, &args.inputs, heap, &report.names, dir)?;
+        eprintln!("report written to {}", file.display());
     }
     Ok(ExitCode::from(exit_code(
         measured,
@@ -815,6 +947,26 @@ mod tests {
         assert_eq!(names, ["a.jpg", "b.PNG", "c.tiff", "d.Bmp"]);
         assert_eq!(c.notes.len(), 2);
         assert!(c.notes[0].contains("a_overlay.png"));
+    }
+
+    #[test]
+    fn run_folders_give_their_views_or_their_heap() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path();
+        std::fs::write(run.join("heap.dump"), "ITEM: TIMESTEP\n").unwrap();
+        std::fs::write(run.join("angle_history.png"), b"x").unwrap();
+        // Without views/ but with an image: a folder of photos that holds a dump too.
+        let c = collect_inputs(&[run.to_path_buf()]).unwrap();
+        assert_eq!(c.inputs, [Input::Image(run.join("angle_history.png"))]);
+        std::fs::remove_file(run.join("angle_history.png")).unwrap();
+        let c = collect_inputs(&[run.to_path_buf()]).unwrap();
+        assert_eq!(c.inputs, [Input::Dump(run.join("heap.dump"))]);
+        std::fs::create_dir(run.join("views")).unwrap();
+        std::fs::write(run.join("views/view_00.png"), b"x").unwrap();
+        std::fs::write(run.join("angle_history.png"), b"x").unwrap();
+        let c = collect_inputs(&[run.to_path_buf()]).unwrap();
+        assert_eq!(c.inputs, [Input::Image(run.join("views/view_00.png"))]);
+        assert!(c.notes[0].contains("is a run folder"));
     }
 
     #[test]
@@ -969,6 +1121,7 @@ mod tests {
             boundary: vec![],
             warnings: vec![],
             camera: None,
+            uncertainty: None,
         }
     }
 
@@ -986,6 +1139,7 @@ mod tests {
                 regression_deg: ms(35.0615),
                 triangle_deg: ms(33.5),
                 height_mm: ms(40.25),
+                intervals: None,
             }),
         };
         let names: Vec<String> = ["d/a.png", "d/b.png", "d/c.png"].map(String::from).to_vec();

@@ -13,12 +13,12 @@ use std::path::{Path, PathBuf};
 #[derive(thiserror::Error, Debug)]
 pub enum CaseError {
     /// The file could not be read.
-    #[error("{path}: cannot read the case file: {source}")]
+    #[error("{}: cannot read the case file: {error}", path.display())]
     Io {
         /// The case file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Malformed TOML or an unknown / mistyped key (line and column when known).
     #[error("{origin}: {message}")]
@@ -100,9 +100,10 @@ pub struct ContactCase {
     pub restitution: f64,
     /// Rolling-resistance model: "cdt" (default, as the source article), "epsd" or "none".
     pub rolling: Rolling,
-    /// What the cdt torque direction is divided by: "rolling" (default, SPEC §2: |ωr|, the
-    /// rolling part of ωᵢ − ωⱼ) or "full" (LIGGGHTS 3.8: |ωᵢ − ωⱼ|, twist included, so a
-    /// contact that also twists resists rolling less). Only "full" can be exported to LIGGGHTS.
+    /// What the cdt torque direction is divided by: "full" (default, SPEC §2 and LIGGGHTS 3.8:
+    /// |ωᵢ − ωⱼ|, twist included, so a contact that also twists resists rolling less) or
+    /// "rolling-only" (|ωr|, the rolling part of ωᵢ − ωⱼ; SPEC's former default, no LIGGGHTS
+    /// equivalent, so it cannot be exported).
     pub cdt_normalise: crate::material::CdtNormalise,
     /// Viscous rolling damping ratio ηr of the epsd model. Default 0.3. Range ≥ 0.
     pub eta_r: f64,
@@ -115,7 +116,7 @@ impl Default for ContactCase {
         ContactCase {
             restitution: 0.1,
             rolling: Rolling::Cdt,
-            cdt_normalise: crate::material::CdtNormalise::Rolling,
+            cdt_normalise: crate::material::CdtNormalise::Full,
             eta_r: 0.3,
             limit_force: false,
         }
@@ -183,7 +184,11 @@ impl Default for Geometry {
 #[serde(deny_unknown_fields, default)]
 pub struct ParticlesCase {
     /// Number of grains to fill in. Default 12315 when `fill_height` is not given. Range ≥ 1.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// A whole number, also when written as `1e5`.
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "whole_number"
+    )]
     pub count: Option<usize>,
     /// Alternatively: target fill height, m; grains are drawn until their volume reaches
     /// `solid_fraction` × the cylinder volume up to this height. Range > 0.
@@ -206,6 +211,31 @@ impl Default for ParticlesCase {
             size: SizeDistribution::default(),
         }
     }
+}
+
+/// A count given as an integer or as a float with no fraction (`1e5`, as people write big counts).
+fn whole_number<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
+    struct Whole;
+    impl serde::de::Visitor<'_> for Whole {
+        type Value = usize;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a whole number of grains (e.g. 12315 or 1e5)")
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<usize, E> {
+            usize::try_from(v).map_err(|_| E::custom(format!("{v} grains is too many")))
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<usize, E> {
+            usize::try_from(v).map_err(|_| E::custom(format!("{v} is not a number of grains")))
+        }
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<usize, E> {
+            if v.fract() == 0.0 && (0.0..=9.0e15).contains(&v) {
+                Ok(v as usize)
+            } else {
+                Err(E::custom(format!("{v} is not a whole number of grains")))
+            }
+        }
+    }
+    d.deserialize_any(Whole).map(Some)
 }
 
 /// Numerical parameters. `[numerics]`
@@ -310,12 +340,13 @@ criterion_section!(
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum StopOn {
-    /// The kinetic-energy criterion (`rest.ke` held for `rest.hold_s`).
+    /// The kinetic-energy criterion (`rest.ke` held for `rest.hold_s`; default: the exported
+    /// LIGGGHTS deck ends its run to rest by the same rule).
     Ke,
     /// The measured angles have settled (`measure.settle_tol_deg` over `measure.settle_window_s`;
     /// the measuring is done by the caller of the scenario, e.g. `repose simulate`).
     Angles,
-    /// Whichever of the two comes first (default).
+    /// Whichever of the two comes first.
     Either,
 }
 
@@ -332,7 +363,7 @@ impl StopOn {
 }
 
 /// Run to rest after the lift. `[rest]` Defaults: ke 1e-9 J, min 0.5 s, max 5 s, hold 0.1 s,
-/// stop_on "either".
+/// stop_on "ke".
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct RestCase {
@@ -344,8 +375,8 @@ pub struct RestCase {
     pub max_s: f64,
     /// How long the kinetic energy must stay below `ke`, s. Range ≥ 0.
     pub hold_s: f64,
-    /// What ends the phase before `max_s`: "ke", "angles" (needs `measure.interval_s` > 0) or
-    /// "either" (default, whichever comes first).
+    /// What ends the phase before `max_s`: "ke" (default: the same rule as the exported LIGGGHTS
+    /// deck), "angles" (needs `measure.interval_s` > 0) or "either" (whichever comes first).
     pub stop_on: StopOn,
 }
 
@@ -356,7 +387,7 @@ impl Default for RestCase {
             min_s: 0.5,
             max_s: 5.0,
             hold_s: 0.1,
-            stop_on: StopOn::Either,
+            stop_on: StopOn::Ke,
         }
     }
 }
@@ -488,15 +519,65 @@ pub struct Case {
 
 /// Default particle count when neither `count` nor `fill_height` is given (SPEC §1).
 pub const DEFAULT_COUNT: usize = 12_315;
+/// The smallest time step, as a fraction of the Rayleigh time T_R (production runs use
+/// 0.05–0.3 T_R; a million times smaller would not end).
+pub const MIN_DT_FRACTION: f64 = 1e-6;
+/// The largest `particles.count`: the engine indexes contact pairs with `u32`.
+pub const MAX_COUNT: usize = u32::MAX as usize;
 
 impl Case {
     /// Reads, overrides (`key=value` strings), resolves and validates a case file.
     pub fn load(path: &Path, overrides: &[String], force: bool) -> Result<Case, CaseError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CaseError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| CaseError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Case::from_toml_str(&text, &path.display().to_string(), overrides, force)
+    }
+
+    /// The case file's text as a TOML table, for resolving many variants of one case (a sweep's
+    /// points) with [`Case::from_table`] without parsing the file each time.
+    pub fn parse_table(text: &str, origin: &str) -> Result<toml::Table, CaseError> {
+        toml::from_str(text).map_err(|e| parse_error(origin, text, &e))
+    }
+
+    /// As [`Case::from_toml_str`] from a table made by [`Case::parse_table`].
+    pub fn from_table(
+        table: &toml::Table,
+        origin: &str,
+        overrides: &[String],
+        force: bool,
+    ) -> Result<Case, CaseError> {
+        let mut table = table.clone();
+        for arg in overrides {
+            apply_set(&mut table, arg)?;
+        }
+        let mut case: Case =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| CaseError::Parse {
+                    origin: format!("{origin} (after --set)"),
+                    message: e.message().trim().to_string(),
+                })?;
+        if force {
+            case.numerics.force = true;
+        }
+        case.resolve(origin)?;
+        Ok(case)
+    }
+
+    /// The number of grains the fill will make: `particles.count`, or for `fill_height` the
+    /// solid volume over the mean grain volume (an estimate, for memory checks).
+    pub fn estimated_grains(&self) -> f64 {
+        let p = &self.particles;
+        match (p.count, p.fill_height) {
+            (_, Some(h)) => {
+                let r = 0.5 * self.geometry.cylinder_diameter;
+                crate::fill::solid_volume(r, h, p.solid_fraction) / p.size.mean_volume()
+            }
+            (Some(n), None) => n as f64,
+            (None, None) => DEFAULT_COUNT as f64,
+        }
     }
 
     /// As [`Case::load`] from a string; `origin` names the source in errors.
@@ -597,17 +678,19 @@ impl Case {
     pub fn validate(&self, origin: &str) -> Result<(), CaseError> {
         let v = Validator { origin };
         let m = &self.material;
+        // Upper bounds beyond any solid (osmium 22.6 t/m³, diamond 1.2 TPa): larger values are
+        // typos, and extreme ratios underflow the Rayleigh time to 0.
         v.check(
             "material.density",
             m.density,
-            m.density > 0.0,
-            "must be > 0 kg/m³",
+            m.density >= 1.0 && m.density <= 1e5,
+            "must be in [1, 1e5] kg/m³",
         )?;
         v.check(
             "material.youngs_modulus",
             m.youngs_modulus,
-            m.youngs_modulus > 0.0,
-            "must be > 0 Pa",
+            m.youngs_modulus >= 1.0 && m.youngs_modulus <= 1e13,
+            "must be in [1, 1e13] Pa",
         )?;
         v.check(
             "material.poisson_ratio",
@@ -687,7 +770,12 @@ impl Case {
                     message: "and `particles.fill_height` are both given; give one of them".into(),
                 })
             }
-            (Some(n), None) => v.check("particles.count", n as f64, n >= 1, "must be ≥ 1")?,
+            (Some(n), None) => v.check(
+                "particles.count",
+                n as f64,
+                (1..=MAX_COUNT).contains(&n),
+                &format!("must be in 1..={MAX_COUNT} (contact pairs are indexed with 32 bits)"),
+            )?,
             (None, Some(h)) => v.check("particles.fill_height", h, h > 0.0, "must be > 0 m")?,
             (None, None) => {}
         }
@@ -749,6 +837,20 @@ impl Case {
             "must be < 0 m (below the plate top)",
         )?;
         let dt = self.dt();
+        // A step so small that the run would never end (or one that underflows to 0).
+        let (dt_key, dt_value) = match n.dt {
+            Some(dt) => ("numerics.dt", dt),
+            None => ("numerics.dt_fraction", n.dt_fraction),
+        };
+        v.check(
+            dt_key,
+            dt_value,
+            dt > 0.0 && dt >= MIN_DT_FRACTION * t_r,
+            &format!(
+                "the time step must be ≥ {MIN_DT_FRACTION:e} T_R = {:.4e} s (a smaller one would take forever)",
+                MIN_DT_FRACTION * t_r
+            ),
+        )?;
         v.check(
             "numerics.check_interval_s",
             n.check_interval_s,
@@ -946,6 +1048,62 @@ mod tests {
     use super::*;
 
     #[test]
+    fn counts_are_whole_numbers_also_in_exponent_form() {
+        let count = |v: &str| {
+            Case::from_toml_str(&format!("[particles]\ncount = {v}\n"), "t", &[], false)
+                .map(|c| c.particles.count.unwrap())
+                .map_err(|e| e.to_string())
+        };
+        assert_eq!(count("1e5"), Ok(100_000));
+        assert_eq!(count("2000"), Ok(2000));
+        assert!(count("2.5").unwrap_err().contains("not a whole number"));
+        assert!(count("-3").unwrap_err().contains("not a number of grains"));
+        assert!(count("0").unwrap_err().contains("particles.count"));
+        assert!(count("1e10")
+            .unwrap_err()
+            .contains("contact pairs are indexed with 32 bits"));
+        let c = Case::from_toml_str("[particles]\nfill_height = 0.05\n", "t", &[], false).unwrap();
+        // 0.6 × π (0.05 m)² × 0.05 m of 4 mm grains.
+        let expected = 0.6 * std::f64::consts::PI * 0.05f64.powi(2) * 0.05
+            / (std::f64::consts::PI / 6.0 * 0.004f64.powi(3));
+        assert!((c.estimated_grains() / expected - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn implausible_materials_and_vanishing_steps_are_refused() {
+        let err = |text: &str| {
+            Case::from_toml_str(text, "t", &[], false)
+                .unwrap_err()
+                .to_string()
+        };
+        // Density that underflows the Rayleigh time (and so the time step) to 0.
+        assert!(err("[material]\ndensity = 1e-320\n").contains("material.density"));
+        assert!(err("[material]\nyoungs_modulus = 1e300\n").contains("material.youngs_modulus"));
+        let e = err("[numerics]\ndt_fraction = 1e-9\n");
+        assert!(
+            e.contains("numerics.dt_fraction") && e.contains("take forever"),
+            "{e}"
+        );
+        assert!(err("[numerics]\ndt = 1e-300\n").contains("numerics.dt"));
+        Case::from_toml_str("[numerics]\ndt_fraction = 1e-5\n", "t", &[], false).unwrap();
+    }
+
+    #[test]
+    fn a_table_parsed_once_resolves_like_the_text() {
+        let text = "[friction]\nmu_s = 0.4\n";
+        let table = Case::parse_table(text, "t").unwrap();
+        let set = ["friction.mu_r=0.2".to_string()];
+        assert_eq!(
+            Case::from_table(&table, "t", &set, false).unwrap(),
+            Case::from_toml_str(text, "t", &set, false).unwrap()
+        );
+        assert!(Case::parse_table("[friction\n", "t.toml")
+            .unwrap_err()
+            .to_string()
+            .starts_with("t.toml: line 1"));
+    }
+
+    #[test]
     fn empty_case_takes_spec_defaults() {
         let c = Case::from_toml_str("", "t", &[], false).unwrap();
         assert_eq!(c.particles.count, Some(DEFAULT_COUNT));
@@ -958,7 +1116,7 @@ mod tests {
     #[test]
     fn stop_on_and_the_measure_section_are_read_and_checked() {
         let c = Case::from_toml_str("", "t", &[], false).unwrap();
-        assert_eq!(c.rest.stop_on, StopOn::Either);
+        assert_eq!(c.rest.stop_on, StopOn::Ke);
         assert_eq!(c.measure, MeasureCase::default());
         let c = Case::from_toml_str(
             "[rest]\nstop_on = \"angles\"\n[measure]\ninterval_s = 0.02\nviews = 4\n",

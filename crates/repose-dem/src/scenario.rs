@@ -12,6 +12,7 @@ use crate::error::SimError;
 use crate::fill::{self, Amount, Column};
 use crate::material::{ContactModel, Material, MaterialTable, PairProps, RollingModel};
 use crate::particles::Particles;
+use crate::rest::{self, Verdict};
 use crate::sim::{Sim, SimParams};
 use crate::wall::{Wall, WallShape};
 use glam::DVec3;
@@ -338,12 +339,12 @@ impl Scenario {
         ((self.case.numerics.check_interval_s / self.sim.params.dt).round() as u64).max(1)
     }
 
-    /// Translational kinetic energy per grain, J (as LIGGGHTS `compute ke`: spin about a contact
-    /// normal is not resisted by the rolling models and would hold up the criterion forever), of
-    /// the grains the current phase's
-    /// rest criterion looks at: all grains while settling and lifting; the grains on the plate
-    /// (the heap) from the run to rest on, so that grains falling past the rim do not hold it up.
-    /// 0 without such grains.
+    /// The rest criterion's measure: the mean translational kinetic energy per grain, J, of all
+    /// grains while settling and lifting, and of the grains on the plate (the heap) from the run
+    /// to rest on, so that grains falling past the rim do not hold it up; 0 without such grains.
+    /// Rotation is left out: spin about a contact normal is resisted by neither rolling model, so
+    /// a grain twisting in place on a still heap would hold the criterion up. The exported
+    /// LIGGGHTS deck computes the same quantity (`liggghts::KE_ALL`, `liggghts::KE_PLATE`).
     pub fn ke_per_particle(&self) -> f64 {
         let p = &self.sim.particles;
         let heap_only = matches!(self.phase, Phase::RunToRest | Phase::Done);
@@ -428,19 +429,19 @@ impl Scenario {
                 } else {
                     self.case.rest()
                 };
-                self.calm_checks = if ke < crit.ke {
-                    self.calm_checks + 1
-                } else {
-                    0
-                };
-                let hold = ((crit.hold_s / check).ceil() as u64).max(1);
-                let ke_ends = self.phase == Phase::Settle || self.case.rest.stop_on.on_ke();
-                let calm = ke_ends
-                    && self.calm_checks >= hold
-                    && elapsed >= crit.min_s - 0.5 * self.sim.params.dt;
-                let timeout = elapsed >= crit.max_s - 0.5 * self.sim.params.dt;
-                if calm || timeout {
-                    self.finish_phase(calm);
+                let ke_may_end = self.phase == Phase::Settle || self.case.rest.stop_on.on_ke();
+                let (calm_checks, verdict) = rest::check(
+                    &crit,
+                    ke,
+                    self.calm_checks,
+                    elapsed,
+                    check,
+                    self.sim.params.dt,
+                    ke_may_end,
+                );
+                self.calm_checks = calm_checks;
+                if verdict != Verdict::Continue {
+                    self.finish_phase(verdict == Verdict::AtRest);
                     if self.phase == Phase::Settle {
                         self.fill = Some(self.fill_report());
                         self.start_lift();
@@ -608,5 +609,63 @@ impl Scenario {
             .collect();
         atoms.sort_by_key(|a| a.id);
         atoms
+    }
+}
+
+/// Checks of a state read back from a checkpoint. The checkpoint's checksum already refuses
+/// damaged files; these catch a state that decodes but could not have been saved by a run (so
+/// that resuming never panics deep inside the engine).
+impl Scenario {
+    /// `Err(what is wrong)` when the restored state is inconsistent.
+    pub fn check_restored(&self) -> Result<(), String> {
+        let last = self
+            .phases
+            .last()
+            .ok_or("no phase record (a run always has at least the settle phase)")?;
+        let current_ok = last.phase == self.phase || self.phase == Phase::Done;
+        if !current_ok {
+            return Err(format!(
+                "the current phase is {} but the last phase record is {}",
+                self.phase.name(),
+                last.phase.name()
+            ));
+        }
+        let p = &self.sim.particles;
+        let n = p.len();
+        let lengths = [
+            p.material.len(),
+            p.radius.len(),
+            p.mass.len(),
+            p.inertia.len(),
+            p.x.len(),
+            p.v.len(),
+            p.omega.len(),
+            p.force.len(),
+            p.torque.len(),
+        ];
+        if lengths.iter().any(|&l| l != n) {
+            return Err(format!(
+                "particle arrays of different lengths ({n} ids, {lengths:?})"
+            ));
+        }
+        if n > self.particles_initial {
+            return Err(format!(
+                "{n} particles but only {} were filled in",
+                self.particles_initial
+            ));
+        }
+        let n_mat = self.sim.materials.materials.len();
+        if let Some(&m) = p.material.iter().find(|&&m| m as usize >= n_mat) {
+            return Err(format!("material index {m} but {n_mat} materials"));
+        }
+        let finite = |v: &DVec3| v.is_finite();
+        if !(p.x.iter().all(finite) && p.v.iter().all(finite) && p.omega.iter().all(finite)) {
+            return Err("a non-finite particle position or velocity".into());
+        }
+        let dt = self.sim.params.dt;
+        if !(dt > 0.0 && dt.is_finite() && self.sim.time.is_finite() && self.sim.time >= 0.0) {
+            return Err(format!("time step {dt} s or time {} s", self.sim.time));
+        }
+        Ok(())
     }
 }

@@ -347,6 +347,14 @@ pub fn apply(
         m.regression_deg.right = r;
         m.regression_deg.mean = 0.5 * (l + r);
         m.triangle_deg = t;
+        // the interval was found on the angles as seen: it moves with them
+        if let Some(ci) = m
+            .uncertainty
+            .as_mut()
+            .and_then(|u| u.regression_ci95_deg.as_mut())
+        {
+            ci.iter_mut().for_each(|c| *c -= reg_fx);
+        }
     }
     m.camera = Some(CameraReport {
         elevation_deg,

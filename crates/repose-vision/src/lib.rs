@@ -9,6 +9,7 @@ pub mod camera_effect;
 pub mod compare;
 pub mod error;
 pub mod fit;
+pub mod flank_uncertainty;
 pub mod image_io;
 pub mod overlay;
 pub mod overlay_failure;

@@ -381,6 +381,7 @@ mod tests {
             boundary,
             warnings: vec![],
             camera: None,
+            uncertainty: None,
         }
     }
 

@@ -258,6 +258,7 @@ fn measure_into(
         }
     };
     let (lf, rf) = flank_fits(&fit_b, opts.band, height_px, apex_i, opts.fit)?;
+    let uncertainty = crate::flank_uncertainty::view_uncertainty(&fit_b, apex_i, &lf, &rf);
     let plate_px = plate.right - plate.left;
     let mm_per_px = opts.mm_per_px.unwrap_or(opts.plate_diameter_mm / plate_px);
     let mut warnings = Vec::new();
@@ -311,6 +312,7 @@ fn measure_into(
         boundary,
         warnings,
         camera: None,
+        uncertainty: Some(uncertainty),
     };
     let thickness_mm = (plate.slab_bottom - plate.base_row).max(1.0) * mm_per_px;
     crate::camera_effect::apply(&mut m, ellipse.as_ref(), thickness_mm, ih as f64, opts);
@@ -395,5 +397,6 @@ pub fn summarize(views: &[ViewMeasurement]) -> Option<Summary> {
         regression_deg: mean_std(&reg),
         triangle_deg: mean_std(&tri),
         height_mm: mean_std(&hgt),
+        intervals: Some(crate::flank_uncertainty::heap_intervals(views)),
     })
 }

@@ -267,6 +267,7 @@ mod tests {
             boundary: vec![],
             warnings: vec![],
             camera: None,
+            uncertainty: None,
         }
     }
 
@@ -290,6 +291,7 @@ mod tests {
                 mean: 40.0,
                 std: 0.0,
             },
+            intervals: None,
         };
         HeapMeasurement {
             views,

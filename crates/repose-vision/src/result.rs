@@ -1,9 +1,10 @@
 //! The measurement results shared by the pipeline, the CLI (`--json`), overlays and `compare`.
 //! The JSON form of `HeapMeasurement` is the contract of `repose measure --json` (issue 2).
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Angle of the two flanks of one view, by linear regression over the height band.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct FlankAngles {
     pub left: f64,
     pub right: f64,
@@ -12,7 +13,7 @@ pub struct FlankAngles {
 
 /// A fitted straight line h = slope * x + intercept in image pixel coordinates
 /// (x: column, h: height above the base line in pixels, positive up).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct Line {
     pub slope: f64,
     pub intercept: f64,
@@ -25,7 +26,7 @@ pub struct Line {
 }
 
 /// Everything measured on one view; enough to draw the overlay.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct ViewMeasurement {
     pub image: String,
     pub azimuth_deg: f64,
@@ -52,11 +53,14 @@ pub struct ViewMeasurement {
     /// a camera above the plate top or close to the heap, and what it did to the angles
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<CameraReport>,
+    /// standard errors and R² of the flank fits, 95 % interval of the regression angle
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<crate::flank_uncertainty::ViewUncertainty>,
 }
 
 /// The camera of a view as far as it moves the angles: found from the plate's top face (seen as
 /// an ellipse from above) and, for a close camera, its distance as given.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct CameraReport {
     /// how far the camera looks down on the plate top, degrees
     pub elevation_deg: f64,
@@ -69,30 +73,33 @@ pub struct CameraReport {
     pub triangle_effect_deg: f64,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct MeanStd {
     pub mean: f64,
     /// sample standard deviation (n − 1); 0 for one view
     pub std: f64,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct Summary {
     pub views: usize,
     pub regression_deg: MeanStd,
     pub triangle_deg: MeanStd,
     pub height_mm: MeanStd,
+    /// 95 % intervals of the mean angles over the views
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intervals: Option<crate::flank_uncertainty::HeapIntervals>,
 }
 
 /// A view that could not be measured.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct ViewFailure {
     pub image: String,
     pub error: String,
 }
 
 /// The whole heap: what `repose measure --json` prints and `measurement.json` holds.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct HeapMeasurement {
     pub views: Vec<ViewMeasurement>,
     #[serde(default)]
