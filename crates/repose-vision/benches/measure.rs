@@ -1,5 +1,8 @@
-//! Speed of the measurement: one 1400×1000 view, and 8 views in parallel (rayon).
+//! Speed of the measurement: one 1400×1000 view, 8 views in parallel (rayon), and the 8
+//! photographs of one heap (glossy coke, front light, 8 px/mm) as `repose measure DIR` sees them.
 use criterion::{criterion_group, criterion_main, Criterion};
+use repose_vision::photo::{preset::preset, render_photos, PhotoOptions};
+use repose_vision::render::cone_of_spheres;
 use repose_vision::synth::{generate, generate_set, SynthParams};
 use repose_vision::{measure_view, measure_views, MeasureOptions};
 
@@ -28,6 +31,28 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let m = measure_views(&views, &opts);
             assert_eq!(m.views.len(), 8);
+            m
+        })
+    });
+    // a 35° heap of 4 mm grains photographed by the front-lit coke preset
+    let spheres = cone_of_spheres(35.0, 120.0, (0.002, 0.002), 6000, 5);
+    let o = PhotoOptions {
+        px_per_mm: 8.0,
+        ..preset("coke-front").unwrap()
+    };
+    let (lay, photos) = render_photos(&spheres, &o).unwrap();
+    let photos: Vec<(String, image::DynamicImage)> = photos
+        .into_iter()
+        .map(|v| (v.name, v.photo.image))
+        .collect();
+    let name = format!(
+        "measure_views 8 coke-front photos {}x{}",
+        lay.width, lay.height
+    );
+    c.bench_function(&name, |b| {
+        b.iter(|| {
+            let m = measure_views(&photos, &opts);
+            assert_eq!(m.views.len(), 8, "{:?}", m.failures);
             m
         })
     });

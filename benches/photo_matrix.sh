@@ -1,0 +1,132 @@
+#!/usr/bin/env bash
+# The photo-measurement matrix: three simulated heaps (three friction pairs of the 4 mm coke
+# case), photographed in several lab set-ups (the `repose render --style photo` presets at 5 and
+# 10 px/mm, a camera 8° above the plate top, and the phone-like perspective JPEG) by repose's own
+# photo renderer AND by POV-Ray (`--style pov --povray`), every view measured by
+# `repose measure`, and compared with the angles of the same heap's orthographic silhouettes
+# (`repose measure HEAP.dump`, SPEC.md §5).
+#
+#   benches/photo_matrix.sh              # everything (about 2 h on 2 cores; POV-Ray is most of it)
+#   RENDERERS=photo benches/photo_matrix.sh   # repose's renderer only
+#   SETUPS="coke-front:10" HEAPS=b benches/photo_matrix.sh   # a subset
+#
+# Work files (heaps, images, measurements) go to $WORK (default target/photo-matrix, not in git);
+# the result table goes to benches/results/photo-matrix/ (matrix.csv, matrix.md).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+WORK=${WORK:-target/photo-matrix}
+RES=benches/results/photo-matrix
+RENDERERS=${RENDERERS:-"photo pov"}
+HEAPS=${HEAPS:-"a b c"}
+# set-up name : preset : px/mm : elevation (deg, "-" = the preset's) : camera distance for
+# `repose measure --camera-distance-mm` ("-" = far away)
+SETUPS=${SETUPS:-"coke-front:10 coke-front:5 backlit:10 backlit:5 sand-dark:10 sand-dark:5 tilted-8deg:10 tilted-8deg:5 phone:10 phone:5"}
+mkdir -p "$WORK" "$RES"
+command -v povray >/dev/null || { [[ $RENDERERS != *pov* ]] || { echo "povray is not on PATH (apt-get install povray), or run with RENDERERS=photo" >&2; exit 2; }; }
+# REPOSE=path/to/repose uses that binary instead of building the release one
+if [ -z "${REPOSE:-}" ]; then nice -n 10 cargo build --release --quiet --bin repose; fi
+R=${REPOSE:-$PWD/target/release/repose}
+
+declare -A MU_S=([a]=0.3 [b]=0.6 [c]=0.9) MU_R=([a]=0.1 [b]=0.3 [c]=0.6)
+for h in $HEAPS; do
+  run=$WORK/heap-$h
+  if [ ! -f "$run/heap.dump" ]; then
+    echo "== simulating heap $h (mu_s ${MU_S[$h]}, mu_r ${MU_R[$h]})"
+    nice -n 10 "$R" simulate --config examples/coke-4mm.toml --set friction.mu_s=${MU_S[$h]} \
+      --set friction.mu_r=${MU_R[$h]} --out "$run" --overwrite > "$run.log" 2>&1
+  fi
+  [ -f "$WORK/truth-$h.json" ] || "$R" measure "$run/heap.dump" --json > "$WORK/truth-$h.json"
+done
+
+setup_args() {  # setup name -> render args and measure args
+  case $1 in
+    coke-front|backlit|sand-dark) echo "--preset $1|" ;;
+    tilted-8deg) echo "--preset coke-front --elevation-deg 8|" ;;
+    phone) echo "--preset phone|--camera-distance-mm 600" ;;
+    *) echo "unknown set-up $1" >&2; exit 2 ;;
+  esac
+}
+
+for h in $HEAPS; do
+  for s in $SETUPS; do
+    name=${s%%:*}; ppm=${s##*:}
+    IFS='|' read -r rargs margs <<< "$(setup_args "$name")"
+    for r in $RENDERERS; do
+      dir=$WORK/$h/$r-$name-$ppm
+      if [ ! -f "$dir/measure.json" ]; then
+        echo "== heap $h, $name at $ppm px/mm, renderer $r"
+        rm -rf "$dir"; mkdir -p "$dir"
+        t0=$(date +%s.%N)
+        if [ "$r" = photo ]; then
+          nice -n 10 "$R" render "$WORK/heap-$h" --style photo $rargs --px-per-mm "$ppm" --out "$dir/views" > "$dir/render.log"
+        else
+          nice -n 10 "$R" render "$WORK/heap-$h" --style pov --povray $rargs --px-per-mm "$ppm" --out "$dir/views" > "$dir/render.log"
+        fi
+        t1=$(date +%s.%N)
+        "$R" measure "$dir/views" --json $margs --overlay "$dir/overlays" > "$dir/measure.json" 2> "$dir/measure.log" || true
+        t2=$(date +%s.%N)
+        echo "$t0 $t1 $t2" > "$dir/times"
+      fi
+    done
+  done
+done
+
+python3 - "$WORK" "$RES" "$HEAPS" "$SETUPS" "$RENDERERS" <<'PY'
+import json, sys, os, statistics
+work, res, heaps, setups, renderers = sys.argv[1], sys.argv[2], sys.argv[3].split(), sys.argv[4].split(), sys.argv[5].split()
+rows = []
+for h in heaps:
+    truth = json.load(open(f"{work}/truth-{h}.json"))
+    tv = truth["views"]
+    treg, ttri = truth["summary"]["regression_deg"]["mean"], truth["summary"]["triangle_deg"]["mean"]
+    for s in setups:
+        name, ppm = s.split(":")
+        for r in renderers:
+            d = f"{work}/{h}/{r}-{name}-{ppm}"
+            try:
+                m = json.load(open(f"{d}/measure.json"))
+            except Exception as e:
+                rows.append(dict(heap=h, setup=name, px_per_mm=ppm, renderer=r, views=0, failed=8, error=str(e)))
+                continue
+            views = m["views"]
+            n = len(views) + len(m["failures"])
+            dreg = [v["regression_deg"]["mean"] - tv[i]["regression_deg"]["mean"] for i, v in
+                    ((int(os.path.basename(v["image"]).split("_")[1].split(".")[0]), v) for v in views)]
+            dtri = [v["triangle_deg"] - tv[i]["triangle_deg"] for i, v in
+                    ((int(os.path.basename(v["image"]).split("_")[1].split(".")[0]), v) for v in views)]
+            sm = m["summary"]
+            elev = [v["camera"]["elevation_deg"] for v in views if v.get("camera")]
+            rows.append(dict(heap=h, setup=name, px_per_mm=ppm, renderer=r, views=n, failed=len(m["failures"]),
+                truth_reg=treg, truth_tri=ttri,
+                reg=sm["regression_deg"]["mean"] if sm else float("nan"),
+                tri=sm["triangle_deg"]["mean"] if sm else float("nan"),
+                d_reg=(sm["regression_deg"]["mean"] - treg) if sm else float("nan"),
+                d_tri=(sm["triangle_deg"]["mean"] - ttri) if sm else float("nan"),
+                worst_view_reg=max((abs(x) for x in dreg), default=float("nan")),
+                worst_view_tri=max((abs(x) for x in dtri), default=float("nan")),
+                elevation=statistics.mean(elev) if elev else 0.0))
+keys = ["heap", "setup", "px_per_mm", "renderer", "views", "failed", "truth_reg", "reg", "d_reg", "worst_view_reg",
+        "truth_tri", "tri", "d_tri", "worst_view_tri", "elevation"]
+with open(f"{res}/matrix.csv", "w") as f:
+    f.write(",".join(keys) + "\n")
+    for r in rows:
+        f.write(",".join(f"{r.get(k):.3f}" if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys) + "\n")
+ok = lambda r: r.get("failed", 1) == 0 and abs(r["d_reg"]) <= 0.5 and abs(r["d_tri"]) <= 0.5 and r["worst_view_reg"] <= 1.5 and r["worst_view_tri"] <= 1.5
+with open(f"{res}/matrix.md", "w") as f:
+    f.write("| heap (μs, μr) | set-up | px/mm | renderer | failed | regression: truth → measured (Δ, worst view) | triangle: truth → measured (Δ, worst view) | elevation found | ok |\n")
+    f.write("|---|---|---|---|---|---|---|---|---|\n")
+    pairs = {"a": "0.3, 0.1", "b": "0.6, 0.3", "c": "0.9, 0.6"}
+    for r in rows:
+        if "reg" not in r:
+            f.write(f"| {r['heap']} | {r['setup']} | {r['px_per_mm']} | {r['renderer']} | {r['failed']} | — | — | — | NO |\n"); continue
+        f.write(f"| {r['heap']} ({pairs.get(r['heap'], '')}) | {r['setup']} | {r['px_per_mm']} | {'repose' if r['renderer']=='photo' else 'POV-Ray'} | {r['failed']}/{r['views']} "
+                f"| {r['truth_reg']:.2f}° → {r['reg']:.2f}° ({r['d_reg']:+.2f}°, {r['worst_view_reg']:.2f}°) "
+                f"| {r['truth_tri']:.2f}° → {r['tri']:.2f}° ({r['d_tri']:+.2f}°, {r['worst_view_tri']:.2f}°) "
+                f"| {r['elevation']:.1f}° | {'yes' if ok(r) else 'NO'} |\n")
+    good = [r for r in rows if "reg" in r]
+    f.write(f"\n{sum(ok(r) for r in rows)} of {len(rows)} cells pass (0 failed views, both means within 0.5°, every view within 1.5°); "
+            f"failed views: {sum(r.get('failed', 0) for r in rows)}; "
+            f"largest |Δ mean|: regression {max(abs(r['d_reg']) for r in good):.2f}°, triangle {max(abs(r['d_tri']) for r in good):.2f}°; "
+            f"largest single-view error: regression {max(r['worst_view_reg'] for r in good):.2f}°, triangle {max(r['worst_view_tri'] for r in good):.2f}°.\n")
+print(open(f"{res}/matrix.md").read())
+PY

@@ -1,0 +1,199 @@
+//! `repose render --style photo|pov` and `repose measure` on photographs: a tilted camera found
+//! and reported in the table and the JSON, `--debug-masks`, and overlays of views that could
+//! not be measured.
+use assert_cmd::Command;
+use image::GenericImageView;
+use repose_vision::render::cone_of_spheres;
+use repose_vision::synth::{generate, SynthParams};
+use serde_json::Value;
+use std::fmt::Write;
+use std::path::Path;
+
+fn repose() -> Command {
+    Command::cargo_bin("repose").unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A LAMMPS dump of a 35° cone of 4 mm grains on the 120 mm plate (metres).
+fn write_cone_dump(path: &Path) -> usize {
+    let spheres = cone_of_spheres(35.0, 120.0, (0.002, 0.002), 6000, 5);
+    let mut t = format!(
+        "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n{}\nITEM: BOX BOUNDS ff ff ff\n-0.1 0.1\n\
+         -0.1 0.1\n-0.01 0.2\nITEM: ATOMS id type x y z radius\n",
+        spheres.len()
+    );
+    for (i, p) in spheres.iter().enumerate() {
+        let [x, y, z] = p.center;
+        let _ = writeln!(t, "{} 1 {x} {y} {z} {}", i + 1, p.radius);
+    }
+    std::fs::write(path, t).unwrap();
+    spheres.len()
+}
+
+/// Photos by a camera 8° above the plate top: the elevation is found in every view, given in
+/// the JSON and as a warning; `--debug-masks` writes one binary mask per view, heap white.
+#[test]
+fn tilted_photos_report_the_camera_and_debug_masks_are_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dump = tmp.path().join("heap.dump");
+    write_cone_dump(&dump);
+    let views = tmp.path().join("views");
+    let out = repose()
+        .args([
+            "render",
+            s(&dump),
+            "--style",
+            "photo",
+            "--preset",
+            "coke-front",
+        ])
+        .args([
+            "--elevation-deg",
+            "8",
+            "--px-per-mm",
+            "5",
+            "--views",
+            "2",
+            "--out",
+        ])
+        .arg(&views)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let masks = tmp.path().join("masks");
+    let out = repose()
+        .args(["measure", s(&views), "--json", "--debug-masks", s(&masks)])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = j["views"].as_array().unwrap();
+    assert_eq!(v.len(), 2);
+    for view in v {
+        let cam = &view["camera"];
+        let e = cam["elevation_deg"].as_f64().unwrap();
+        assert!((e - 8.0).abs() < 1.0, "elevation {e}");
+        assert_eq!(cam["corrected"], Value::Bool(true));
+        assert!(cam["regression_effect_deg"].as_f64().unwrap() < 0.0);
+    }
+    assert_eq!(
+        stderr.matches("looks down on the plate top by").count(),
+        2,
+        "{stderr}"
+    );
+    for k in 0..2 {
+        let photo = image::open(views.join(format!("view_{k:02}.png"))).unwrap();
+        let mask = image::open(masks.join(format!("view_{k:02}_mask.png")))
+            .unwrap()
+            .to_luma8();
+        assert_eq!(mask.dimensions(), photo.dimensions());
+        assert!(mask.pixels().all(|p| p[0] == 0 || p[0] == 255));
+        // air along the top row, heap (or plate) at the middle column just above the slab
+        let (w, h) = mask.dimensions();
+        assert!((0..w).all(|x| mask.get_pixel(x, 0)[0] == 0));
+        let white = mask.pixels().filter(|p| p[0] == 255).count() as f64;
+        assert!(white > 0.05 * (w * h) as f64, "mask nearly empty");
+    }
+    // without correction the table says the angles are as seen
+    let out = repose()
+        .args(["measure", s(&views), "--no-camera-correction"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("the angles are as seen"), "{stderr}");
+}
+
+/// A folder with one good view and one without a plate: the bad one is named with its reason,
+/// its overlay is written anyway (the photo with what was found drawn on it), and so is its mask.
+#[test]
+fn a_view_that_fails_still_gets_its_overlay_and_mask() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("views");
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = SynthParams {
+        width: 900,
+        height: 620,
+        px_per_mm: 6.0,
+        plate_center_x: 450.0,
+        base_row: 430.0,
+        ..SynthParams::default()
+    };
+    let (good, _) = generate(&p);
+    good.save(dir.join("view_00.png")).unwrap();
+    // the same heap with the plate and pedestal painted over in the background grey
+    let mut bad = good.to_rgb8();
+    let bg = *bad.get_pixel(5, 5);
+    for y in (p.base_row as u32 + 1)..bad.height() {
+        for x in 0..bad.width() {
+            bad.put_pixel(x, y, bg);
+        }
+    }
+    bad.save(dir.join("view_01.png")).unwrap();
+    let (overlays, masks) = (tmp.path().join("ov"), tmp.path().join("masks"));
+    let out = repose()
+        .args([
+            "measure",
+            s(&dir),
+            "--overlay",
+            s(&overlays),
+            "--debug-masks",
+            s(&masks),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("view_01.png: no plate found: "), "{stderr}");
+    for k in 0..2 {
+        let ov = image::open(overlays.join(format!("view_{k:02}_overlay.png"))).unwrap();
+        assert_eq!(ov.dimensions(), good.dimensions());
+    }
+    // the failure overlay shows something on top of the photo (mask outline, reason)
+    let ov = image::open(overlays.join("view_01_overlay.png"))
+        .unwrap()
+        .to_rgb8();
+    let changed = ov
+        .pixels()
+        .zip(bad.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        changed > 500,
+        "only {changed} pixels drawn on the failed view"
+    );
+    assert!(masks.join("view_01_mask.png").exists());
+}
+
+/// `--style pov` writes one POV-Ray scene per view with every grain in it.
+#[test]
+fn pov_style_writes_a_scene_per_view_with_every_grain() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dump = tmp.path().join("heap.dump");
+    let n = write_cone_dump(&dump);
+    let out_dir = tmp.path().join("pov");
+    let out = repose()
+        .args(["render", s(&dump), "--style", "pov", "--preset", "backlit"])
+        .args(["--px-per-mm", "4", "--views", "3", "--out", s(&out_dir)])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for k in 0..3 {
+        let scene = std::fs::read_to_string(out_dir.join(format!("view_{k:02}.pov"))).unwrap();
+        assert_eq!(scene.matches("\nsphere {").count(), n, "view {k}");
+        assert!(scene.contains("camera"));
+    }
+    assert!(!out_dir.join("view_03.pov").exists());
+}
