@@ -9,6 +9,7 @@
 #   benches/photo_matrix.sh              # everything (about 2 h on 2 cores; POV-Ray is most of it)
 #   RENDERERS=photo benches/photo_matrix.sh   # repose's renderer only
 #   SETUPS="coke-front:10" HEAPS=b benches/photo_matrix.sh   # a subset
+#   SUMMARY_ONLY=1 benches/photo_matrix.sh   # only the table of the cells already measured
 #
 # Work files (heaps, images, measurements) go to $WORK (default target/photo-matrix, not in git);
 # the result table goes to benches/results/photo-matrix/ (matrix.csv, matrix.md).
@@ -47,7 +48,7 @@ setup_args() {  # setup name -> render args and measure args
   esac
 }
 
-for h in $HEAPS; do
+[ -n "${SUMMARY_ONLY:-}" ] || for h in $HEAPS; do
   for s in $SETUPS; do
     name=${s%%:*}; ppm=${s##*:}
     IFS='|' read -r rargs margs <<< "$(setup_args "$name")"
@@ -83,6 +84,8 @@ for h in heaps:
         name, ppm = s.split(":")
         for r in renderers:
             d = f"{work}/{h}/{r}-{name}-{ppm}"
+            if not os.path.exists(f"{d}/measure.json"):
+                continue  # not run (yet): left out of the table, not counted as failed
             try:
                 m = json.load(open(f"{d}/measure.json"))
             except Exception as e:
