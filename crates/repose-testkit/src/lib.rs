@@ -122,10 +122,20 @@ mod tests {
 }
 
 /// The spheres (centre, radius) of the last snapshot of a LAMMPS/LIGGGHTS `dump custom` file with
-/// columns `x y z radius` (any order, any others), read without repose's own dump reader.
+/// columns `x y z radius` (any order, any others), read without repose's own dump reader; a
+/// name ending in `.gz` is decompressed first.
 pub fn dump_spheres(path: &Path) -> Vec<([f64; 3], f64)> {
-    let text = std::fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let read = || -> std::io::Result<String> {
+        if path.extension().is_some_and(|e| e == "gz") {
+            use std::io::Read;
+            let mut text = String::new();
+            flate2::read::GzDecoder::new(std::fs::File::open(path)?).read_to_string(&mut text)?;
+            Ok(text)
+        } else {
+            std::fs::read_to_string(path)
+        }
+    };
+    let text = read().unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let start = text
         .rfind("ITEM: TIMESTEP")
         .unwrap_or_else(|| panic!("{}: not a dump", path.display()));

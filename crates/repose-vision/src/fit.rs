@@ -218,7 +218,7 @@ mod tests {
             valid: vec![true; n],
         };
         let (hh, i) = apex(&b, 0);
-        let (l, r) = flank_fits(&b, (0.2, 0.8), hh, i).unwrap();
+        let (l, r) = flank_fits(&b, (0.2, 0.8), hh, i, FitMethod::TwoPass).unwrap();
         for line in [l, r] {
             assert!(
                 (slope_angle_deg(line.slope) - 40.0).abs() < 1e-6,

@@ -227,6 +227,9 @@ fn measure_into(
     };
     diag.plate = Some(plate.clone());
     diag.ellipse = ellipse.clone();
+    if opts.base_row.is_none() {
+        crate::plate::check_face_rows(mask, &plate)?;
+    }
     let b = extract_masked(&v, &lv, mask, fixed, &plate)?;
     diag.boundary =
         b.x.iter()

@@ -186,7 +186,7 @@ pub fn find_plate(
             // first pass: a narrow band around the apex
             let half = (w / 20).max(3);
             let (x0, x1) = (apex_col.saturating_sub(half), (apex_col + half + 1).min(w));
-            let b1 = base_in_band(v, lv, &smooth, x0, x1, delta)?;
+            let b1 = base_in_band(v, lv, &firstf, x0, x1, delta)?;
             // second pass: the columns of the heap's upper half, contiguous around the apex
             let limit = apex_rowf + 0.5 * (b1 - apex_rowf);
             let mut x0 = apex_col;
@@ -198,7 +198,7 @@ pub fn find_plate(
                 x1 += 1;
             }
             if x1 - x0 > 2 * half {
-                base_in_band(v, lv, &smooth, x0, x1, delta)?
+                base_in_band(v, lv, &firstf, x0, x1, delta)?
             } else {
                 b1
             }
@@ -648,6 +648,33 @@ fn edge_in_row(row: &[f64], from: usize, dir: isize, min_step: f64) -> Option<f6
 mod tests {
     use super::*;
 
+    /// A 300 px wide triangle heap (toe at row 150) on a 240 px plate face (rows 150-190, with
+    /// grains hanging 10 px over each rim): the real face passes, a band half-way up fails.
+    #[test]
+    fn a_band_inside_the_heap_is_not_taken_for_the_plate_face() {
+        let (w, h) = (400u32, 220u32);
+        let mask = image::GrayImage::from_fn(w, h, |x, y| {
+            let (x, y) = (x as f64, y as f64);
+            let heap = y < 150.0 && (x - 200.0).abs() < 150.0 * (y - 30.0) / 120.0;
+            let face = (150.0..190.0).contains(&y) && (x - 200.0).abs() < 120.0;
+            let hang = (150.0..160.0).contains(&y) && (x - 200.0).abs() < 130.0;
+            image::Luma([if heap || face || hang { 255 } else { 0 }])
+        });
+        let plate = |base_row: f64, half: f64, slab_bottom: f64| Plate {
+            base_row,
+            left: 200.0 - half,
+            right: 200.0 + half,
+            slab_bottom,
+            apex_col: 200,
+            apex_row: 30,
+            edges_from_heap: false,
+        };
+        assert!(check_face_rows(&mask, &plate(150.0, 120.0, 190.0)).is_ok());
+        // the band at row 90 is 75 px wide each side there; below it the heap widens
+        let err = check_face_rows(&mask, &plate(90.0, 75.0, 150.0)).unwrap_err();
+        assert!(err.to_string().contains("inside the heap"), "{err}");
+    }
+
     #[test]
     fn step_of_a_blurred_edge_is_found_at_the_edge() {
         // a step at 40.3 blurred with sigma 1.5: erf profile
@@ -672,4 +699,42 @@ mod tests {
                 * (-x * x).exp();
         y.copysign(x)
     }
+}
+
+/// A plate found in the wrong place — a band of grains inside a heap of big grains taken for the
+/// plate's front face — has heap beside it in the rows of its face: the heap goes on below the
+/// "plate top", wider than the "plate". In the rows of a real face, nothing the air cannot
+/// reach lies further out than grains hanging over the rim (8 % of the plate width), in more
+/// than a few rows. An error naming what was found, so that such a view fails instead of being misread.
+pub fn check_face_rows(mask: &image::GrayImage, plate: &Plate) -> Result<(), MeasureError> {
+    let (w, h) = (mask.width() as usize, mask.height() as i64);
+    let width = plate.right - plate.left;
+    let margin = 0.08 * width;
+    let (lo, hi) = (plate.left - margin, plate.right + margin);
+    let y0 = plate.base_row.ceil() as i64 + 2;
+    let y1 = ((plate.slab_bottom.floor() as i64) - 2).min(h);
+    if y1 <= y0 {
+        return Ok(());
+    }
+    let raw = mask.as_raw();
+    let wide = (y0..y1)
+        .filter(|&y| {
+            let row = &raw[y as usize * w..(y as usize + 1) * w];
+            let outside = row
+                .iter()
+                .enumerate()
+                .filter(|&(x, &m)| m != 0 && ((x as f64) < lo || (x as f64) > hi))
+                .count();
+            outside as f64 > 0.05 * width
+        })
+        .count();
+    if wide as i64 >= 4.max((y1 - y0) / 4) {
+        return Err(MeasureError::NoPlate(format!(
+            "what looks like the plate (top at row {:.1}, edges at columns {:.0} and {:.0}) has \
+             heap beside it below its top: it is a band inside the heap, not the plate; give the \
+             plate top's row with --base-row",
+            plate.base_row, plate.left, plate.right
+        )));
+    }
+    Ok(())
 }
