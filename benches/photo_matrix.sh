@@ -10,6 +10,7 @@
 #   RENDERERS=photo benches/photo_matrix.sh   # repose's renderer only
 #   SETUPS="coke-front:10" HEAPS=b benches/photo_matrix.sh   # a subset
 #   SUMMARY_ONLY=1 benches/photo_matrix.sh   # only the table of the cells already measured
+#   REMEASURE=1 benches/photo_matrix.sh      # measure the cells' kept views again, no rendering
 #
 # Work files (heaps, images, measurements) go to $WORK (default target/photo-matrix, not in git);
 # the result table goes to benches/results/photo-matrix/ (matrix.csv, matrix.md).
@@ -54,7 +55,10 @@ setup_args() {  # setup name -> render args and measure args
     IFS='|' read -r rargs margs <<< "$(setup_args "$name")"
     for r in $RENDERERS; do
       dir=$WORK/$h/$r-$name-$ppm
-      if [ ! -f "$dir/measure.json" ]; then
+      if [ -n "${REMEASURE:-}" ] && [ -f "$dir/times" ]; then
+        # the views are kept: only measure them again (e.g. with a newer binary)
+        "$R" measure "$dir/views" --json $margs --overlay "$dir/overlays" > "$dir/measure.json" 2> "$dir/measure.log" || true
+      elif [ ! -f "$dir/measure.json" ]; then
         echo "== heap $h, $name at $ppm px/mm, renderer $r"
         rm -rf "$dir"; mkdir -p "$dir"
         t0=$(date +%s.%N)

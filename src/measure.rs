@@ -600,10 +600,11 @@ pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
 
     let usual = usual_size(&outcomes.iter().map(|o| o.size).collect::<Vec<_>>());
     let mut messages = Vec::new();
-    let mut views = Vec::new();
-    let mut failures = Vec::new();
+    let mut ordered = Vec::new();
+    let mut comparable = Vec::new();
     let mut write_errors = 0;
     for o in outcomes {
+        comparable.push(o.size.is_some() && o.size == usual);
         match o.result {
             Ok(mut m) => {
                 if let (Some(s), Some(u)) = (o.size, usual) {
@@ -620,19 +621,29 @@ pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
                 if !args.boundary {
                     m.boundary.clear();
                 }
-                views.push(m);
+                ordered.push(Ok(m));
             }
             Err(error) => {
                 messages.push(format!("error: {}: {error}", o.name));
-                failures.push(ViewFailure {
+                ordered.push(Err(ViewFailure {
                     image: o.name,
                     error,
-                });
+                }));
             }
         }
         if let Some(e) = o.write_error {
             messages.push(format!("error: {e}"));
             write_errors += 1;
+        }
+    }
+    for (image, reason) in repose_vision::consensus::refuse_disagreeing(&mut ordered, &comparable) {
+        messages.push(format!("error: {image}: {reason}"));
+    }
+    let (mut views, mut failures) = (Vec::new(), Vec::new());
+    for r in ordered {
+        match r {
+            Ok(m) => views.push(m),
+            Err(f) => failures.push(f),
         }
     }
     let summary = pipeline::summarize(&views);

@@ -7,6 +7,7 @@ pub mod binarize;
 pub mod boundary;
 pub mod camera_effect;
 pub mod compare;
+pub mod consensus;
 pub mod error;
 pub mod fit;
 pub mod flank_uncertainty;

@@ -334,11 +334,12 @@ fn measure_into(
 
 /// Measure the views of one heap in parallel; view k is at azimuth k·180°/n. Failures are
 /// listed, the summary is over the successes; views whose size differs from the first view's
-/// get a warning.
+/// get a warning; a view whose plate disagrees with the other views' is a failure
+/// ([`crate::consensus`]).
 pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) -> HeapMeasurement {
     let n = views.len().max(1);
     let first_dims = views.first().map(|v| v.1.dimensions());
-    let results: Vec<Result<ViewMeasurement, ViewFailure>> = views
+    let mut results: Vec<Result<ViewMeasurement, ViewFailure>> = views
         .par_iter()
         .enumerate()
         .map(|(k, (name, img))| {
@@ -361,6 +362,11 @@ pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) ->
                 })
         })
         .collect();
+    let comparable: Vec<bool> = views
+        .iter()
+        .map(|(_, img)| Some(img.dimensions()) == first_dims)
+        .collect();
+    crate::consensus::refuse_disagreeing(&mut results, &comparable);
     let mut out = HeapMeasurement {
         views: Vec::new(),
         failures: Vec::new(),

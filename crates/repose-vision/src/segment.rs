@@ -4,10 +4,12 @@
 //! 1. A smooth model of the backdrop (`background`) turns every pixel into a "heapness"
 //!    f = (B − g)/(B − H) (dark heap; mirrored for a light one): 0 on the backdrop wherever it
 //!    is, 1 at the heap's level H, whatever the light gradient or the vignetting.
-//! 2. A pixel is air-like below a threshold on f taken from the heap itself: as close to the
-//!    heap's level as the spread of the heap's own pixels allows (between 0.5 and 0.85), so that
-//!    a shadow of the heap on the backdrop, darker than the wall but lighter than the grains,
-//!    stays air.
+//! 2. A pixel is air-like below a threshold on f taken from the heap itself. For a dark heap on
+//!    a light wall: as close to the heap's level as the spread of the heap's own pixels allows
+//!    (between 0.5 and 0.85), so that a shadow of the heap on the wall, darker than the wall but
+//!    lighter than the grains, stays air. For a light heap on a dark backdrop a shadow is darker
+//!    than the backdrop and cannot look like heap, while the grains' shaded undersides darken
+//!    towards it: the threshold sits at or below the middle (0.3 … 0.5).
 //! 3. The air is the air-like pixels connected to the top, left or right image border. Glints,
 //!    light faces and gaps inside the heap are air-like too, but enclosed: the air cannot reach
 //!    them. So that it cannot creep in through chains of glints and gaps either, the flood runs
@@ -78,9 +80,13 @@ pub fn heapness(v: &Luma, lv: &Levels, bg: &Background) -> Vec<f32> {
     out
 }
 
-/// The air-like threshold on heapness: the heap's median less four robust deviations,
-/// within 0.5 … 0.85.
-fn air_threshold(f: &[f32]) -> f64 {
+/// The air-like threshold on heapness: the heap's median less four robust deviations, within
+/// 0.5 … 0.85 for a dark heap, 0.3 … 0.5 for a light one. Shadow and shading only ever darken:
+/// on a light wall a shadow of a dark heap lies between the wall and the heap, so the threshold
+/// must sit close to the heap; on a dark backdrop a shadow is darker than the backdrop (never
+/// heap-like), while the shaded undersides of light grains darken towards the backdrop, so the
+/// threshold must sit below the middle.
+fn air_threshold(f: &[f32], dark_heap: bool) -> f64 {
     let mut heap: Vec<f64> = f
         .iter()
         .step_by(3)
@@ -93,7 +99,11 @@ fn air_threshold(f: &[f32]) -> f64 {
     let m = median(&mut heap);
     let mut dev: Vec<f64> = heap.iter().map(|x| (x - m).abs()).collect();
     let mad = 1.4826 * median(&mut dev);
-    (m - 4.0 * mad).clamp(0.5, 0.85)
+    if dark_heap {
+        (m - 4.0 * mad).clamp(0.5, 0.85)
+    } else {
+        (m - 4.0 * mad).clamp(0.3, 0.5)
+    }
 }
 
 /// For every column, the first row that starts a run of `need` non-air-like pixels (h if none).
@@ -220,7 +230,7 @@ pub fn segment(v: &Luma, lv: &Levels, fixed_threshold: Option<f64>) -> Segmentat
     let (w, h) = (v.width, v.height);
     let background = backdrop(v, lv);
     let f = heapness(v, lv, &background);
-    let air_below = air_threshold(&f);
+    let air_below = air_threshold(&f, lv.dark_heap);
     let airlike: Vec<u8> = match fixed_threshold {
         Some(t) => {
             let lut = lv.heap_lut(t);
