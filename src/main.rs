@@ -14,6 +14,7 @@ mod gp;
 mod heatmap;
 mod measure;
 mod npy;
+mod povray;
 mod reference;
 mod render;
 mod report;

@@ -1,14 +1,17 @@
 //! The measurement pipeline of SPEC.md §5, view by view and per heap.
+use crate::binarize::detect_levels;
 pub use crate::binarize::Polarity;
-use crate::binarize::{detect_levels, histogram, otsu, Levels};
-use crate::boundary::extract;
+use crate::boundary::extract_masked;
 pub use crate::error::MeasureError;
+pub use crate::fit::FitMethod;
 use crate::fit::{apex, area_px, flank_fits, slope_angle_deg, triangle_angle_deg};
 pub use crate::image_io::load_image;
 use crate::image_io::{to_luma8, Luma};
-use crate::plate::find_plate;
+use crate::plate::{find_plate, Plate};
 use crate::result::{FlankAngles, HeapMeasurement, MeanStd, Summary, ViewFailure, ViewMeasurement};
-use image::{DynamicImage, GenericImageView};
+use crate::segment::segment;
+use crate::tilt::{self, PlateEllipse};
+use image::{DynamicImage, GenericImageView, GrayImage};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -29,6 +32,14 @@ pub struct MeasureOptions {
     pub base_row: Option<f64>,
     /// fill `ViewMeasurement::boundary`
     pub keep_boundary: bool,
+    /// how the flank lines are fitted (SPEC §5: two passes; or the first, by height, alone)
+    pub fit: FitMethod,
+    /// the camera's distance from the plate centre, mm, for a camera close to the heap (a phone
+    /// at arm's length); None: far away (orthographic)
+    pub camera_distance_mm: Option<f64>,
+    /// correct the angles for a camera above the plate top (found from the plate's ellipse) or
+    /// close to the heap; false: measure as seen and only report the camera's effect
+    pub camera_correction: bool,
 }
 
 impl Default for MeasureOptions {
@@ -41,6 +52,9 @@ impl Default for MeasureOptions {
             threshold: None,
             base_row: None,
             keep_boundary: true,
+            fit: FitMethod::TwoPass,
+            camera_distance_mm: None,
+            camera_correction: true,
         }
     }
 }
@@ -68,6 +82,14 @@ fn check_options(o: &MeasureOptions, height: u32) -> Result<(), MeasureError> {
             "the height band must satisfy 0 <= low < high <= 1 (got {lo},{hi})"
         )));
     }
+    if let Some(d) = o.camera_distance_mm {
+        if !(d.is_finite() && d > o.plate_diameter_mm) {
+            return Err(MeasureError::BadOption(format!(
+                "the camera distance must be more than the plate diameter, {} mm (got {d})",
+                o.plate_diameter_mm
+            )));
+        }
+    }
     if let Some(b) = o.base_row {
         if !(b.is_finite() && b > 0.0 && b < height as f64) {
             return Err(MeasureError::BadOption(format!(
@@ -78,42 +100,18 @@ fn check_options(o: &MeasureOptions, height: u32) -> Result<(), MeasureError> {
     Ok(())
 }
 
-/// The heap/air threshold: the user's, else Otsu's over the rows between the apex and the base
-/// within the plate, if it lies between the background and heap levels; else their mid-level.
-fn heap_threshold(
-    v: &Luma,
-    lv: &Levels,
-    o: &MeasureOptions,
-    apex_row: usize,
-    base: f64,
-    l: f64,
-    r: f64,
-) -> f64 {
-    if let Some(t) = o.threshold {
-        return t as f64;
-    }
-    let mid = 0.5 * (lv.background + lv.heap);
-    let (x0, x1) = (l.max(0.0) as usize, (r as usize).min(v.width));
-    let (y0, y1) = (
-        apex_row.saturating_sub(20),
-        (base as usize).saturating_sub(1),
-    );
-    if x1 <= x0 || y1 <= y0 {
-        return mid;
-    }
-    let hist = histogram(v, x0, x1, y0, y1);
-    match otsu(&hist) {
-        Some(t) => {
-            let t = t as f64 + 0.5;
-            let (a, b) = (lv.background.min(lv.heap), lv.background.max(lv.heap));
-            if t > a + 0.1 * (b - a) && t < b - 0.1 * (b - a) {
-                t
-            } else {
-                mid
-            }
-        }
-        None => mid,
-    }
+/// What the pipeline found in a view, also when it could not measure it: for the overlay of a
+/// failed view and for `--debug-masks`.
+#[derive(Clone, Debug, Default)]
+pub struct ViewDiagnostics {
+    /// the heap mask (255: what the air cannot reach — heap, plate, pedestal; 0: air)
+    pub mask: Option<GrayImage>,
+    /// the plate, when it was found
+    pub plate: Option<Plate>,
+    /// the boundary points (column, row), when they were found
+    pub boundary: Vec<[f64; 2]>,
+    /// the plate top's ellipse, when the camera looks down on it
+    pub ellipse: Option<PlateEllipse>,
 }
 
 /// Measure one view. `name` goes into the result; `azimuth_deg` is the view's azimuth.
@@ -122,6 +120,86 @@ pub fn measure_view(
     name: &str,
     azimuth_deg: f64,
     opts: &MeasureOptions,
+) -> Result<ViewMeasurement, MeasureError> {
+    measure_view_diagnosed(img, name, azimuth_deg, opts).0
+}
+
+/// [`measure_view`], also returning what was found on the way.
+pub fn measure_view_diagnosed(
+    img: &DynamicImage,
+    name: &str,
+    azimuth_deg: f64,
+    opts: &MeasureOptions,
+) -> (Result<ViewMeasurement, MeasureError>, ViewDiagnostics) {
+    let mut diag = ViewDiagnostics::default();
+    let r = measure_into(img, name, azimuth_deg, opts, &mut diag);
+    (r, diag)
+}
+
+/// For every column, the first row of the mask (255), or the image height.
+fn mask_tops(mask: &GrayImage) -> Vec<usize> {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let raw = mask.as_raw();
+    let mut first = vec![h; w];
+    let mut open = w;
+    for y in 0..h {
+        for (x, f) in first.iter_mut().enumerate() {
+            if *f == h && raw[y * w + x] != 0 {
+                *f = y;
+                open -= 1;
+            }
+        }
+        if open == 0 {
+            break;
+        }
+    }
+    first
+}
+
+/// The plate seen from above (its top face an ellipse), or as found if the camera is level. A
+/// close camera (distance given) sees the bottom rim sag more than the top one: the ratio comes
+/// from the camera model at the elevation of a first estimate.
+fn tilted_plate(
+    v: &Luma,
+    lv: &crate::binarize::Levels,
+    bg: &crate::background::Background,
+    plate: Plate,
+    opts: &MeasureOptions,
+) -> Result<(Plate, Option<PlateEllipse>), MeasureError> {
+    let Some((p, e)) = tilt::detect(v, lv, bg, &plate, 1.0)? else {
+        return Ok((plate, None));
+    };
+    let Some(d) = opts.camera_distance_mm else {
+        return Ok((p, Some(e)));
+    };
+    let mm_per_px = opts.plate_diameter_mm / (p.right - p.left);
+    let offset = crate::camera_effect::axis_offset_deg(e.centre_row, v.height as f64, mm_per_px, d);
+    let cam = crate::camera_effect::ViewCamera {
+        elevation_deg: crate::camera_effect::elevation_from_sagitta(
+            e.sagitta_px / e.half_width_px,
+            Some(d),
+            offset,
+            opts.plate_diameter_mm,
+        ),
+        distance_mm: Some(d),
+        axis_offset_deg: offset,
+    };
+    let thickness_mm =
+        (plate.slab_bottom - plate.base_row) * opts.plate_diameter_mm / (2.0 * e.half_width_px);
+    let rho =
+        crate::camera_effect::sag_ratio(&cam, opts.plate_diameter_mm, thickness_mm).unwrap_or(1.0);
+    Ok(match tilt::detect(v, lv, bg, &plate, rho)? {
+        Some((p, e)) => (p, Some(e)),
+        None => (plate, None),
+    })
+}
+
+fn measure_into(
+    img: &DynamicImage,
+    name: &str,
+    azimuth_deg: f64,
+    opts: &MeasureOptions,
+    diag: &mut ViewDiagnostics,
 ) -> Result<ViewMeasurement, MeasureError> {
     let (iw, ih) = img.dimensions();
     if iw < MIN_SIZE || ih < MIN_SIZE {
@@ -135,29 +213,55 @@ pub fn measure_view(
     let luma = to_luma8(img);
     let v = Luma::new(&luma);
     let lv = detect_levels(&v, opts.polarity)?;
-    let t_init = opts
-        .threshold
-        .map(|t| t as f64)
-        .unwrap_or(0.5 * (lv.background + lv.heap));
-    let plate = find_plate(&v, &lv, t_init, opts.base_row)?;
-    let t = heap_threshold(
-        &v,
-        &lv,
-        opts,
-        plate.apex_row,
-        plate.base_row,
-        plate.left,
-        plate.right,
-    );
-    let b = extract(&v, &lv, t, opts.threshold.map(|t| t as f64), &plate)?;
+    let fixed = opts.threshold.map(|t| t as f64);
+    let t_init = fixed.unwrap_or(0.5 * (lv.background + lv.heap));
+    let seg = segment(&v, &lv, fixed);
+    let first = mask_tops(&seg.mask);
+    diag.mask = Some(seg.mask);
+    let mask = diag.mask.as_ref().expect("just set");
+    let plate = find_plate(&v, &lv, t_init, opts.base_row, &first, &seg.background)?;
+    diag.plate = Some(plate.clone());
+    let (plate, ellipse) = match opts.base_row {
+        Some(_) => (plate, None),
+        None => tilted_plate(&v, &lv, &seg.background, plate, opts)?,
+    };
+    diag.plate = Some(plate.clone());
+    diag.ellipse = ellipse.clone();
+    if opts.base_row.is_none() {
+        crate::plate::check_face_rows(mask, &plate)?;
+    }
+    let b = extract_masked(&v, &lv, mask, fixed, &plate)?;
+    diag.boundary =
+        b.x.iter()
+            .zip(&b.h)
+            .zip(&b.valid)
+            .filter(|(_, ok)| **ok)
+            .map(|((x, h), _)| [*x, plate.base_row - h])
+            .collect();
     let (height_px, apex_i) = apex(&b, (b.h.len() / 200).max(2));
     if height_px.is_nan() || height_px < 5.0 {
         return Err(MeasureError::NoHeap(format!(
-            "the heap is only {height_px:.1} px high above the base line"
+            "the heap is only {height_px:.1} px high above the plate top (row {:.1}); is the \
+             heap in the picture, above the plate?",
+            plate.base_row
         )));
     }
-    let (lf, rf) = flank_fits(&b, opts.band, height_px, apex_i)?;
-    let uncertainty = crate::flank_uncertainty::view_uncertainty(&b, apex_i, &lf, &rf);
+    // seen from above, the plate top's far half shows behind the heap's toe: it is not flank
+    let (fit_b, area_b) = match &ellipse {
+        None => (b.clone(), b.clone()),
+        Some(e) => {
+            let mut f = b.clone();
+            let mut a = b.clone();
+            for i in 0..b.h.len() {
+                let rim = e.far_rim(b.x[i]);
+                f.valid[i] &= b.h[i] > rim + 2.0;
+                a.h[i] = b.h[i].max(rim);
+            }
+            (f, a)
+        }
+    };
+    let (lf, rf) = flank_fits(&fit_b, opts.band, height_px, apex_i, opts.fit)?;
+    let uncertainty = crate::flank_uncertainty::view_uncertainty(&fit_b, apex_i, &lf, &rf);
     let plate_px = plate.right - plate.left;
     let mm_per_px = opts.mm_per_px.unwrap_or(opts.plate_diameter_mm / plate_px);
     let mut warnings = Vec::new();
@@ -182,20 +286,15 @@ pub fn measure_view(
             b.valid.len()
         ));
     }
-    let area_mm2 = area_px(&b, plate.left, plate.right) * mm_per_px * mm_per_px;
+    let area_mm2 = area_px(&area_b, plate.left, plate.right) * mm_per_px * mm_per_px;
     let triangle_deg = triangle_angle_deg(area_mm2, opts.plate_diameter_mm);
     let (left, right) = (slope_angle_deg(lf.slope), slope_angle_deg(rf.slope));
     let boundary = if opts.keep_boundary {
-        b.x.iter()
-            .zip(&b.h)
-            .zip(&b.valid)
-            .filter(|(_, ok)| **ok)
-            .map(|((x, h), _)| [*x, plate.base_row - h])
-            .collect()
+        diag.boundary.clone()
     } else {
         Vec::new()
     };
-    let m = ViewMeasurement {
+    let mut m = ViewMeasurement {
         image: name.to_string(),
         azimuth_deg,
         regression_deg: FlankAngles {
@@ -215,8 +314,11 @@ pub fn measure_view(
         right_fit: rf,
         boundary,
         warnings,
+        camera: None,
         uncertainty: Some(uncertainty),
     };
+    let thickness_mm = (plate.slab_bottom - plate.base_row).max(1.0) * mm_per_px;
+    crate::camera_effect::apply(&mut m, ellipse.as_ref(), thickness_mm, ih as f64, opts);
     let nums = [
         m.regression_deg.mean,
         m.triangle_deg,
@@ -232,11 +334,12 @@ pub fn measure_view(
 
 /// Measure the views of one heap in parallel; view k is at azimuth k·180°/n. Failures are
 /// listed, the summary is over the successes; views whose size differs from the first view's
-/// get a warning.
+/// get a warning; a view whose plate disagrees with the other views' is a failure
+/// ([`crate::consensus`]).
 pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) -> HeapMeasurement {
     let n = views.len().max(1);
     let first_dims = views.first().map(|v| v.1.dimensions());
-    let results: Vec<Result<ViewMeasurement, ViewFailure>> = views
+    let mut results: Vec<Result<ViewMeasurement, ViewFailure>> = views
         .par_iter()
         .enumerate()
         .map(|(k, (name, img))| {
@@ -259,6 +362,11 @@ pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) ->
                 })
         })
         .collect();
+    let comparable: Vec<bool> = views
+        .iter()
+        .map(|(_, img)| Some(img.dimensions()) == first_dims)
+        .collect();
+    crate::consensus::refuse_disagreeing(&mut results, &comparable);
     let mut out = HeapMeasurement {
         views: Vec::new(),
         failures: Vec::new(),

@@ -6,9 +6,13 @@
 //! step of that row profile below the heap's upper half, located where the profile crosses the
 //! mid-level of the step. The slab's bottom is the next step. In the rows of the slab, the
 //! plate edges are where each row leaves the slab level towards the background on either side.
+use crate::background::Background;
 use crate::binarize::{crossing, median, Levels};
 use crate::error::MeasureError;
 use crate::image_io::Luma;
+
+/// Rows the level below the plate top must hold for (px).
+const BASE_PERSIST: usize = 8;
 
 /// What was found of the plate and the heap's position.
 #[derive(Clone, Debug, PartialEq)]
@@ -84,8 +88,10 @@ pub struct Step {
 }
 
 /// The first lasting step of `p` at or after index `from`: a departure of more than `delta`
-/// from the local level (mean of the 6 samples ending 4 before) that lasts 3 samples.
-pub fn first_step(p: &[f64], from: usize, delta: f64) -> Option<Step> {
+/// from the local level (mean of the 6 samples ending 4 before) that lasts 3 samples, to a new
+/// level that then holds (within a quarter of the step) for `persist` samples — a plate's
+/// front face is a plateau, a band of glints across a heap is not.
+pub fn first_step(p: &[f64], from: usize, delta: f64, persist: usize) -> Option<Step> {
     let n = p.len();
     let start = from.max(10);
     let mean = |a: usize, b: usize| p[a..b].iter().sum::<f64>() / (b - a) as f64;
@@ -123,6 +129,13 @@ pub fn first_step(p: &[f64], from: usize, delta: f64) -> Option<Step> {
         if s * (after - r) <= delta {
             continue;
         }
+        let tol = 0.25 * (after - before).abs();
+        if p[(hi + 2).min(n)..(hi + 2 + persist).min(n)]
+            .iter()
+            .any(|&q| (q - after).abs() > tol)
+        {
+            continue;
+        }
         let mid = 0.5 * (before + after);
         let pos = crossing(p, mid, peak_j, (hi - lo) + 2)?;
         return Some(Step { pos, before, after });
@@ -140,15 +153,18 @@ fn row_profile(v: &Luma, x0: usize, x1: usize, y0: usize, y1: usize) -> Vec<f64>
         .collect()
 }
 
-/// Find the plate: base line (unless `base_row` is given), slab bottom and edges.
+/// Find the plate: base line (unless `base_row` is given), slab bottom and edges. `first`: for
+/// every column, the first row of the heap (or of anything else standing on the plate's side
+/// of the heap/air decision), e.g. [`first_heap_rows`]; `bg`: the backdrop's level.
 pub fn find_plate(
     v: &Luma,
     lv: &Levels,
     t: f64,
     base_row: Option<f64>,
+    first: &[usize],
+    bg: &Background,
 ) -> Result<Plate, MeasureError> {
     let (w, h) = (v.width, v.height);
-    let first = first_heap_rows(v, lv, t);
     let firstf: Vec<f64> = first.iter().map(|&y| y as f64).collect();
     let smooth = running_median(&firstf, (w / 200).max(4));
     let (apex_col, apex_rowf) = smooth
@@ -170,7 +186,7 @@ pub fn find_plate(
             // first pass: a narrow band around the apex
             let half = (w / 20).max(3);
             let (x0, x1) = (apex_col.saturating_sub(half), (apex_col + half + 1).min(w));
-            let b1 = base_in_band(v, &smooth, x0, x1, delta)?;
+            let b1 = base_in_band(v, lv, &firstf, x0, x1, delta)?;
             // second pass: the columns of the heap's upper half, contiguous around the apex
             let limit = apex_rowf + 0.5 * (b1 - apex_rowf);
             let mut x0 = apex_col;
@@ -182,7 +198,7 @@ pub fn find_plate(
                 x1 += 1;
             }
             if x1 - x0 > 2 * half {
-                base_in_band(v, &smooth, x0, x1, delta)?
+                base_in_band(v, lv, &firstf, x0, x1, delta)?
             } else {
                 b1
             }
@@ -199,10 +215,10 @@ pub fn find_plate(
     let y_from = (base.ceil() as usize + 3).min(h);
     let prof = row_profile(v, x0, x1, y_from, h);
     let slab_delta = (0.04 * lv.contrast()).max(2.0);
-    let slab_bottom = first_step(&prof, 10, slab_delta)
-        .map(|s| s.pos + y_from as f64)
+    let slab_bottom = slab_bottom_step(&prof, slab_delta, w / 2)
+        .map(|p| p + y_from as f64)
         .unwrap_or(h as f64);
-    let (left, right, edges_from_heap) = match plate_edges(v, lv, base, slab_bottom, apex_col) {
+    let (left, right, edges_from_heap) = match plate_edges(v, lv, bg, base, slab_bottom, apex_col) {
         Ok((l, r)) => (l, r, false),
         // with the base row given, a plate that cannot be seen is replaced by the heap's toe
         Err(MeasureError::NoPlate(_)) if base_row.is_some() => {
@@ -222,9 +238,50 @@ pub fn find_plate(
     })
 }
 
-/// The base line from the row profile of columns `x0..x1` (rows from below their heap tops).
+/// The bottom of the plate's front face in the row profile below its top: the first lasting
+/// step out of the face's level that is at least half as big as the biggest within `range`
+/// rows (the face → pedestal or → backdrop step; not the end of a shadow of grains on the
+/// face's upper rows, which is a step into the face's level; not a pedestal → table step
+/// further down).
+fn slab_bottom_step(prof: &[f64], delta: f64, range: usize) -> Option<f64> {
+    let mut steps = Vec::new();
+    let mut from = 10;
+    while steps.len() < 12 {
+        let Some(s) = first_step(prof, from, delta, 3) else {
+            break;
+        };
+        if s.pos > range as f64 {
+            break;
+        }
+        // past this step and the 10 samples its local level looks back over
+        from = (s.pos.ceil() as usize + 10).max(from + 1);
+        steps.push(s);
+    }
+    let big = steps.iter().max_by(|a, b| {
+        (a.after - a.before)
+            .abs()
+            .total_cmp(&(b.after - b.before).abs())
+    })?;
+    let size = (big.after - big.before).abs();
+    // the face's own level: most of the rows down to the biggest step
+    let mut face: Vec<f64> = prof[..(big.pos as usize).clamp(1, prof.len())].to_vec();
+    let face = median(&mut face);
+    steps
+        .iter()
+        .find(|s| {
+            (s.after - s.before).abs() >= 0.5 * size
+                && (s.before - face).abs() < (s.after - face).abs()
+        })
+        .map(|s| s.pos)
+}
+
+/// The base line from the row profile of columns `x0..x1` (rows from below their heap tops):
+/// the first lasting step of the mean grey level to a plateau that is smooth along the rows
+/// (the plate's front face), not to another band of grains (rows of glints or of gaps between
+/// grains make steps in the mean too, but the rows after them are as rough as before).
 fn base_in_band(
     v: &Luma,
+    lv: &Levels,
     tops: &[f64],
     x0: usize,
     x1: usize,
@@ -235,28 +292,162 @@ fn base_in_band(
     let y0 = (low_top as usize + 4).min(h);
     if y0 + 16 >= h {
         return Err(MeasureError::NoPlate(
-            "the heap reaches the bottom of the image; no plate below it".into(),
+            "the heap reaches the bottom of the image: there is no plate below it in the picture"
+                .into(),
         ));
     }
     let prof = row_profile(v, x0, x1, y0, h);
-    first_step(&prof, 10, delta)
-        .map(|s| s.pos + y0 as f64)
-        .ok_or_else(|| {
-            MeasureError::NoPlate(
-                "no horizontal edge (plate top) below the heap; give the base row".into(),
+    let rough: Vec<f64> = (y0..h).map(|y| row_roughness(v, x0, x1, y)).collect();
+    let floor = (2.5 * 1.13 * lv.noise).max(1.5);
+    let mean = |p: &[f64], a: f64, b: f64| {
+        let (a, b) = (a.max(0.0) as usize, (b.max(0.0) as usize).min(p.len()));
+        let b = b.max(a + 1).min(p.len());
+        p[a.min(b - 1)..b].iter().sum::<f64>() / (b - a.min(b - 1)) as f64
+    };
+    let (coarse, tol) = match texture_edge(&rough, floor) {
+        // a textured heap ends where the rows turn smooth
+        Some(e) => {
+            let step = (mean(&prof, e + 2.0, e + 8.0) - mean(&prof, e - 8.0, e - 2.0)).abs();
+            (e + y0 as f64, (0.25 * step).max(4.0 * lv.noise).max(2.0))
+        }
+        None => {
+            let mut from = 10;
+            let step = loop {
+                let Some(step) = first_step(&prof, from, delta, BASE_PERSIST) else {
+                    return Err(MeasureError::NoPlate(
+                        "no horizontal edge (the plate top) below the heap: the plate's front \
+                         face does not show as a band under the heap; give the plate top's row \
+                         with --base-row"
+                            .into(),
+                    ));
+                };
+                let (before, after) = (
+                    mean(&rough, step.pos - 8.0, step.pos - 2.0),
+                    mean(&rough, step.pos + 2.0, step.pos + 8.0),
+                );
+                if after <= floor.max(0.6 * before) {
+                    break step;
+                }
+                from = (step.pos.ceil() as usize + 2).max(from + 1);
+            };
+            (
+                step.pos + y0 as f64,
+                (0.25 * (step.after - step.before).abs()).max(2.0),
             )
-        })
+        }
+    };
+    let once = base_by_columns(v, x0, x1, coarse, tol).unwrap_or(coarse);
+    Ok(base_by_columns(v, x0, x1, once, tol).unwrap_or(once))
 }
 
-/// Sub-pixel plate edges from the rows of the slab.
-fn plate_edges(
+/// Where a textured heap's rows (roughness well above the smooth rows') give way to smooth rows
+/// that stay smooth for `BASE_PERSIST` rows: index into `rough` of the first smooth row. None
+/// when the heap itself is smooth (then the grey levels must tell).
+fn texture_edge(rough: &[f64], floor: f64) -> Option<f64> {
+    if rough.len() < 16 {
+        return None;
+    }
+    let mut top: Vec<f64> = rough[..6].to_vec();
+    let heap = median(&mut top);
+    let mut all = rough.to_vec();
+    all.sort_by(|a, b| a.total_cmp(b));
+    let smooth = all[all.len() / 5].max(0.5 * floor);
+    if heap < 2.0 * smooth.max(floor) {
+        return None;
+    }
+    let thr = smooth + 0.3 * (heap - smooth);
+    (4..rough.len().saturating_sub(BASE_PERSIST))
+        .find(|&i| rough[i..i + BASE_PERSIST].iter().all(|&r| r < thr))
+        .map(|i| i as f64)
+}
+
+/// Mean absolute difference of neighbouring pixels along row y over columns x0..x1.
+fn row_roughness(v: &Luma, x0: usize, x1: usize, y: usize) -> f64 {
+    let r = &v.row(y)[x0..x1];
+    if r.len() < 2 {
+        return 0.0;
+    }
+    r.windows(2)
+        .map(|p| (p[1] as i32 - p[0] as i32).unsigned_abs())
+        .sum::<u32>() as f64
+        / (r.len() - 1) as f64
+}
+
+/// The plate top, column by column, near the row `coarse`: in each column, where the grey level
+/// leaves the slab's own level (within `tol`) going up, located at the mid-level between the
+/// slab and what lies 2–4 px above; the median over the columns. Column by column, because the
+/// heap's lowest layer is not one level: dark grains, bright gaps between them (the light panel
+/// seen through), glints, each meeting the plate top at the same row. None if few columns tell.
+fn base_by_columns(v: &Luma, x0: usize, x1: usize, coarse: f64, tol: f64) -> Option<f64> {
+    let c = coarse.round() as usize;
+    let mut found: Vec<f64> = (x0..x1)
+        .filter_map(|x| face_top_in_column(v, x, c, tol))
+        .collect();
+    (found.len() * 2 >= x1 - x0).then(|| median(&mut found))
+}
+
+/// The top of the plate's front face in column x near row `c` (within −10…+4 px): where the
+/// grey level, going up from the face's own level (the median of rows c+5…c+10), first leaves
+/// it by more than `tol`, located at the mid-level between the face and what lies beyond.
+pub fn face_top_in_column(v: &Luma, x: usize, c: usize, tol: f64) -> Option<f64> {
+    face_edge_in_column(v, x, c, tol, -1)
+}
+
+/// The top (`dir` = −1) or bottom (`dir` = +1) edge of the plate's front face in column x near
+/// row `c`: see [`face_top_in_column`]; for the bottom, the face's level is taken above the
+/// edge and the search goes down.
+pub fn face_edge_in_column(v: &Luma, x: usize, c: usize, tol: f64, dir: isize) -> Option<f64> {
+    let h = v.height as isize;
+    let c = c as isize;
+    if c < 12 || c + 12 > h {
+        return None;
+    }
+    let g = |y: isize| v.get(x, y as usize) as f64;
+    // inside the face: 5…10 px from the edge, away from the search direction
+    let mut slab: Vec<f64> = (5..11).map(|k| g(c - dir * k)).collect();
+    let s = median(&mut slab);
+    let yn = (-4..=10)
+        .map(|k| c + dir * k)
+        .find(|&y| (g(y) - s).abs() > tol)?;
+    // the level beyond the edge: follow the profile on while it keeps moving away from the
+    // face's level (the rest of a blurred edge), at most 4 px
+    let away = (g(yn) - s).signum();
+    let mut far = yn;
+    while (far + dir) >= 0
+        && (far + dir) < h
+        && (far - yn).abs() < 4
+        && away * (g(far + dir) - g(far)) > 0.0
+    {
+        far += dir;
+    }
+    // the profile from the face into the beyond, in image order
+    let (lo, hi) = if dir < 0 {
+        (far, (yn + 2).min(h - 1))
+    } else {
+        ((yn - 2).max(0), far)
+    };
+    let prof: Vec<f64> = (lo..=hi).map(g).collect();
+    let near = if dir < 0 { yn - lo } else { yn - 1 - lo };
+    crossing(
+        &prof,
+        0.5 * (g(far) + s),
+        near.max(0) as usize,
+        1 + (far - yn).unsigned_abs(),
+    )
+    .map(|p| p + lo as f64)
+}
+
+/// Sub-pixel plate edges from the rows of the slab: in each row, where the slab's level gives
+/// way to the backdrop's (from the model, so that vignetting does not count as slab).
+pub fn plate_edges(
     v: &Luma,
     lv: &Levels,
+    bg: &Background,
     base: f64,
     slab_bottom: f64,
     apex_col: usize,
 ) -> Result<(f64, f64), MeasureError> {
-    let (w, h) = (v.width, v.height);
+    let h = v.height;
     let band = slab_bottom - base;
     let m = (band / 4.0).clamp(1.0, 6.0);
     let (ya, yb) = (
@@ -265,56 +456,61 @@ fn plate_edges(
     );
     if yb < ya {
         return Err(MeasureError::NoPlate(format!(
-            "the plate slab is too thin ({band:.1} px) to find its edges"
+            "the plate's front face is too thin ({band:.1} px) to find its edges"
         )));
     }
-    let sep = (0.08 * lv.contrast()).max(3.0 * lv.noise);
+    edges_in_rows(v, lv, bg, ya, yb.min(ya + 40), apex_col)
+}
+
+/// The plate edges from rows `ya..=yb` of the slab (see [`plate_edges`]).
+pub fn edges_in_rows(
+    v: &Luma,
+    lv: &Levels,
+    bg: &Background,
+    ya: usize,
+    yb: usize,
+    apex_col: usize,
+) -> Result<(f64, f64), MeasureError> {
+    let w = v.width;
+    let sep = (0.06 * lv.contrast()).max(3.0 * lv.noise);
+    let min_step = (4.0 * lv.noise).max(0.03 * lv.contrast()).max(3.0);
     let (mut ls, mut rs) = (Vec::new(), Vec::new());
     let (mut off_left, mut off_right) = (0usize, 0usize);
     let half = (w / 20).max(3);
-    // rows from the plate top down, while the edges stay where the first rows put them (a
-    // pedestal or table below a slab whose bottom was not seen has other edges)
-    for y in ya..=yb.min(ya + 40) {
+    for y in ya..=yb {
         let row: Vec<f64> = v.row(y).iter().map(|&g| g as f64).collect();
         let mut mid: Vec<f64> =
             row[apex_col.saturating_sub(half)..(apex_col + half + 1).min(w)].to_vec();
         let slab = median(&mut mid);
-        let bl = row[..6.min(w)].iter().sum::<f64>() / 6.0f64.min(w as f64);
-        let br = row[w.saturating_sub(6)..].iter().sum::<f64>() / 6.0f64.min(w as f64);
-        // the border pixels of a slab row must be background, not slab
-        let need = sep.max(0.5 * (slab - lv.background).abs());
-        if (slab - bl).abs() < need || (slab - br).abs() < need {
-            if (slab - lv.background).abs() >= 2.0 * sep {
-                // a slab that stands out, reaching the border
-                off_left += ((slab - bl).abs() < need) as usize;
-                off_right += ((slab - br).abs() < need) as usize;
-            }
-            continue;
-        }
-        let (Some(l), Some(r)) = (
-            edge_in_row(&row, slab, bl, apex_col, -1),
-            edge_in_row(&row, slab, br, apex_col, 1),
-        ) else {
+        // a slab that reaches the border: the border pixels look like slab, not backdrop
+        let runs_off = |x0: usize, x1: usize| {
+            let border = row[x0..x1].iter().sum::<f64>() / (x1 - x0) as f64;
+            let b = bg.at(0.5 * (x0 + x1) as f64, y as f64 + 0.5);
+            (slab - b).abs() > sep && (border - slab).abs() < (border - b).abs()
+        };
+        let l = edge_in_row(&row, apex_col, -1, min_step);
+        let r = edge_in_row(&row, apex_col, 1, min_step);
+        off_left += (l.is_none() && runs_off(0, 6.min(w))) as usize;
+        off_right += (r.is_none() && runs_off(w.saturating_sub(6), w)) as usize;
+        let (Some(l), Some(r)) = (l, r) else {
             continue;
         };
-        if ls.len() >= 3 {
-            let (ml, mr) = (median(&mut ls.clone()), median(&mut rs.clone()));
-            if (l - ml).abs() > 2.0 || (r - mr).abs() > 2.0 {
-                break;
-            }
-        }
         ls.push(l);
         rs.push(r);
     }
+    // the edges most rows agree on (within 1 px); rows with shadows, or below a slab whose
+    // bottom was not seen (pedestal, table), disagree
     let robust = |v: &mut Vec<f64>| -> Option<f64> {
-        if v.is_empty() {
-            return None;
-        }
-        let med = median(&mut v.clone());
+        // most agreeing rows; among equals, the upper rows
+        let best = v
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| (v.iter().filter(|&&x| (x - c).abs() <= 1.0).count(), i, c))
+            .max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)))?;
         let inl: Vec<f64> = v
             .iter()
             .cloned()
-            .filter(|x| (x - med).abs() <= 1.0)
+            .filter(|x| (x - best.2).abs() <= 1.0)
             .collect();
         Some(inl.iter().sum::<f64>() / inl.len() as f64)
     };
@@ -325,15 +521,18 @@ fn plate_edges(
             "right"
         };
         return Err(MeasureError::OffImage(format!(
-            "the plate runs off the {side} edge of the image"
+            "the plate runs off the {side} edge of the image: its front face reaches the border \
+             (leave some background beside the plate in every view)"
         )));
     }
     let (l, r) = (robust(&mut ls), robust(&mut rs));
     match (l, r) {
         (Some(l), Some(r)) if l > 1.0 && r < w as f64 - 1.0 => Ok((l, r)),
         _ => Err(MeasureError::NoPlate(
-            "cannot find the plate's left and right edges: the band below the base line does not \
-             stand out from the background on both sides (or reaches the image border)"
+            "cannot find the plate's left and right ends: under the heap there is no band \
+             (the plate's front face) that differs from the backdrop beside it; light the \
+             plate's front face or use a plate that contrasts with the backdrop, or give the \
+             scale with --mm-per-px and the plate top with --base-row"
                 .into(),
         )),
     }
@@ -381,44 +580,100 @@ fn heap_toe_edges(
     Ok((l, r))
 }
 
-/// Sub-pixel column where `row` leaves the slab level towards the background level `bg`,
-/// scanning from `from` in direction `dir` (-1 left, +1 right).
-fn edge_in_row(row: &[f64], slab: f64, bg: f64, from: usize, dir: isize) -> Option<f64> {
+/// Sub-pixel column of the plate's end in one row of its front face: the steepest step of the
+/// row (3-px means either side) from `from` towards the border in direction `dir` (-1 left,
+/// +1 right), located where the row crosses the mid-level of the plateaus either side. The
+/// steepest step, not a level: a cylinder's front face is shaded, brighter in the middle and
+/// darker at the ends, and may be near the backdrop's level there. None: no step of `min_step`.
+fn edge_in_row(row: &[f64], from: usize, dir: isize, min_step: f64) -> Option<f64> {
     let w = row.len() as isize;
-    let mut x = from as isize;
-    let mut run = 0;
-    let coarse = loop {
-        x += dir;
-        if x <= 0 || x >= w - 1 {
-            return None;
-        }
-        let g = row[x as usize];
-        if (g - bg).abs() < (g - slab).abs() {
-            run += 1;
-            if run == 3 {
-                break x - 2 * dir;
-            }
+    let mean3 = |a: isize| (row[a as usize] + row[(a + 1) as usize] + row[(a + 2) as usize]) / 3.0;
+    let mut steps: Vec<(f64, isize)> = Vec::new();
+    let mut x = from as isize + 3 * dir;
+    while x >= 4 && x < w - 4 {
+        // means of the 3 px before x (towards the slab) and the 3 px from x on
+        let (inner, outer) = if dir > 0 {
+            (mean3(x - 3), mean3(x))
         } else {
-            run = 0;
-        }
-    };
-    let c = coarse as usize;
-    let side = |a: isize, b: isize| -> Option<f64> {
-        let (a, b) = (c as isize + dir * a, c as isize + dir * b);
+            (mean3(x + 1), mean3(x - 2))
+        };
+        steps.push(((outer - inner).abs(), x));
+        x += dir;
+    }
+    let d_max = steps.iter().map(|s| s.0).fold(0.0, f64::max);
+    // a step stands out from the row's own ripple (noise, JPEG, shading)
+    let mut ds: Vec<f64> = steps.iter().map(|s| s.0).collect();
+    let ripple = 8.0 * median(&mut ds);
+    let thr = min_step.max(ripple);
+    if d_max < thr {
+        return None;
+    }
+    let side = |c: isize, a: isize, b: isize| -> Option<Vec<f64>> {
+        let (a, b) = (c + dir * a, c + dir * b);
         let (lo, hi) = (a.min(b), a.max(b));
-        if lo < 0 || hi >= w {
+        (lo >= 0 && hi < w).then(|| row[lo as usize..=hi as usize].to_vec())
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    // the outermost clear step: shadows on the face (of grains over the rim) and, seen from
+    // above, the heap's toe on the plate are inside it, and may be stronger; a clear step
+    // separates two levels that differ by more than the noise beyond it (a shadow sampled
+    // with few rays, a textured backdrop)
+    let mut k = steps.len();
+    let (c, bg_l, slab_l) = loop {
+        k = steps[..k].iter().rposition(|s| s.0 >= thr)?;
+        // the peak of that step
+        while k > 0 && steps[k - 1].0 >= steps[k].0 {
+            k -= 1;
+        }
+        let c = steps[k].1;
+        if let (Some(near), Some(mut far), Some(inner)) =
+            (side(c, 4, 10), side(c, 4, 14), side(c, -10, -4))
+        {
+            let (o, i) = (mean(&near), mean(&inner));
+            let m = median(&mut far);
+            let mut dev: Vec<f64> = far.iter().map(|x| (x - m).abs()).collect();
+            let noise = 1.4826 * median(&mut dev);
+            if (o - i).abs() >= thr.max(4.0 * noise) {
+                break (c as usize, o, i);
+            }
+        }
+        if k == 0 {
             return None;
         }
-        Some(row[lo as usize..=hi as usize].iter().sum::<f64>() / (hi - lo + 1) as f64)
     };
-    let bg_l = side(4, 10).unwrap_or(bg);
-    let slab_l = side(-10, -4).unwrap_or(slab);
     crossing(row, 0.5 * (bg_l + slab_l), c.saturating_sub(1), 5)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A 300 px wide triangle heap (toe at row 150) on a 240 px plate face (rows 150-190, with
+    /// grains hanging 10 px over each rim): the real face passes, a band half-way up fails.
+    #[test]
+    fn a_band_inside_the_heap_is_not_taken_for_the_plate_face() {
+        let (w, h) = (400u32, 220u32);
+        let mask = image::GrayImage::from_fn(w, h, |x, y| {
+            let (x, y) = (x as f64, y as f64);
+            let heap = y < 150.0 && (x - 200.0).abs() < 150.0 * (y - 30.0) / 120.0;
+            let face = (150.0..190.0).contains(&y) && (x - 200.0).abs() < 120.0;
+            let hang = (150.0..160.0).contains(&y) && (x - 200.0).abs() < 130.0;
+            image::Luma([if heap || face || hang { 255 } else { 0 }])
+        });
+        let plate = |base_row: f64, half: f64, slab_bottom: f64| Plate {
+            base_row,
+            left: 200.0 - half,
+            right: 200.0 + half,
+            slab_bottom,
+            apex_col: 200,
+            apex_row: 30,
+            edges_from_heap: false,
+        };
+        assert!(check_face_rows(&mask, &plate(150.0, 120.0, 190.0)).is_ok());
+        // the band at row 90 is 75 px wide each side there; below it the heap widens
+        let err = check_face_rows(&mask, &plate(90.0, 75.0, 150.0)).unwrap_err();
+        assert!(err.to_string().contains("inside the heap"), "{err}");
+    }
 
     #[test]
     fn step_of_a_blurred_edge_is_found_at_the_edge() {
@@ -429,7 +684,7 @@ mod tests {
                 100.0 + 60.0 * 0.5 * (1.0 + erf(x))
             })
             .collect();
-        let s = first_step(&p, 10, 10.0).unwrap();
+        let s = first_step(&p, 10, 10.0, 8).unwrap();
         assert!((s.pos - 40.3).abs() < 0.02, "{}", s.pos);
         assert!((s.before - 100.0).abs() < 0.5 && (s.after - 160.0).abs() < 0.5);
     }
@@ -444,4 +699,42 @@ mod tests {
                 * (-x * x).exp();
         y.copysign(x)
     }
+}
+
+/// A plate found in the wrong place — a band of grains inside a heap of big grains taken for the
+/// plate's front face — has heap beside it in the rows of its face: the heap goes on below the
+/// "plate top", wider than the "plate". In the rows of a real face, nothing the air cannot
+/// reach lies further out than grains hanging over the rim (8 % of the plate width), in more
+/// than a few rows. An error naming what was found, so that such a view fails instead of being misread.
+pub fn check_face_rows(mask: &image::GrayImage, plate: &Plate) -> Result<(), MeasureError> {
+    let (w, h) = (mask.width() as usize, mask.height() as i64);
+    let width = plate.right - plate.left;
+    let margin = 0.08 * width;
+    let (lo, hi) = (plate.left - margin, plate.right + margin);
+    let y0 = plate.base_row.ceil() as i64 + 2;
+    let y1 = ((plate.slab_bottom.floor() as i64) - 2).min(h);
+    if y1 <= y0 {
+        return Ok(());
+    }
+    let raw = mask.as_raw();
+    let wide = (y0..y1)
+        .filter(|&y| {
+            let row = &raw[y as usize * w..(y as usize + 1) * w];
+            let outside = row
+                .iter()
+                .enumerate()
+                .filter(|&(x, &m)| m != 0 && ((x as f64) < lo || (x as f64) > hi))
+                .count();
+            outside as f64 > 0.05 * width
+        })
+        .count();
+    if wide as i64 >= 4.max((y1 - y0) / 4) {
+        return Err(MeasureError::NoPlate(format!(
+            "what looks like the plate (top at row {:.1}, edges at columns {:.0} and {:.0}) has \
+             heap beside it below its top: it is a band inside the heap, not the plate; give the \
+             plate top's row with --base-row",
+            plate.base_row, plate.left, plate.right
+        )));
+    }
+    Ok(())
 }
