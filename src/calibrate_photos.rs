@@ -293,7 +293,7 @@ struct CalFile {
     base: Case,
 }
 
-const CAL_TOML: &str = "calibration.toml";
+pub(crate) const CAL_TOML: &str = "calibration.toml";
 const PROPOSALS_JSON: &str = "proposals.json";
 
 /// A run's outcome: its row and misfit, or why it has none.

@@ -2,36 +2,17 @@
 //! with friction hidden from the calibration (and another seed), a calibration of 12 runs, the
 //! hidden pair inside the reported consistent region and the best pair's angles within the
 //! seed-to-seed scatter of the hidden heap; resuming reuses every finished run and keeps every
-//! proposal. Clear errors for bad options.
-use assert_cmd::cargo::cargo_bin;
+//! proposal; its HTML report loads cleanly in a browser. Clear errors for bad options.
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 mod common;
+mod support;
+use support::{assert_clean_page, pictures_in, read_json, repose, s, stderr};
 
 /// The hidden pair and the ranges searched.
 const HIDDEN: (f64, f64) = (0.55, 0.25);
 const MU_S: (f64, f64) = (0.2, 1.0);
 const MU_R: (f64, f64) = (0.05, 0.8);
-
-fn repose(args: &[&str]) -> Output {
-    Command::new(cargo_bin("repose"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn read_json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
 
 /// Runs the tiny case at the hidden pair with `seed` into DIR/hidden<seed>; returns the
 /// regression and triangle angles (means over the views).
@@ -216,6 +197,32 @@ fn photos_of_a_hidden_pair_are_calibrated_back_and_the_calibration_resumes() {
         assert!(out.join(f).is_file(), "{f} missing");
     }
 
+    // The calibration's HTML report: result, target, pictures, every run; clean in a browser.
+    let html = dir.path().join("calibration.html");
+    let o = repose(&["report", s(&out), "--out", s(&html)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&html).unwrap();
+    for want in [
+        "repose calibration",
+        "Calibration result",
+        "consistent with the photos",
+        "Every run",
+        "(best)",
+        &format!("#{}:", best["index"]),
+    ] {
+        assert!(text.contains(want), "the calibration report lacks {want:?}");
+    }
+    assert_eq!(
+        text.matches("<tr").count(),
+        1 + 12,
+        "a header and one row per run"
+    );
+    assert_eq!(pictures_in(&html), 3);
+    assert_clean_page(
+        "photos_of_a_hidden_pair_are_calibrated_back_and_the_calibration_resumes",
+        &html,
+    );
+
     // A rerun at the same budget runs nothing and reports the same.
     let o = repose(&calibrate_args(&photos, &case, &out, "12"));
     assert!(o.status.success(), "{}", stderr(&o));
@@ -298,7 +305,9 @@ fn two_shards_share_one_calibration() {
     let spawn = |shard: &str| {
         let mut a = calibrate_args(&photos, &case, &out, "8");
         a.extend(["--shard", shard]);
-        Command::new(cargo_bin("repose")).args(&a).output()
+        std::process::Command::new(assert_cmd::cargo::cargo_bin("repose"))
+            .args(&a)
+            .output()
     };
     let (a, b) = std::thread::scope(|sc| {
         let a = sc.spawn(|| spawn("0/2").unwrap());

@@ -1,9 +1,10 @@
 //! `repose report PATH [--out FILE]`: one self-contained HTML file for a folder of photos (measured
-//! now), a run folder (`repose simulate`), a comparison folder (`repose compare --out`) or a sweep
-//! folder (`repose sweep`). `repose measure ... --report FILE` and `repose simulate ... --report`
+//! now), a run folder (`repose simulate`), a comparison folder (`repose compare --out`), a sweep
+//! folder (`repose sweep`) or a calibration folder (`repose calibrate --photos`). `repose measure ... --report FILE` and `repose simulate ... --report`
 //! write the same page for what they have just done.
 //!
 //! This module decides what goes on the page (`sections`); `html` renders it.
+mod calibration;
 pub mod html;
 mod sections;
 
@@ -19,8 +20,9 @@ use std::process::ExitCode;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// A folder of photos (measured now with the defaults of `repose measure`), a run folder
-    /// (run.json), a comparison folder (compare.json, from `repose compare --out`) or a sweep
-    /// folder (sweep.toml / sweep.csv)
+    /// (run.json), a comparison folder (compare.json, from `repose compare --out`), a sweep
+    /// folder (sweep.toml / sweep.csv) or a calibration folder (calibration.toml, from `repose
+    /// calibrate --photos`)
     #[arg(value_name = "PATH")]
     pub path: PathBuf,
     /// The HTML file to write (default: PATH/report.html)
@@ -34,6 +36,7 @@ pub enum Kind {
     Run,
     Comparison,
     Sweep,
+    Calibration,
     Photos,
 }
 
@@ -48,6 +51,8 @@ pub fn kind_of(dir: &Path) -> Result<Kind> {
         Kind::Comparison
     } else if dir.join("sweep.toml").is_file() || dir.join("sweep.csv").is_file() {
         Kind::Sweep
+    } else if dir.join(calibration::MARKER).is_file() {
+        Kind::Calibration
     } else {
         Kind::Photos
     })
@@ -171,6 +176,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
             format!("repose sweep: {}", name_of(dir)),
             format!("parameter sweep in {}", dir.display()),
             sections::sweep(dir)?,
+        ),
+        Kind::Calibration => page(
+            format!("repose calibration: {}", name_of(dir)),
+            format!(
+                "friction calibrated against photographs, in {}",
+                dir.display()
+            ),
+            calibration::sections(dir)?,
         ),
     };
     html::write(&p, &file)?;
