@@ -191,17 +191,12 @@ impl SizeDistribution {
         match self {
             SizeDistribution::Constant { d } => d * d * d,
             SizeDistribution::Uniform { d_min, d_max } => mean_cube_uniform(*d_min, *d_max),
-            SizeDistribution::Sieve { basis, sizes, .. } => {
-                let class_mean = |a: f64, b: f64| match basis {
-                    Basis::Number => mean_cube_uniform(a, b),
-                    Basis::Mass => mean_cube_mass_class(a, b),
-                };
-                self.number_fractions()
-                    .iter()
-                    .zip(sizes.windows(2))
-                    .map(|(f, w)| f * class_mean(w[0], w[1]))
-                    .sum()
-            }
+            SizeDistribution::Sieve { basis, sizes, .. } => self
+                .number_fractions()
+                .iter()
+                .zip(sizes.windows(2))
+                .map(|(f, w)| f * class_mean_cube(*basis, w[0], w[1]))
+                .sum(),
         }
     }
 
@@ -233,13 +228,27 @@ impl SizeDistribution {
                     class -= 1;
                 }
                 let (a, b) = (sizes[class], sizes[class + 1]);
-                let v: f64 = rng.gen();
-                match basis {
-                    Basis::Number => a + (b - a) * v,
-                    Basis::Mass => sample_inverse_cube(a, b, v),
-                }
+                class_quantile(*basis, a, b, rng.gen())
             }
         }
+    }
+}
+
+/// Number-weighted mean of d³ over one class [a, b] whose fraction is measured by `basis`
+/// (m³): d uniform by number, or number density ∝ d⁻³ by mass.
+pub fn class_mean_cube(basis: Basis, a: f64, b: f64) -> f64 {
+    match basis {
+        Basis::Number => mean_cube_uniform(a, b),
+        Basis::Mass => mean_cube_mass_class(a, b),
+    }
+}
+
+/// The diameter at number quantile `u` ∈ [0, 1] of one class [a, b] whose fraction is measured
+/// by `basis` (m): the inverse of the class's cumulative number curve.
+pub fn class_quantile(basis: Basis, a: f64, b: f64, u: f64) -> f64 {
+    match basis {
+        Basis::Number => a + (b - a) * u,
+        Basis::Mass => sample_inverse_cube(a, b, u),
     }
 }
 
@@ -251,8 +260,12 @@ fn mean_cube_uniform(a: f64, b: f64) -> f64 {
     (b.powi(4) - a.powi(4)) / (4.0 * (b - a))
 }
 
-/// Mean of d³ for number density ∝ d⁻³ on [a, b] (mass uniform in d).
+/// Mean of d³ for number density ∝ d⁻³ on [a, b] (mass uniform in d); d³ itself for a class
+/// too narrow for the formula.
 fn mean_cube_mass_class(a: f64, b: f64) -> f64 {
+    if b - a <= f64::EPSILON * b {
+        return a * a * a;
+    }
     (b - a) / (0.5 * (a.powi(-2) - b.powi(-2)))
 }
 

@@ -302,23 +302,42 @@ impl Scenario {
         }
         let column_top = placed.iter().map(|p| p.x.z + p.r).fold(0.0, f64::max);
         let d_max = case.particles.size.d_max();
-        let walls = apparatus_walls(&case, column_top + d_max);
-        let sim =
-            Sim::new(particles, walls, materials(&case), sim_params(&case)).map_err(|error| {
-                ScenarioError::Sim {
-                    phase: "fill",
-                    time: 0.0,
-                    error,
-                }
-            })?;
+        Scenario::from_particles(
+            case,
+            particles,
+            column_top,
+            column_top + d_max,
+            Phase::Settle,
+        )
+        .map_err(|error| ScenarioError::Sim {
+            phase: "fill",
+            time: 0.0,
+            error,
+        })
+    }
+
+    /// A scenario of `particles` in the apparatus of `case`, entering `phase` at t = 0: the walls
+    /// of [`apparatus_walls`] with the cylinder reaching at least `wall_top`, all of them at rest
+    /// and active (the caller sets them for the phase), `column_top` as the top of the poured
+    /// column, no fill report yet.
+    pub fn from_particles(
+        case: Case,
+        particles: Particles,
+        column_top: f64,
+        wall_top: f64,
+        phase: Phase,
+    ) -> Result<Scenario, SimError> {
+        let particles_initial = particles.len();
+        let walls = apparatus_walls(&case, wall_top);
+        let sim = Sim::new(particles, walls, materials(&case), sim_params(&case))?;
         Ok(Scenario {
-            particles_initial: placed.len(),
+            particles_initial,
             case,
             sim,
-            phase: Phase::Settle,
+            phase,
             calm_checks: 0,
             phases: vec![PhaseRecord {
-                phase: Phase::Settle,
+                phase,
                 start_s: 0.0,
                 end_s: 0.0,
                 steps: 0,
