@@ -9,8 +9,8 @@
 //! and drawn on the heat map (`DIR/calibration_<method>.png`).
 use crate::sweep::{Pick, METHODS};
 use anyhow::{anyhow, bail, Context, Result};
-use repose_dem::calibrate::{calibrate_1d, calibrate_2d, CalibrationLine, Grid2};
-use repose_dem::sweep::{read_csv, Row};
+use repose::grid::calibrate::{calibrate_1d, calibrate_2d, CalibrationLine, Grid2};
+use repose::grid::{read_csv, Row};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -2,7 +2,7 @@
 //! the band consistent with target ± sd), or the angle against the parameter for a 1-D sweep.
 use anyhow::{anyhow, Context, Result};
 use plotters::prelude::*;
-use repose_dem::calibrate::{CalibrationLine, Grid2};
+use repose::grid::calibrate::{CalibrationLine, Grid2};
 use repose_vision::plot::{register_font, FONT_FAMILY};
 use std::path::Path;
 

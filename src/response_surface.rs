@@ -9,7 +9,7 @@
 //! ones, so a band from the standard errors alone, as if independent, would be far too wide).
 use anyhow::{anyhow, bail, Result};
 use linregress::{FormulaRegressionBuilder, RegressionDataBuilder};
-use repose_dem::calibrate::{band, crossings};
+use repose::grid::calibrate::{band, crossings};
 use repose_vision::stats::student_t_quantile;
 use serde::Serialize;
 

@@ -6,8 +6,8 @@
 use crate::heatmap::{heat_map_of, line_plot, Quantity, ANGLE};
 use anyhow::Result;
 use ndarray::{ArrayD, Axis as NdAxis, IxDyn};
-use repose_dem::calibrate::{calibrate_2d, CalibrationLine, Grid2};
-use repose_dem::sweep::{Axis, Row};
+use repose::grid::calibrate::{calibrate_2d, CalibrationLine, Grid2};
+use repose::grid::{Axis, Row};
 use std::path::{Path, PathBuf};
 
 /// How a quantity is taken from a row.
@@ -202,7 +202,7 @@ pub fn pictures(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use repose_dem::sweep::{parse_axis, points};
+    use repose::grid::{parse_axis, points};
 
     fn rows(axes: &[Axis], f: impl Fn(&[f64]) -> f64) -> Vec<Row> {
         points(axes)

@@ -2,7 +2,7 @@
 //! functions (the hits must lie on the analytic iso-line), clear errors for bad tables, grids and
 //! targets, and a real two-point sweep of a tiny case (table, plot, resume by skipping, shards).
 use assert_cmd::cargo::cargo_bin;
-use repose_dem::sweep::{parse_axis, points, write_csv, Row};
+use repose::grid::{parse_axis, points, write_csv, Row};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -351,7 +351,7 @@ fn mtime(p: &Path) -> std::time::SystemTime {
 
 fn table_rows(out: &Path) -> Vec<Row> {
     let text = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
-    repose_dem::sweep::read_csv(&text).unwrap().1
+    repose::grid::read_csv(&text).unwrap().1
 }
 
 #[test]

@@ -448,7 +448,7 @@ fn every_command_ends_quietly_when_stdout_is_closed() {
 
 /// A sweep.csv of a 3 × 3 grid whose angles rise with both parameters (20° to 40°).
 fn write_table(dir: &Path) {
-    use repose_dem::sweep::{parse_axis, points, write_csv, Row};
+    use repose::grid::{parse_axis, points, write_csv, Row};
     let axes = [
         parse_axis("mu_s=0.2,0.4,0.6").unwrap(),
         parse_axis("mu_r=0.1,0.2,0.3").unwrap(),

@@ -4,7 +4,7 @@ use super::Sweep;
 use crate::children::Children;
 use crate::run_dir::{self, RunDir, RunState};
 use anyhow::{anyhow, bail, Context, Result};
-use repose_dem::sweep::{Point, Row};
+use repose::grid::{Point, Row};
 use repose_vision::result::HeapMeasurement;
 use std::path::Path;
 use std::process::{Command, Stdio};

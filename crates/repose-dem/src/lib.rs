@@ -1,7 +1,6 @@
 //! repose-dem: discrete element simulation of the cylinder-lift heap test (SPEC.md §1–4).
 
 pub mod atomic;
-pub mod calibrate;
 pub mod case;
 pub mod checkpoint;
 pub mod contact;
@@ -27,7 +26,6 @@ pub mod rolling;
 pub mod scenario;
 pub mod sim;
 mod step;
-pub mod sweep;
 mod team;
 pub mod timestep;
 pub mod vtk;

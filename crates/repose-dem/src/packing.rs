@@ -5,7 +5,7 @@ use crate::error::SimError;
 use crate::material::{CdtNormalise, Material, MaterialTable, PairProps, RollingModel};
 use crate::particles::Particles;
 use crate::sim::{Sim, SimParams};
-use crate::timestep::rayleigh_time;
+use crate::timestep::{rayleigh_time, DEFAULT_DT_FRACTION};
 use crate::wall::{Wall, WallShape};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
@@ -65,7 +65,7 @@ pub fn settled_packing(n: usize, settle_s: f64) -> Result<Sim, SimError> {
             z_max: 0.3,
         }),
     ];
-    let dt = 0.15 * rayleigh_time(r, 2120.0, 5e6, 0.3);
+    let dt = DEFAULT_DT_FRACTION * rayleigh_time(r, 2120.0, 5e6, 0.3);
     let mut params = SimParams::new(dt, 0.2 * r);
     params.contact.rolling = RollingModel::Cdt;
     // LIGGGHTS' cdt, so that benches/vs_liggghts.sh runs the same model in both codes

@@ -1,7 +1,5 @@
-//! The Rayleigh time-step rule of SPEC §3.
-
-use crate::material::MaterialTable;
-use crate::particles::Particles;
+//! The Rayleigh time-step rule of SPEC §3: the Rayleigh time and the default and largest time
+//! step as fractions of it (the case resolves and checks `numerics.dt` with them).
 
 /// Rayleigh time T_R = π R_min √(ρ/G) / (0.1631 ν + 0.8766), with G = E / (2(1+ν)) (SPEC §3).
 ///
@@ -16,18 +14,6 @@ pub const DEFAULT_DT_FRACTION: f64 = 0.15;
 
 /// Largest time step accepted without forcing (SPEC §3: dt ≤ 0.5 T_R).
 pub const MAX_DT_FRACTION: f64 = 0.5;
-
-/// The smallest Rayleigh time over all particles (each with its own material), or `None` when there
-/// are no particles or a material index is out of range.
-pub fn min_rayleigh_time(particles: &Particles, materials: &MaterialTable) -> Option<f64> {
-    let mut best: Option<f64> = None;
-    for (r, &m) in particles.radius.iter().zip(&particles.material) {
-        let mat = materials.materials.get(m as usize)?;
-        let t = rayleigh_time(*r, mat.density, mat.youngs_modulus, mat.poisson_ratio);
-        best = Some(best.map_or(t, |b: f64| b.min(t)));
-    }
-    best
-}
 
 #[cfg(test)]
 mod tests {

@@ -6,6 +6,8 @@
 //! keys (`friction.mu_s`); the short names `mu_s`, `mu_r`, `e`, `eta_r` are accepted as aliases.
 use std::fmt::Write as _;
 
+pub mod calibrate;
+
 /// A sweep argument that cannot be understood; the message names the argument.
 #[derive(thiserror::Error, Debug, PartialEq)]
 #[error("--grid {arg}: {message}")]
