@@ -1,4 +1,4 @@
-//! `repose demo [--out DIR]`: the built-in default case end to end (issue 4), the README's first
+//! `repose demo [--out DIR]`: the built-in default case end to end, the README's first
 //! command. Simulates the embedded examples/demo.toml (written into the run folder), which
 //! renders and measures the heap through the photo pipeline (views/, overlays/,
 //! measurement.json, angle_history.png), compares it with the realistic fixture photo set when

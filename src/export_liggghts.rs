@@ -1,4 +1,4 @@
-//! `repose export-liggghts`: write a case as a LIGGGHTS 3.8 deck (issue 5), optionally run it, and
+//! `repose export-liggghts`: write a case as a LIGGGHTS 3.8 deck, optionally run it, and
 //! optionally cross-check it against repose from the same settled packing.
 //!
 //! The deck (`in.heap`, `plate.stl`, `cylinder.stl` for a lift at speed, `packing.data` when it

@@ -1,4 +1,4 @@
-//! `repose measure <DIR | FILE...>`: the angle of repose of one heap from its views (issue 2).
+//! `repose measure <DIR | FILE...>`: the angle of repose of one heap from its views.
 //!
 //! Thin glue over `repose_vision::pipeline`: collect and classify the inputs, load and
 //! measure every view in parallel (view k of n at azimuth k·180°/n), draw overlays, then
@@ -291,8 +291,9 @@ impl ViewImage {
     }
 }
 
-/// Turns one input into its view(s). An image is one view; a dump would be rendered into
-/// views (`ViewImage::Ready`) — not supported yet, so it becomes one failed view with advice.
+/// Turns one input into its view(s). An image is one view; a dump is rendered into views
+/// (`ViewImage::Ready`, default render options), or, when it cannot be read or rendered, becomes
+/// one failed view saying why.
 pub fn expand_input(input: &Input) -> Vec<ViewSource> {
     match input {
         Input::Image(p) => vec![ViewSource {

@@ -1,4 +1,4 @@
-//! Measuring a simulated heap with the unchanged photo pipeline (issue 4): the grains on the
+//! Measuring a simulated heap with the unchanged photo pipeline: the grains on the
 //! plate are rendered into the views of SPEC.md §5 and those images go through
 //! `repose_vision::measure_views`, exactly as photos do. Used at intervals during the run to rest
 //! (angle versus time, [`HistoryEntry`], and the angle stop rule [`angles_settled`]) and once at

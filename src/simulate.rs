@@ -1,4 +1,4 @@
-//! `repose simulate`: run the simulated cylinder-lift test of a case file (issue 3).
+//! `repose simulate`: run the simulated cylinder-lift test of a case file.
 //!
 //! `repose simulate --config FILE [--set key=value ...] --out DIR [--force] [--overwrite] [--threads N]`
 //! `repose simulate --resume DIR [--threads N]`

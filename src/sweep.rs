@@ -1,4 +1,4 @@
-//! `repose sweep`: one simulated test per point of a parameter grid (issue 4).
+//! `repose sweep`: one simulated test per point of a parameter grid.
 //!
 //! Every point runs as a child process of this very binary (`repose simulate ... --out
 //! DIR/points/<point>/`), so points are isolated from each other, a sweep resumes for free

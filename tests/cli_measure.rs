@@ -1,4 +1,4 @@
-//! End-to-end tests of `repose measure` on generated 8-view sets (issue 2): JSON schema,
+//! End-to-end tests of `repose measure` on generated 8-view sets: JSON schema,
 //! angles near the truth (loosely: the precision tests belong to the pipeline), the table,
 //! overlays, bad inputs and exit codes.
 use assert_cmd::Command;

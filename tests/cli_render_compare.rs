@@ -1,4 +1,4 @@
-//! `repose render` and `repose compare` end to end (issue 4; dump import of issue 5).
+//! `repose render` and `repose compare` end to end, including heaps imported from dumps.
 use assert_cmd::Command;
 use image::DynamicImage;
 use repose_dem::dump::{write_atoms, DumpAtom};

@@ -1,5 +1,5 @@
 //! Speed and memory of a case at a given grain count, and the projected wall time of the whole test
-//! (issue 6: the 1–13 mm coke case, 262,560 grains).
+//! (e.g. the 1–13 mm coke case of examples/coke-psd.toml, 262,560 grains).
 //!
 //! `cargo run --release -p repose-dem --example psd_scaling -- --config examples/coke-psd.toml
 //! --count N [--settle-s S] [--collapse-s C] [--save F] [--set key=value ...]`

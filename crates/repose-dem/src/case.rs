@@ -65,9 +65,9 @@ pub enum LiftMode {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct MaterialCase {
-    /// True density, kg/m³. Default 2120 (petroleum coke). Range > 0.
+    /// True density, kg/m³. Default 2120 (petroleum coke). Range [1, 1e5].
     pub density: f64,
-    /// Young's modulus (effective, reduced for DEM), Pa. Default 5·10⁶. Range > 0.
+    /// Young's modulus (effective, reduced for DEM), Pa. Default 5·10⁶. Range [1, 1e13].
     pub youngs_modulus: f64,
     /// Poisson's ratio. Default 0.3. Range [0, 0.5).
     pub poisson_ratio: f64,

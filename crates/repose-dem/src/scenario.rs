@@ -217,7 +217,6 @@ pub fn materials(case: &Case) -> MaterialTable {
     }
 }
 
-/// The engine's parameters for a case.
 /// The plate (wall [`PLATE`]) and the cylinder (wall [`CYLINDER`]) of the case. The cylinder
 /// reaches at least `top`: it is extended upward while filling so the poured column stays inside.
 pub fn apparatus_walls(case: &Case, top: f64) -> Vec<Wall> {
@@ -246,6 +245,7 @@ pub fn apparatus_walls(case: &Case, top: f64) -> Vec<Wall> {
     ]
 }
 
+/// The engine's parameters for a case.
 pub fn sim_params(case: &Case) -> SimParams {
     SimParams {
         dt: case.dt(),

@@ -39,10 +39,10 @@ pub struct SimParams {
     /// Particles below this z are removed (SPEC: −0.05 m), at the first neighbour rebuild after
     /// they fell below it (a free-falling grain triggers one within a few steps).
     pub remove_below_z: Option<f64>,
-    /// Synchronized velocity Verlet (issue 6; Vyas et al., Comput. Phys. Commun. 310, 109524,
+    /// Synchronized velocity Verlet (Vyas et al., Comput. Phys. Commun. 310, 109524,
     /// 2025; LAMMPS `synchronized_verlet`): the tangential kinematics use the half-step normal,
     /// matching the half-step velocities, and ξt is advanced in the half-step tangent plane before
-    /// being rotated into the full-step one. Off (plain velocity Verlet, bit-identical to before)
+    /// being rotated into the full-step one. Off (plain velocity Verlet, the integration of LIGGGHTS 3.8)
     /// by default; needed past a size ratio of about 3.
     #[serde(default)]
     pub synchronized_verlet: bool,

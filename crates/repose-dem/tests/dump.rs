@@ -1,4 +1,4 @@
-//! LAMMPS/LIGGGHTS dump reading and writing (issue 5 import).
+//! LAMMPS/LIGGGHTS dump reading and writing (the import of LIGGGHTS results).
 use repose_dem::dump::{read_dump, write_atoms, DumpAtom, DumpError};
 use std::path::Path;
 

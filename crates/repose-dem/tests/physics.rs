@@ -463,7 +463,7 @@ fn momentum_conserved_in_oblique_collision() {
     // With friction and rolling resistance: linear and angular momentum to round-off. The
     // friction torques use the contact-point lever arms Rᵢ − δ/2 and Rⱼ − δ/2, which add up to the
     // centre distance, so the friction couple balances the moment of the pair force exactly
-    // (SPEC's full radii Rᵢ would lose −∫ δ n × Ft dt; see the issue note).
+    // (SPEC's full radii Rᵢ would lose −∫ δ n × Ft dt).
     for model in [RollingModel::None, RollingModel::Cdt, RollingModel::Epsd] {
         let mut sim = oblique(0.5, model);
         let (l0, a0, s0) = momenta(&sim);
@@ -763,7 +763,7 @@ fn particles_added_through_the_fields_are_picked_up() {
     assert!(err.to_string().contains("particle 3: radius"), "{err}");
 }
 
-/// Issue 6: a small grain resting on a large one at size ratio `ratio`, off the apex by `deg`
+/// The size-ratio problem: a small grain resting on a large one at size ratio `ratio`, off the apex by `deg`
 /// (tan deg < μs, so it must stick). Returns the small grain's largest speed over the last half
 /// second, how far it moved relative to the large grain, and its angle from the apex at the end (°).
 fn small_on_large(ratio: f64, deg: f64, rolling: RollingModel) -> (f64, f64, f64) {

@@ -1,4 +1,4 @@
-//! Issue 6: the size-ratio problem of velocity Verlet with static friction (Vyas, Ottino, Lueptow,
+//! The size-ratio problem of velocity Verlet with static friction (Vyas, Ottino, Lueptow,
 //! Umbanhowar, "Improved velocity-Verlet algorithm for the discrete element method", Comput. Phys.
 //! Commun. 310, 109524, 2025; LAMMPS `examples/granular/in.sync_verlet`).
 //!
@@ -331,8 +331,7 @@ fn on_one_grain_both_schemes_detach_at_the_rigid_body_angle_at_any_ratio() {
 /// 23° too long at the default dt (past the equator at 20), an error that shrinks in proportion to
 /// dt towards the synchronized result. At ratios 1–3 the converged angle agrees with the rigid-body
 /// one within 1.5°; at large ratios the converged elastic model lets go later than a rigid ball
-/// (74° vs 65° at 13, 90° vs 68° at 20 — the same in LIGGGHTS 3.8 at dt/8; see the report of
-/// issue 6), which is a property of the contact model, not of the integration.
+/// (74° vs 65° at 13, 90° vs 68° at 20 — the same in LIGGGHTS 3.8 at dt/8), which is a property of the contact model, not of the integration.
 #[test]
 fn synchronized_verlet_removes_the_time_step_error_of_the_saddle_test() {
     for ratio in [1.0, 3.0, 13.0, 20.0] {
@@ -478,7 +477,7 @@ fn synchronized_verlet_is_deterministic_across_threads_and_resume() {
     );
 }
 
-/// The cdt creep of issue 6: a grain on a frozen grain of the same size, 0.6× its static limit
+/// The cdt creep: a grain on a frozen grain of the same size, 0.6× its static limit
 /// (tan θ = μr R*/r) off the apex, is not at rest but rolls slowly downhill, at a speed in
 /// proportion to dt (LIGGGHTS 3.8 gives the same creep: 5.12° → 6.80° in 1.43 s at 0.15 T_R).
 #[test]
@@ -525,7 +524,7 @@ fn cdt_creep_is_proportional_to_dt() {
     );
 }
 
-// ---- cdt at rest (issue 6): a prototype through the public contact API --------------------
+// ---- cdt at rest: a prototype through the public contact API --------------------
 
 /// Rolling-resistance treatments compared by the prototype.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -839,7 +838,7 @@ fn synchronized_verlet_conserves_momentum_in_an_oblique_collision() {
     }
 }
 
-/// Issue 6's resting contact on the engine: a fine grain on a frozen large grain `frac` × its
+/// The resting small-on-large contact on the engine: a fine grain on a frozen large grain `frac` × its
 /// static limit (tan θ = μr R*/r) off the apex with epsd rolling resistance. Returns the distance
 /// it moved in the last 0.5 s of 1.5 s and its final angle (°); stops once it is below the large
 /// grain's centre.
@@ -878,7 +877,7 @@ fn engine_rest(ratio: f64, frac: f64, sync: bool) -> (f64, f64) {
     ((x - mark).length(), x.x.atan2(x.z).to_degrees())
 }
 
-/// The resting small-on-large contact of issue 6 with epsd, on the engine, at ratios 1, 3, 13 and
+/// The resting small-on-large contact with epsd, on the engine, at ratios 1, 3, 13 and
 /// with both schemes: at rest at 0.6× the static limit (moved < 0.1 µm in the last 0.5 s and
 /// within 0.5° of where it was put), rolled off at 1.5×.
 #[test]
