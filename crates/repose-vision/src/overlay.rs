@@ -1,4 +1,4 @@
-//! Overlay pictures: one view's photo with what was measured drawn on it (issue 2).
+//! Overlay pictures: one view's photo with what was measured drawn on it.
 //!
 //! Users judge a measurement by looking at it, so the overlay shows every element the
 //! angles come from: the boundary points, the base line (plate top), the plate edges, the

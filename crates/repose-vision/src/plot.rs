@@ -1,5 +1,5 @@
 //! The summary picture of one heap: angle per view (azimuth on x) for both methods, with
-//! the means as horizontal lines and ±1 std bands (issue 2). Also owns the embedded font.
+//! the means as horizontal lines and ±1 std bands. Also owns the embedded font.
 use crate::result::{HeapMeasurement, MeanStd};
 use ab_glyph::FontRef;
 use image::RgbImage;

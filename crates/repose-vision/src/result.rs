@@ -1,5 +1,5 @@
 //! The measurement results shared by the pipeline, the CLI (`--json`), overlays and `compare`.
-//! The JSON form of `HeapMeasurement` is the contract of `repose measure --json` (issue 2).
+//! The JSON form of `HeapMeasurement` is the contract of `repose measure --json`.
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-//! `compare` on pairs of generated heaps with known angles (issue 4).
+//! `compare` on pairs of generated heaps with known angles.
 use image::DynamicImage;
 use repose_vision::compare::compare_measurements;
 use repose_vision::result::HeapMeasurement;

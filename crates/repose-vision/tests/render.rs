@@ -1,4 +1,4 @@
-//! Spheres rendered into views and measured by the unchanged photo pipeline (issue 4).
+//! Spheres rendered into views and measured by the unchanged photo pipeline.
 use image::DynamicImage;
 use repose_vision::render::{cone_of_spheres, layout, render_views, RenderOptions};
 use repose_vision::{measure_views, MeasureOptions};
