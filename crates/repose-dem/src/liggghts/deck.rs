@@ -332,7 +332,7 @@ fn is_prime(n: u64) -> bool {
     }
     let mut k = 2;
     while k * k <= n {
-        if n % k == 0 {
+        if n.is_multiple_of(k) {
             return false;
         }
         k += 1;
