@@ -1,4 +1,4 @@
-//! `repose sweep`: one simulated test per point of a parameter grid (issue 4).
+//! `repose sweep`: one simulated test per point of a parameter grid.
 //!
 //! Every point runs as a child process of this very binary (`repose simulate ... --out
 //! DIR/points/<point>/`), so points are isolated from each other, a sweep resumes for free
@@ -23,8 +23,8 @@ use crate::children::{self, Children};
 use crate::run_dir::{self, RunDir, RunState};
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
+use repose::grid::{self, Axis, Point, Row, Shard};
 use repose_dem::case::Case;
-use repose_dem::sweep::{self as grid, Axis, Point, Row, Shard};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

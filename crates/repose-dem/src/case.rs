@@ -10,6 +10,8 @@ use crate::rolling::RollingModel;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+mod validate;
+
 /// A problem with a case file; every variant names the file (or the `--set` argument).
 #[derive(thiserror::Error, Debug)]
 pub enum CaseError {
@@ -63,9 +65,9 @@ pub enum LiftMode {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct MaterialCase {
-    /// True density, kg/m³. Default 2120 (petroleum coke). Range > 0.
+    /// True density, kg/m³. Default 2120 (petroleum coke). Range [1, 1e5].
     pub density: f64,
-    /// Young's modulus (effective, reduced for DEM), Pa. Default 5·10⁶. Range > 0.
+    /// Young's modulus (effective, reduced for DEM), Pa. Default 5·10⁶. Range [1, 1e13].
     pub youngs_modulus: f64,
     /// Poisson's ratio. Default 0.3. Range [0, 0.5).
     pub poisson_ratio: f64,
@@ -269,7 +271,7 @@ impl Default for Numerics {
     fn default() -> Self {
         Numerics {
             dt: None,
-            dt_fraction: 0.15,
+            dt_fraction: crate::timestep::DEFAULT_DT_FRACTION,
             force: false,
             skin: 0.1,
             max_speed: 10.0,
@@ -666,307 +668,6 @@ impl Case {
         self.walls.mu_r = Some(self.wall_mu_r());
         self.walls.restitution = Some(self.wall_restitution());
         Ok(())
-    }
-
-    /// Checks every value against its allowed range; the error names the key.
-    pub fn validate(&self, origin: &str) -> Result<(), CaseError> {
-        let v = Validator { origin };
-        let m = &self.material;
-        // Upper bounds beyond any solid (osmium 22.6 t/m³, diamond 1.2 TPa): larger values are
-        // typos, and extreme ratios underflow the Rayleigh time to 0.
-        v.check(
-            "material.density",
-            m.density,
-            m.density >= 1.0 && m.density <= 1e5,
-            "must be in [1, 1e5] kg/m³",
-        )?;
-        v.check(
-            "material.youngs_modulus",
-            m.youngs_modulus,
-            m.youngs_modulus >= 1.0 && m.youngs_modulus <= 1e13,
-            "must be in [1, 1e13] Pa",
-        )?;
-        v.check(
-            "material.poisson_ratio",
-            m.poisson_ratio,
-            (0.0..0.5).contains(&m.poisson_ratio),
-            "must be in [0, 0.5)",
-        )?;
-        let c = &self.contact;
-        v.check(
-            "contact.restitution",
-            c.restitution,
-            c.restitution > 0.0 && c.restitution <= 1.0,
-            "must be in (0, 1]",
-        )?;
-        v.check("contact.eta_r", c.eta_r, c.eta_r >= 0.0, "must be ≥ 0")?;
-        v.check(
-            "friction.mu_s",
-            self.friction.mu_s,
-            self.friction.mu_s >= 0.0,
-            "must be ≥ 0",
-        )?;
-        v.check(
-            "friction.mu_r",
-            self.friction.mu_r,
-            self.friction.mu_r >= 0.0,
-            "must be ≥ 0",
-        )?;
-        if let Some(x) = self.walls.mu_s {
-            v.check("walls.mu_s", x, x >= 0.0, "must be ≥ 0")?;
-        }
-        if let Some(x) = self.walls.mu_r {
-            v.check("walls.mu_r", x, x >= 0.0, "must be ≥ 0")?;
-        }
-        if let Some(x) = self.walls.restitution {
-            v.check(
-                "walls.restitution",
-                x,
-                x > 0.0 && x <= 1.0,
-                "must be in (0, 1]",
-            )?;
-        }
-        let g = &self.geometry;
-        v.check(
-            "geometry.cylinder_diameter",
-            g.cylinder_diameter,
-            g.cylinder_diameter > 0.0,
-            "must be > 0 m",
-        )?;
-        v.check(
-            "geometry.cylinder_height",
-            g.cylinder_height,
-            g.cylinder_height > 0.0,
-            "must be > 0 m",
-        )?;
-        v.check(
-            "geometry.plate_diameter",
-            g.plate_diameter,
-            g.plate_diameter >= g.cylinder_diameter,
-            &format!(
-                "must be ≥ geometry.cylinder_diameter = {} m",
-                g.cylinder_diameter
-            ),
-        )?;
-        let p = &self.particles;
-        if let Err(e) = p.size.validate() {
-            return Err(CaseError::Invalid {
-                origin: origin.into(),
-                key: format!("particles.size.{}", e.key),
-                message: e.message,
-            });
-        }
-        match (p.count, p.fill_height) {
-            (Some(_), Some(_)) => {
-                return Err(CaseError::Invalid {
-                    origin: origin.into(),
-                    key: "particles.count".into(),
-                    message: "and `particles.fill_height` are both given; give one of them".into(),
-                })
-            }
-            (Some(n), None) => v.check(
-                "particles.count",
-                n as f64,
-                (1..=MAX_COUNT).contains(&n),
-                &format!("must be in 1..={MAX_COUNT} (contact pairs are indexed with 32 bits)"),
-            )?,
-            (None, Some(h)) => v.check("particles.fill_height", h, h > 0.0, "must be > 0 m")?,
-            (None, None) => {}
-        }
-        v.check(
-            "particles.solid_fraction",
-            p.solid_fraction,
-            p.solid_fraction > 0.0 && p.solid_fraction <= 0.74,
-            "must be in (0, 0.74]",
-        )?;
-        let d_max = p.size.d_max();
-        if d_max >= g.cylinder_diameter {
-            return Err(CaseError::Invalid {
-                origin: origin.into(),
-                key: "particles.size".into(),
-                message: format!(
-                    "has grains of {d_max} m that do not fit into the cylinder of diameter {} m",
-                    g.cylinder_diameter
-                ),
-            });
-        }
-        let n = &self.numerics;
-        v.check(
-            "numerics.dt_fraction",
-            n.dt_fraction,
-            n.dt_fraction > 0.0 && (n.dt_fraction <= 0.5 || n.force),
-            "must be in (0, 0.5] (or set numerics.force = true)",
-        )?;
-        let t_r = self.rayleigh_time();
-        if let Some(dt) = n.dt {
-            v.check("numerics.dt", dt, dt > 0.0, "must be > 0 s")?;
-            if dt > 0.5 * t_r && !n.force {
-                return Err(CaseError::Invalid {
-                    origin: origin.into(),
-                    key: "numerics.dt".into(),
-                    message: format!(
-                        "= {dt} s is above 0.5 T_R = {:.4e} s (Rayleigh time {t_r:.4e} s of the smallest grain); allowed (0, {:.4e}] s — use --force or numerics.force = true to run anyway",
-                        0.5 * t_r,
-                        0.5 * t_r
-                    ),
-                });
-            }
-        }
-        v.check(
-            "numerics.skin",
-            n.skin,
-            n.skin > 0.0 && n.skin <= 1.0,
-            "must be in (0, 1] (fraction of the largest diameter)",
-        )?;
-        v.check(
-            "numerics.max_speed",
-            n.max_speed,
-            n.max_speed > 0.0,
-            "must be > 0 m/s",
-        )?;
-        v.check(
-            "numerics.remove_below_z",
-            n.remove_below_z,
-            n.remove_below_z < 0.0,
-            "must be < 0 m (below the plate top)",
-        )?;
-        let dt = self.dt();
-        // A step so small that the run would never end (or one that underflows to 0).
-        let (dt_key, dt_value) = match n.dt {
-            Some(dt) => ("numerics.dt", dt),
-            None => ("numerics.dt_fraction", n.dt_fraction),
-        };
-        v.check(
-            dt_key,
-            dt_value,
-            dt > 0.0 && dt >= MIN_DT_FRACTION * t_r,
-            &format!(
-                "the time step must be ≥ {MIN_DT_FRACTION:e} T_R = {:.4e} s (a smaller one would take forever)",
-                MIN_DT_FRACTION * t_r
-            ),
-        )?;
-        v.check(
-            "numerics.check_interval_s",
-            n.check_interval_s,
-            n.check_interval_s >= dt,
-            &format!("must be ≥ dt = {dt:.4e} s"),
-        )?;
-        if n.seed > i64::MAX as u64 {
-            return Err(CaseError::Invalid {
-                origin: origin.into(),
-                key: "numerics.seed".into(),
-                message: format!("= {} must be ≤ {}", n.seed, i64::MAX),
-            });
-        }
-        for (sec, c) in [("settle", self.settle()), ("rest", self.rest())] {
-            v.check(&format!("{sec}.ke"), c.ke, c.ke > 0.0, "must be > 0 J")?;
-            v.check(
-                &format!("{sec}.min_s"),
-                c.min_s,
-                c.min_s >= 0.0,
-                "must be ≥ 0 s",
-            )?;
-            v.check(
-                &format!("{sec}.max_s"),
-                c.max_s,
-                c.max_s >= c.min_s,
-                &format!("must be ≥ {sec}.min_s = {} s", c.min_s),
-            )?;
-            v.check(
-                &format!("{sec}.hold_s"),
-                c.hold_s,
-                c.hold_s >= 0.0,
-                "must be ≥ 0 s",
-            )?;
-        }
-        let ms = &self.measure;
-        v.check(
-            "measure.views",
-            ms.views as f64,
-            (1..=360).contains(&ms.views),
-            "must be in 1..=360",
-        )?;
-        for (key, x) in [
-            ("measure.px_per_mm", ms.px_per_mm),
-            ("measure.history_px_per_mm", ms.history_px_per_mm),
-        ] {
-            v.check(key, x, x > 0.0 && x <= 200.0, "must be in (0, 200] px/mm")?;
-        }
-        v.check(
-            "measure.interval_s",
-            ms.interval_s,
-            ms.interval_s >= 0.0,
-            "must be ≥ 0 s (0 = off)",
-        )?;
-        v.check(
-            "measure.settle_tol_deg",
-            ms.settle_tol_deg,
-            ms.settle_tol_deg > 0.0,
-            "must be > 0°",
-        )?;
-        v.check(
-            "measure.settle_window_s",
-            ms.settle_window_s,
-            ms.settle_window_s > 0.0 && ms.settle_window_s >= ms.interval_s,
-            &format!(
-                "must be > 0 s and ≥ measure.interval_s = {} s",
-                ms.interval_s
-            ),
-        )?;
-        if self.rest.stop_on == StopOn::Angles && ms.interval_s == 0.0 {
-            return Err(CaseError::Invalid {
-                origin: origin.into(),
-                key: "rest.stop_on".into(),
-                message: "= \"angles\" needs the heap measured during the run: set measure.interval_s > 0".into(),
-            });
-        }
-        let l = &self.lift;
-        v.check("lift.speed", l.speed, l.speed > 0.0, "must be > 0 m/s")?;
-        v.check(
-            "lift.clearance",
-            l.clearance,
-            l.clearance >= 0.0,
-            "must be ≥ 0 m",
-        )?;
-        let o = &self.output;
-        v.check(
-            "output.vtk_interval_s",
-            o.vtk_interval_s,
-            o.vtk_interval_s >= 0.0,
-            "must be ≥ 0 s (0 = off)",
-        )?;
-        v.check(
-            "output.checkpoint_interval_s",
-            o.checkpoint_interval_s,
-            o.checkpoint_interval_s >= 0.0,
-            "must be ≥ 0 s (0 = off)",
-        )?;
-        v.check(
-            "output.progress_interval_s",
-            o.progress_interval_s,
-            o.progress_interval_s >= 0.0,
-            "must be ≥ 0 s",
-        )?;
-        Ok(())
-    }
-}
-
-/// Range checks that name the key.
-struct Validator<'a> {
-    origin: &'a str,
-}
-
-impl Validator<'_> {
-    fn check(&self, key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), CaseError> {
-        if ok && value.is_finite() {
-            Ok(())
-        } else {
-            Err(CaseError::Invalid {
-                origin: self.origin.into(),
-                key: key.into(),
-                message: format!("= {value} is out of range: {allowed}"),
-            })
-        }
     }
 }
 
