@@ -648,17 +648,24 @@ fn edge_in_row(row: &[f64], from: usize, dir: isize, min_step: f64) -> Option<f6
 mod tests {
     use super::*;
 
-    /// A 300 px wide triangle heap (toe at row 150) on a 240 px plate face (rows 150-190, with
-    /// grains hanging 10 px over each rim): the real face passes, a band half-way up fails.
+    /// A triangle heap whose toe (row 150) is as wide as the 240 px plate face (rows 150-190),
+    /// grains hanging 10 px over each rim, on a 120 px pedestal (rows 190-220): the real face
+    /// passes; a band half-way up the heap fails, and so does the face's bottom edge taken for
+    /// the plate top with the pedestal's edges (a face not told from the backdrop).
     #[test]
-    fn a_band_inside_the_heap_is_not_taken_for_the_plate_face() {
-        let (w, h) = (400u32, 220u32);
+    fn a_band_inside_the_heap_or_an_edge_below_the_face_is_not_taken_for_the_plate() {
+        let (w, h) = (400u32, 240u32);
         let mask = image::GrayImage::from_fn(w, h, |x, y| {
             let (x, y) = (x as f64, y as f64);
-            let heap = y < 150.0 && (x - 200.0).abs() < 150.0 * (y - 30.0) / 120.0;
+            let heap = y < 150.0 && (x - 200.0).abs() < 120.0 * (y - 30.0) / 120.0;
             let face = (150.0..190.0).contains(&y) && (x - 200.0).abs() < 120.0;
-            let hang = (150.0..160.0).contains(&y) && (x - 200.0).abs() < 130.0;
-            image::Luma([if heap || face || hang { 255 } else { 0 }])
+            let hang = (140.0..160.0).contains(&y) && (x - 200.0).abs() < 130.0;
+            let pedestal = (190.0..220.0).contains(&y) && (x - 200.0).abs() < 60.0;
+            image::Luma([if heap || face || hang || pedestal {
+                255
+            } else {
+                0
+            }])
         });
         let plate = |base_row: f64, half: f64, slab_bottom: f64| Plate {
             base_row,
@@ -670,9 +677,15 @@ mod tests {
             edges_from_heap: false,
         };
         assert!(check_face_rows(&mask, &plate(150.0, 120.0, 190.0)).is_ok());
-        // the band at row 90 is 75 px wide each side there; below it the heap widens
-        let err = check_face_rows(&mask, &plate(90.0, 75.0, 150.0)).unwrap_err();
+        // the band at row 90 is 60 px wide each side there; below it the heap widens
+        let err = check_face_rows(&mask, &plate(90.0, 60.0, 150.0)).unwrap_err();
         assert!(err.to_string().contains("inside the heap"), "{err}");
+        // the face's bottom edge with the pedestal's ends: the face is beside it just above
+        let err = check_face_rows(&mask, &plate(190.0, 60.0, 220.0)).unwrap_err();
+        assert!(
+            err.to_string().contains("much wider than the plate"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -701,8 +714,10 @@ mod tests {
     }
 }
 
-/// A plate found in the wrong place — a band of grains inside a heap of big grains taken for the
-/// plate's front face — has heap beside it in the rows of its face: the heap goes on below the
+/// A plate found in the wrong place has heap beside it: a band of grains inside a heap of big
+/// grains taken for the plate's front face has heap beside it in the rows of its face; an edge
+/// below the face (face → pedestal) taken for the plate top has the face and the toe beside it in
+/// the rows just above. In a band taken for the face: the heap goes on below the
 /// "plate top", wider than the "plate". In the rows of a real face, nothing the air cannot
 /// reach lies further out than grains hanging over the rim (8 % of the plate width), in more
 /// than a few rows. An error naming what was found, so that such a view fails instead of being misread.
@@ -711,28 +726,40 @@ pub fn check_face_rows(mask: &image::GrayImage, plate: &Plate) -> Result<(), Mea
     let width = plate.right - plate.left;
     let margin = 0.08 * width;
     let (lo, hi) = (plate.left - margin, plate.right + margin);
+    let raw = mask.as_raw();
+    // rows in y0..y1 where more than 5 % of the plate width of mask lies beyond the margin
+    let wide = |y0: i64, y1: i64| {
+        (y0.max(0)..y1.min(h))
+            .filter(|&y| {
+                let row = &raw[y as usize * w..(y as usize + 1) * w];
+                let outside = row
+                    .iter()
+                    .enumerate()
+                    .filter(|&(x, &m)| m != 0 && ((x as f64) < lo || (x as f64) > hi))
+                    .count();
+                outside as f64 > 0.05 * width
+            })
+            .count() as i64
+    };
     let y0 = plate.base_row.ceil() as i64 + 2;
     let y1 = ((plate.slab_bottom.floor() as i64) - 2).min(h);
-    if y1 <= y0 {
-        return Ok(());
-    }
-    let raw = mask.as_raw();
-    let wide = (y0..y1)
-        .filter(|&y| {
-            let row = &raw[y as usize * w..(y as usize + 1) * w];
-            let outside = row
-                .iter()
-                .enumerate()
-                .filter(|&(x, &m)| m != 0 && ((x as f64) < lo || (x as f64) > hi))
-                .count();
-            outside as f64 > 0.05 * width
-        })
-        .count();
-    if wide as i64 >= 4.max((y1 - y0) / 4) {
+    if y1 > y0 && wide(y0, y1) >= 4.max((y1 - y0) / 4) {
         return Err(MeasureError::NoPlate(format!(
             "what looks like the plate (top at row {:.1}, edges at columns {:.0} and {:.0}) has \
              heap beside it below its top: it is a band inside the heap, not the plate; give the \
              plate top's row with --base-row",
+            plate.base_row, plate.left, plate.right
+        )));
+    }
+    // just above a real plate top the heap's toe is no wider than the plate (a grain standing
+    // on the rim hangs over it by less than its radius)
+    let top = plate.base_row.floor() as i64;
+    if wide(top - 10, top - 1) >= 6 {
+        return Err(MeasureError::NoPlate(format!(
+            "the heap just above what looks like the plate top (row {:.1}) is much wider than the \
+             plate found there (columns {:.0} to {:.0}): the plate's front face was not told \
+             from the background (a face as dark or as light as the backdrop), and a lower edge \
+             was taken for it; give the plate top's row with --base-row",
             plate.base_row, plate.left, plate.right
         )));
     }
