@@ -130,10 +130,21 @@ with open(f"{res}/matrix.md", "w") as f:
                 f"| {r['truth_reg']:.2f}° → {r['reg']:.2f}° ({r['d_reg']:+.2f}°, {r['worst_view_reg']:.2f}°) "
                 f"| {r['truth_tri']:.2f}° → {r['tri']:.2f}° ({r['d_tri']:+.2f}°, {r['worst_view_tri']:.2f}°) "
                 f"| {r['elevation']:.1f}° | {'yes' if ok(r) else 'NO'} |\n")
-    good = [r for r in rows if "reg" in r]
-    f.write(f"\n{sum(ok(r) for r in rows)} of {len(rows)} cells pass (0 failed views, both means within 0.5°, every view within 1.5°); "
-            f"failed views: {sum(r.get('failed', 0) for r in rows)}; "
-            f"largest |Δ mean|: regression {max(abs(r['d_reg']) for r in good):.2f}°, triangle {max(abs(r['d_tri']) for r in good):.2f}°; "
-            f"largest single-view error: regression {max(r['worst_view_reg'] for r in good):.2f}°, triangle {max(r['worst_view_tri'] for r in good):.2f}°.\n")
+    # issue 12's acceptance matrix: the presets and the phone, at 5 and 10 px/mm; tilted-8deg is an extra
+    accept = {"coke-front", "backlit", "sand-dark", "phone"}
+    for label, sel in (("acceptance set-ups (coke-front, backlit, sand-dark, phone)", lambda r: r["setup"] in accept),
+                       ("extra set-up tilted-8deg", lambda r: r["setup"] not in accept)):
+        part = [r for r in rows if sel(r)]
+        good = [r for r in part if "reg" in r]
+        if not good:
+            continue
+        for rend in sorted({r["renderer"] for r in part}):
+            pr = [r for r in part if r["renderer"] == rend]
+            gr = [r for r in pr if "reg" in r]
+            f.write(f"\n{label}, {'repose' if rend == 'photo' else 'POV-Ray'}: {sum(ok(r) for r in pr)} of {len(pr)} cells pass "
+                    f"(0 failed views, both means within 0.5°, every view within 1.5°); "
+                    f"failed views: {sum(r.get('failed', 0) for r in pr)} of {sum(r.get('views', 0) for r in pr)}; "
+                    f"largest |Δ mean|: regression {max(abs(r['d_reg']) for r in gr):.2f}°, triangle {max(abs(r['d_tri']) for r in gr):.2f}°; "
+                    f"largest single-view error: regression {max(r['worst_view_reg'] for r in gr):.2f}°, triangle {max(r['worst_view_tri'] for r in gr):.2f}°.\n")
 print(open(f"{res}/matrix.md").read())
 PY
