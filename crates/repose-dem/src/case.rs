@@ -482,6 +482,34 @@ impl Default for OutputCase {
 }
 
 /// A whole case. Every section and key is optional in the file.
+///
+/// ```
+/// use repose_dem::case::{Case, CaseError};
+///
+/// let text = "name = \"demo\"\n[friction]\nmu_s = 0.45\n";
+/// let case = Case::from_toml_str(text, "demo.toml", &[], false)?;
+/// assert_eq!(case.name, "demo");
+/// assert_eq!(case.friction.mu_s, 0.45);
+/// assert_eq!(case.friction.mu_r, 0.3); // the default
+/// assert_eq!(case.wall_mu_s(), 0.45); // walls take the grain–grain value unless given
+///
+/// // `--set` overrides apply before validation
+/// let set = ["friction.mu_s=0.7".to_string()];
+/// assert_eq!(Case::from_toml_str(text, "demo.toml", &set, false)?.friction.mu_s, 0.7);
+///
+/// // errors name the file, the key and the allowed range
+/// let e = Case::from_toml_str("[friction]\nmu_s = -0.1\n", "bad.toml", &[], false).unwrap_err();
+/// assert!(matches!(e, CaseError::Invalid { .. }));
+/// assert!(e.to_string().starts_with("bad.toml: `friction.mu_s`"), "{e}");
+/// assert!(e.to_string().contains("≥ 0"), "{e}");
+///
+/// // ... or the line of an unknown key
+/// let e = Case::from_toml_str("[friction]\nmu_x = 0.3\n", "bad.toml", &[], false).unwrap_err();
+/// assert!(matches!(e, CaseError::Parse { .. }));
+/// let msg = e.to_string();
+/// assert!(msg.contains("bad.toml: line 2") && msg.contains("unknown field `mu_x`"), "{msg}");
+/// # Ok::<(), CaseError>(())
+/// ```
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Case {

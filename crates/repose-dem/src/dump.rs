@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 /// One atom (grain) of a dump snapshot.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DumpAtom {
+    /// atom id (the `id` column; without one, the atom's 1-based position in the snapshot)
     pub id: u64,
     /// LAMMPS atom type (1-based); repose writes material + 1
     pub kind: u32,
@@ -18,36 +19,53 @@ pub struct DumpAtom {
     pub x: [f64; 3],
     /// velocity when the file has vx vy vz
     pub v: Option<[f64; 3]>,
+    /// radius, file units (m for repose); half the `diameter` column when the file has that
     pub radius: f64,
 }
 
 /// The last snapshot of a dump file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DumpData {
+    /// the snapshot's `ITEM: TIMESTEP` (step number)
     pub timestep: u64,
     /// [[xlo, xhi], [ylo, yhi], [zlo, zhi]]
     pub box_bounds: [[f64; 2]; 3],
     /// the column names of the `ITEM: ATOMS` header, in file order
     pub columns: Vec<String>,
+    /// the snapshot's atoms, in file order
     pub atoms: Vec<DumpAtom>,
 }
 
 /// What went wrong reading or writing a dump; always names the file (and the line when known).
 #[derive(thiserror::Error, Debug)]
 pub enum DumpError {
+    /// The file could not be read or written.
     #[error("{}: {error}", path.display())]
     Io {
+        /// The dump file.
         path: PathBuf,
+        /// The underlying error.
         error: std::io::Error,
     },
+    /// A line that does not parse as a dump (a bad header, a missing column, a bad number).
     #[error("{}: line {line}: {msg}", path.display())]
     Format {
+        /// The dump file.
         path: PathBuf,
+        /// 1-based line number.
         line: usize,
+        /// What is wrong.
         msg: String,
     },
+    /// The file as a whole is not usable (not a text file, no snapshot, atoms that cannot be
+    /// written).
     #[error("{}: {msg}", path.display())]
-    Invalid { path: PathBuf, msg: String },
+    Invalid {
+        /// The dump file.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
 }
 
 /// Where each quantity sits in an atom line.

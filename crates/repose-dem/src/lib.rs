@@ -1,4 +1,5 @@
 //! repose-dem: discrete element simulation of the cylinder-lift heap test (SPEC.md §1–4).
+#![warn(missing_docs)]
 
 pub mod atomic;
 pub mod case;

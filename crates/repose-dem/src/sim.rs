@@ -1,8 +1,8 @@
 //! The simulation: state, the velocity-Verlet step, neighbour rebuilds, diagnostics.
 //!
-//! Forces are computed without races and bit-identically for any thread count (see
-//! [`crate::step`]): every particle sums gravity, its pairs' loads in ascending pair order and its
-//! wall contacts in wall order, whoever computes them. No floating-point atomics, no reduction
+//! Forces are computed without races and bit-identically for any thread count (see the private
+//! `step` module): every particle sums gravity, its pairs' loads in ascending pair order and
+//! its wall contacts in wall order, whoever computes them. No floating-point atomics, no reduction
 //! whose order depends on scheduling. A stretch of steps between two neighbour rebuilds runs as
 //! one job of a persistent thread team (one barrier per step); rebuilds use rayon.
 
@@ -132,6 +132,61 @@ impl std::fmt::Debug for Scratch {
 
 /// A running simulation. All state (including contact histories and the neighbour list) is
 /// serialised, so a bincode checkpoint resumes bit-identically.
+///
+/// A grain in free fall gains g·t of speed (velocity Verlet is exact under a constant force):
+///
+/// ```
+/// use glam::DVec3;
+/// use repose_dem::material::{Material, MaterialTable, PairProps};
+/// use repose_dem::particles::Particles;
+/// use repose_dem::sim::{Sim, SimParams};
+///
+/// let coke = Material { density: 2120.0, youngs_modulus: 5e6, poisson_ratio: 0.3 };
+/// let pair = PairProps { restitution: 0.5, friction: 0.5, rolling_friction: 0.1, rolling_damping: 0.3 };
+/// let mut grains = Particles::default();
+/// // id 1, material 0, radius 2 mm, 2120 kg/m³, at rest 0.1 m up
+/// grains.push(1, 0, 0.002, 2120.0, DVec3::new(0.0, 0.0, 0.1), DVec3::ZERO, DVec3::ZERO);
+/// let params = SimParams::new(1e-5, 0.0004); // dt 10 µs, skin 0.4 mm, gravity −9.81 m/s² z
+/// let mut sim = Sim::new(grains, Vec::new(), MaterialTable::single(coke, pair), params)?;
+/// sim.run(1000)?; // 0.01 s
+/// assert!((sim.time - 0.01).abs() < 1e-12);
+/// let v = sim.particles.v[0];
+/// assert!((v.z + 9.81 * 0.01).abs() < 1e-9, "{v}");
+/// let z = sim.particles.x[0].z;
+/// assert!((z - (0.1 - 0.5 * 9.81 * 0.01 * 0.01)).abs() < 1e-9, "{z}");
+/// # Ok::<(), repose_dem::error::SimError>(())
+/// ```
+///
+/// Two overlapping grains without gravity push each other apart, equally and oppositely:
+///
+/// ```
+/// use glam::DVec3;
+/// use repose_dem::material::{Material, MaterialTable, PairProps};
+/// use repose_dem::particles::Particles;
+/// use repose_dem::sim::{Sim, SimParams};
+///
+/// let coke = Material { density: 2120.0, youngs_modulus: 5e6, poisson_ratio: 0.3 };
+/// let pair = PairProps { restitution: 0.5, friction: 0.5, rolling_friction: 0.1, rolling_damping: 0.3 };
+/// let r = 0.002;
+/// let mut grains = Particles::default();
+/// // centres 2r − 20 µm apart along x: an overlap of 20 µm
+/// for (id, x) in [(1, -(r - 1e-5)), (2, r - 1e-5)] {
+///     grains.push(id, 0, r, 2120.0, DVec3::new(x, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO);
+/// }
+/// let mut params = SimParams::new(1e-5, 0.0004);
+/// params.gravity = DVec3::ZERO;
+/// let mut sim = Sim::new(grains, Vec::new(), MaterialTable::single(coke, pair), params)?;
+/// assert_eq!(sim.contact_count(), 1);
+/// sim.run(500)?;
+/// let (a, b) = (sim.index_of(1).unwrap(), sim.index_of(2).unwrap());
+/// let (xa, xb) = (sim.particles.x[a], sim.particles.x[b]);
+/// let (va, vb) = (sim.particles.v[a], sim.particles.v[b]);
+/// assert!(xb.x - xa.x > 2.0 * r, "still touching");
+/// assert_eq!(sim.contact_count(), 0);
+/// assert!(va.x < 0.0 && vb.x > 0.0, "{va} {vb}");
+/// assert!((va + vb).length() < 1e-9 * vb.length(), "momentum {}", va + vb);
+/// # Ok::<(), repose_dem::error::SimError>(())
+/// ```
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Sim {
     /// Particles (re-sorted spatially at each neighbour rebuild: use `id`).

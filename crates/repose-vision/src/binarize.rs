@@ -122,8 +122,11 @@ pub fn median(vals: &mut [f64]) -> f64 {
 /// Background and heap grey levels and the polarity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Levels {
+    /// median grey level of the top rows (the backdrop), 0…255
     pub background: f64,
+    /// typical grey level of the heap where columns down the middle first meet it, 0…255
     pub heap: f64,
+    /// true when the heap is darker than the background
     pub dark_heap: bool,
     /// pixel noise sigma estimated on the background, grey levels
     pub noise: f64,

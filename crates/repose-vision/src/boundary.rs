@@ -14,6 +14,7 @@ use crate::plate::{running_median, Plate};
 /// Heights above the base line per column (x = column centre, px).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Boundary {
+    /// column centres, px
     pub x: Vec<f64>,
     /// height above the base line, px (positive up)
     pub h: Vec<f64>,

@@ -15,6 +15,7 @@ pub struct MethodComparison {
     pub method: String,
     /// None when that side has no measured view
     pub a: Option<Sample>,
+    /// the same for B
     pub b: Option<Sample>,
     /// None when a side has no measured view
     pub test: Option<Welch>,
@@ -23,14 +24,18 @@ pub struct MethodComparison {
 /// The whole comparison: what `repose compare --json` prints.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct HeapComparison {
+    /// side A as given (its path)
     pub a: String,
+    /// side B as given (its path)
     pub b: String,
+    /// one entry per method, in the order of [`METHODS`]
     pub methods: Vec<MethodComparison>,
     /// whole-silhouette comparison (None when a side has no images)
     pub map: Option<MapComparison>,
     /// where the map picture was written
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub map_image: Option<String>,
+    /// how each side was obtained and which of its views were not measured
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
 }

@@ -16,9 +16,13 @@ pub const TOLERANCE: f64 = 0.015;
 /// elevation above the plate top found from its elliptical top face (0: level, none seen).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlateSeen {
+    /// column of the plate's left end, px
     pub left: f64,
+    /// column of the plate's right end, px
     pub right: f64,
+    /// row of the plate top, px (y down)
     pub base_row: f64,
+    /// camera elevation above the plate top, degrees
     pub elevation_deg: f64,
 }
 

@@ -13,7 +13,14 @@ pub enum MeasureError {
     Decode(String),
     /// The image is too small to hold a heap and a plate.
     #[error("image is too small ({width}×{height} px; at least {min}×{min} px needed)")]
-    TooSmall { width: u32, height: u32, min: u32 },
+    TooSmall {
+        /// the image's width, px
+        width: u32,
+        /// the image's height, px
+        height: u32,
+        /// the smallest width and height accepted, px
+        min: u32,
+    },
     /// Nothing that looks like a heap was found.
     #[error("no heap found: {0}")]
     NoHeap(String),

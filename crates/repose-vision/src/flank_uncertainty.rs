@@ -37,7 +37,9 @@ pub struct FlankFit {
 /// The uncertainty of one view's regression angle.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct ViewUncertainty {
+    /// the left flank's fit
     pub left: FlankFit,
+    /// the right flank's fit
     pub right: FlankFit,
     /// 95 % interval of the view's regression angle (the mean of the two flanks), degrees.
     pub regression_ci95_deg: Option<[f64; 2]>,
@@ -46,7 +48,11 @@ pub struct ViewUncertainty {
 /// 95 % intervals of the heap's mean angles, degrees.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct HeapIntervals {
+    /// Student t interval of the mean regression angle over the views (one view: that view's
+    /// own interval); None when it cannot be formed.
     pub regression_ci95_deg: Option<[f64; 2]>,
+    /// Student t interval of the mean triangle angle over the views; None for fewer than two
+    /// views.
     pub triangle_ci95_deg: Option<[f64; 2]>,
 }
 

@@ -104,8 +104,11 @@ fn jpeg_has_end_marker(bytes: &[u8]) -> bool {
 /// A borrowed 8-bit grey image, row-major, y down.
 #[derive(Clone, Copy, Debug)]
 pub struct Luma<'a> {
+    /// width, px
     pub width: usize,
+    /// height, px
     pub height: usize,
+    /// `width × height` grey levels, row after row
     pub data: &'a [u8],
 }
 

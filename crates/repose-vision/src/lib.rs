@@ -2,6 +2,8 @@
 //!
 //! Plain functions over image types, one concern per module. This crate does not know
 //! about DEM: simulated heaps come in as spheres (`render`) or as images.
+#![warn(missing_docs)]
+
 pub mod background;
 pub mod binarize;
 pub mod boundary;

@@ -25,6 +25,7 @@ pub struct MeasureOptions {
     pub mm_per_px: Option<f64>,
     /// height band of the flank fit, fractions of the heap height
     pub band: (f64, f64),
+    /// whether the heap is darker or lighter than the background (default: detected)
     pub polarity: Polarity,
     /// fixed threshold on the 8-bit grey level instead of Otsu's (also used for the sub-pixel edge)
     pub threshold: Option<u8>,
@@ -336,6 +337,39 @@ fn measure_into(
 /// listed, the summary is over the successes; views whose size differs from the first view's
 /// get a warning; a view whose plate disagrees with the other views' is a failure
 /// ([`crate::consensus`]).
+///
+/// A rendered cone of spheres measures its angle:
+///
+/// ```
+/// use image::DynamicImage;
+/// use repose_vision::render::{cone_of_spheres, render_views, RenderOptions};
+/// use repose_vision::{measure_views, MeasureOptions};
+///
+/// let spheres = cone_of_spheres(35.0, 60.0, (0.001, 0.001), 2000, 1);
+/// let render = RenderOptions {
+///     views: 4,
+///     px_per_mm: 5.0,
+///     plate_diameter_mm: 60.0,
+///     ..RenderOptions::default()
+/// };
+/// let views: Vec<(String, DynamicImage)> = render_views(&spheres, &render)
+///     .into_iter()
+///     .map(|(name, img)| (name, DynamicImage::ImageLuma8(img)))
+///     .collect();
+/// let opts = MeasureOptions {
+///     plate_diameter_mm: 60.0,
+///     ..MeasureOptions::default()
+/// };
+/// let m = measure_views(&views, &opts);
+/// assert!(m.failures.is_empty(), "{:?}", m.failures);
+/// assert_eq!(m.views[1].azimuth_deg, 45.0);
+/// // the plate (60 mm wide at 5 px/mm) gives the scale
+/// assert!((m.views[0].mm_per_px - 0.2).abs() < 1e-3);
+/// let s = m.summary.expect("views were measured");
+/// assert_eq!(s.views, 4);
+/// // within a degree of the cone (the gaps between the outermost grains lower it a little)
+/// assert!((s.regression_deg.mean - 35.0).abs() < 1.0, "{}", s.regression_deg.mean);
+/// ```
 pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) -> HeapMeasurement {
     let n = views.len().max(1);
     let first_dims = views.first().map(|v| v.1.dimensions());

@@ -19,8 +19,9 @@ const BASE_PERSIST: usize = 8;
 pub struct Plate {
     /// sub-pixel row of the plate top (y down)
     pub base_row: f64,
-    /// sub-pixel columns of the plate edges
+    /// sub-pixel column of the plate's left edge
     pub left: f64,
+    /// sub-pixel column of the plate's right edge
     pub right: f64,
     /// sub-pixel row of the slab's bottom (the image height if it runs off)
     pub slab_bottom: f64,
@@ -82,8 +83,11 @@ pub fn running_median(v: &[f64], k: usize) -> Vec<f64> {
 /// A step in a 1-D profile: sub-pixel position (profile coordinates) and the levels either side.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Step {
+    /// sub-pixel position of the edge, profile index
     pub pos: f64,
+    /// mean level just before the edge
     pub before: f64,
+    /// mean level just after the edge
     pub after: f64,
 }
 

@@ -24,13 +24,18 @@ pub const SUMMARY_SIZE: (u32, u32) = (1000, 600);
 /// Errors of the plotting functions.
 #[derive(thiserror::Error, Debug)]
 pub enum PlotError {
+    /// The heap has no measured view.
     #[error("no view was measured, nothing to plot")]
     NoViews,
+    /// The plotting library failed (its message).
     #[error("drawing the plot failed: {0}")]
     Draw(String),
+    /// The picture could not be written.
     #[error("cannot write {}: {source}", path.display())]
     Save {
+        /// The file being written.
         path: PathBuf,
+        /// The encoder's or the file system's error.
         source: image::ImageError,
     },
 }

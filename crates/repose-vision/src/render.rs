@@ -25,7 +25,9 @@ use rayon::prelude::*;
 /// One grain: centre and radius in metres (SI, as the DEM and dump files use).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sphere {
+    /// centre (x, y, z), m; the plate top is z = 0, the axis x = y = 0
     pub center: [f64; 3],
+    /// radius, m
     pub radius: f64,
 }
 
@@ -87,25 +89,36 @@ impl Default for RenderOptions {
 /// Where things land in the image: the same for all views of one heap.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Layout {
+    /// image width, px
     pub width: u32,
+    /// image height, px
     pub height: u32,
     /// image row of the plate top (z = 0)
     pub base_row: f64,
     /// image column of the axis (plate centre)
     pub center_col: f64,
+    /// scale, px/mm
     pub px_per_mm: f64,
-    /// plate's left and right edge columns
+    /// image column of the plate's left edge
     pub plate_left: f64,
+    /// image column of the plate's right edge
     pub plate_right: f64,
 }
 
 /// What is wrong with a render request.
 #[derive(thiserror::Error, Debug, PartialEq)]
 pub enum RenderError {
+    /// An option is out of range (the message names it).
     #[error("render options: {0}")]
     Options(String),
+    /// A sphere cannot be drawn.
     #[error("sphere {index}: {problem}")]
-    Sphere { index: usize, problem: String },
+    Sphere {
+        /// its index in the slice given
+        index: usize,
+        /// what is wrong with it
+        problem: String,
+    },
 }
 
 /// Checks the options and the spheres (finite centres, positive finite radii).
@@ -640,6 +653,31 @@ pub fn render_view(
 
 /// Renders the `opts.views` views (view k at azimuth k·180°/n) as (`view_kk.png`, image), in order.
 /// The spheres are in metres. Invalid input: see [`validate`] / [`try_render_views`].
+///
+/// ```
+/// use repose_vision::render::{cone_of_spheres, layout, render_views, RenderOptions};
+///
+/// // a 35° cone of 1 mm grains on a 60 mm plate, drawn at 5 px/mm
+/// let spheres = cone_of_spheres(35.0, 60.0, (0.001, 0.001), 2000, 1);
+/// let opts = RenderOptions {
+///     views: 2,
+///     px_per_mm: 5.0,
+///     plate_diameter_mm: 60.0,
+///     ..RenderOptions::default()
+/// };
+/// let views = render_views(&spheres, &opts);
+/// let names: Vec<&str> = views.iter().map(|(n, _)| n.as_str()).collect();
+/// assert_eq!(names, ["view_00.png", "view_01.png"]);
+///
+/// let lay = layout(&spheres, &opts);
+/// let img = &views[0].1;
+/// // plate and 10 mm margins either side: (60 + 2·10) mm · 5 px/mm
+/// assert_eq!((img.width(), img.height()), (400, lay.height));
+/// let (mid, top) = (lay.center_col as u32, lay.base_row as u32);
+/// assert_eq!(img.get_pixel(0, 0)[0], opts.background_grey); // sky
+/// assert_eq!(img.get_pixel(mid, top - 10)[0], opts.foreground_grey); // grains 2 mm up
+/// assert_eq!(img.get_pixel(mid, top + 20)[0], opts.plate_grey); // the slab 4 mm down
+/// ```
 pub fn render_views(spheres: &[Sphere], opts: &RenderOptions) -> Vec<(String, GrayImage)> {
     let lay = layout(spheres, opts);
     // largest first once for all views (culling visits them in that order; the picture does

@@ -6,8 +6,11 @@ use serde::{Deserialize, Serialize};
 /// Angle of the two flanks of one view, by linear regression over the height band.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct FlankAngles {
+    /// left flank's angle above the horizontal, degrees
     pub left: f64,
+    /// right flank's angle above the horizontal, degrees
     pub right: f64,
+    /// (left + right) / 2, degrees: the view's regression angle
     pub mean: f64,
 }
 
@@ -15,11 +18,15 @@ pub struct FlankAngles {
 /// (x: column, h: height above the base line in pixels, positive up).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct Line {
+    /// dh/dx, px/px (positive on the left flank, negative on the right)
     pub slope: f64,
+    /// h at x = 0, px
     pub intercept: f64,
-    /// x range (pixel columns) of the points used in the fit
+    /// smallest x (pixel column) of the points used in the fit
     pub x_min: f64,
+    /// largest x (pixel column) of the points used in the fit
     pub x_max: f64,
+    /// number of points fitted
     pub n_points: usize,
     /// RMS residual of the fit, pixels
     pub rms_px: f64,
@@ -28,21 +35,32 @@ pub struct Line {
 /// Everything measured on one view; enough to draw the overlay.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct ViewMeasurement {
+    /// the view's name as given (its file name)
     pub image: String,
+    /// azimuth of the view, degrees (view k of n at k·180°/n)
     pub azimuth_deg: f64,
+    /// angles of the straight lines fitted to the flanks, degrees
     pub regression_deg: FlankAngles,
+    /// angle of the triangle with the heap's projected area A on the plate diameter D,
+    /// atan(4A/D²), degrees
     pub triangle_deg: f64,
+    /// heap height above the plate top, mm
     pub height_mm: f64,
+    /// the plate's width in the view (the triangle's base), mm
     pub base_mm: f64,
+    /// scale, mm/px: the given one, or the plate diameter over its width in pixels
     pub mm_per_px: f64,
     /// sub-pixel image row of the plate top (base line), y down
     pub base_row: f64,
-    /// sub-pixel columns of the plate's left and right edges
+    /// sub-pixel column of the plate's left edge
     pub plate_left: f64,
+    /// sub-pixel column of the plate's right edge
     pub plate_right: f64,
     /// projected heap area above the base line within the plate width, mm²
     pub area_mm2: f64,
+    /// the line fitted to the left flank
     pub left_fit: Line,
+    /// the line fitted to the right flank
     pub right_fit: Line,
     /// boundary points (column, row) in image coordinates, sub-pixel, y down
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -70,21 +88,29 @@ pub struct CameraReport {
     pub corrected: bool,
     /// the angles as seen minus the corrected ones: the camera's effect, degrees
     pub regression_effect_deg: f64,
+    /// the same for the triangle angle, degrees
     pub triangle_effect_deg: f64,
 }
 
+/// Mean and spread of one quantity over the measured views.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct MeanStd {
+    /// mean over the views
     pub mean: f64,
     /// sample standard deviation (n − 1); 0 for one view
     pub std: f64,
 }
 
+/// The heap's result: each quantity over its measured views.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct Summary {
+    /// number of measured views
     pub views: usize,
+    /// the views' regression angles (`FlankAngles::mean`), degrees
     pub regression_deg: MeanStd,
+    /// the views' triangle angles, degrees
     pub triangle_deg: MeanStd,
+    /// the views' heap heights, mm
     pub height_mm: MeanStd,
     /// 95 % intervals of the mean angles over the views
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -94,14 +120,18 @@ pub struct Summary {
 /// A view that could not be measured.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct ViewFailure {
+    /// the view's name as given (its file name)
     pub image: String,
+    /// why it failed
     pub error: String,
 }
 
 /// The whole heap: what `repose measure --json` prints and `measurement.json` holds.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, JsonSchema)]
 pub struct HeapMeasurement {
+    /// the measured views, in input order
     pub views: Vec<ViewMeasurement>,
+    /// the views that could not be measured, in input order
     #[serde(default)]
     pub failures: Vec<ViewFailure>,
     /// None when no view could be measured

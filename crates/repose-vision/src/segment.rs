@@ -31,6 +31,7 @@ use imageproc::region_labelling::{connected_components, Connectivity};
 pub struct Segmentation {
     /// 255 where the air cannot reach (heap, plate, pedestal, table), 0 for air
     pub mask: GrayImage,
+    /// the backdrop's grey level fitted as a smooth function of the pixel position
     pub background: Background,
     /// heapness below which a pixel is air-like
     pub air_below: f64,

@@ -22,7 +22,9 @@ use serde::{Deserialize, Serialize};
 /// an image).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SilhouetteMap {
+    /// side of a (square) cell, mm
     pub cell_mm: f64,
+    /// plate diameter D, mm: the map's width
     pub plate_diameter_mm: f64,
     /// number of views averaged
     pub views: usize,
@@ -38,8 +40,11 @@ pub struct MapComparison {
     pub rmse: f64,
     /// intersection over union of the cells ≥ 0.5 in each map
     pub iou: f64,
+    /// side of a cell of both maps, mm
     pub cell_mm: f64,
+    /// columns of the common grid
     pub cols: usize,
+    /// rows of the common grid (the taller map's)
     pub rows: usize,
 }
 
@@ -114,16 +119,22 @@ pub fn view_mask(
 /// What stops a map from being made.
 #[derive(thiserror::Error, Debug)]
 pub enum MapError {
+    /// The heap has no measured view.
     #[error("no view of this heap was measured, so there is no plate to align its map to")]
     NoViews,
+    /// A measured view could not be turned into a mask.
     #[error("{image}: {source}")]
     View {
+        /// the view's image name
         image: String,
+        /// why
         #[source]
         source: MeasureError,
     },
+    /// Two maps of different grids were compared (names what differs).
     #[error("maps differ in {0}; make both with the same cell size and plate diameter")]
     Mismatch(&'static str),
+    /// The cell size or map height is not usable (the message says why).
     #[error("map: {0}")]
     Grid(String),
 }

@@ -8,9 +8,11 @@ use serde::{Deserialize, Serialize};
 /// Mean, sample standard deviation (n − 1) and size of a sample.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Sample {
+    /// arithmetic mean
     pub mean: f64,
     /// sample standard deviation; 0 when n = 1
     pub std: f64,
+    /// number of values
     pub n: usize,
 }
 

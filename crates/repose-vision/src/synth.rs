@@ -17,16 +17,21 @@ use serde::{Deserialize, Serialize};
 /// Every condition of a generated view.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SynthParams {
+    /// image width, px
     pub width: u32,
+    /// image height, px
     pub height: u32,
+    /// scale, px/mm
     pub px_per_mm: f64,
+    /// plate diameter, mm
     pub plate_diameter_mm: f64,
     /// sub-pixel column of the plate centre
     pub plate_center_x: f64,
     /// sub-pixel row of the plate top (y down)
     pub base_row: f64,
-    /// flank angles, degrees
+    /// left flank angle, degrees
     pub left_deg: f64,
+    /// right flank angle, degrees
     pub right_deg: f64,
     /// radius of the circular fillet at the apex, mm
     pub apex_radius_mm: f64,
@@ -40,14 +45,19 @@ pub struct SynthParams {
     pub slab_mm: f64,
     /// pedestal width as a fraction of the plate diameter (0: none); it runs to the image bottom
     pub pedestal_frac: f64,
-    /// grey levels (0..1) for a dark heap; `LightHeap` inverts them
+    /// grey level (0..1) of the background for a dark heap; `LightHeap` inverts all four levels
     pub background_grey: f64,
+    /// grey level (0..1) of the heap
     pub heap_grey: f64,
+    /// grey level (0..1) of the plate slab
     pub slab_grey: f64,
+    /// grey level (0..1) of the pedestal
     pub pedestal_grey: f64,
+    /// `LightHeap` inverts the grey levels; `DarkHeap` and `Auto` draw them as given
     pub polarity: Polarity,
-    /// relative lighting change from the left to the right edge and from top to bottom
+    /// relative lighting change from the left to the right edge
     pub light_gradient_x: f64,
+    /// relative lighting change from the top to the bottom edge
     pub light_gradient_y: f64,
     /// relative amplitude of the grain texture on the heap
     pub texture: f64,
@@ -67,6 +77,7 @@ pub struct SynthParams {
     pub colour: bool,
     /// spread (std, degrees) of the flank angles between the views of `generate_set`
     pub view_spread_deg: f64,
+    /// seed of every random choice (roughness, texture, grains, noise): same seed, same image
     pub seed: u64,
 }
 
@@ -111,21 +122,29 @@ impl Default for SynthParams {
 /// The known answer for one generated view.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SynthTruth {
+    /// left flank angle as drawn, degrees
     pub left_deg: f64,
+    /// right flank angle as drawn, degrees
     pub right_deg: f64,
     /// mean of the two flank angles (the regression method's truth)
     pub regression_mean_deg: f64,
     /// atan(4A/D²) with A the exact area of the generated profile over the plate
     pub triangle_deg: f64,
+    /// exact area of the generated profile over the plate, mm²
     pub area_mm2: f64,
     /// maximum of the profile, mm
     pub height_mm: f64,
-    /// plate top row and plate edge columns, sub-pixel image coordinates
+    /// sub-pixel row of the plate top (y down)
     pub base_row: f64,
+    /// sub-pixel column of the plate's left edge
     pub plate_left: f64,
+    /// sub-pixel column of the plate's right edge
     pub plate_right: f64,
+    /// scale, mm/px (1 / `px_per_mm`)
     pub mm_per_px: f64,
+    /// the polarity as drawn: `DarkHeap` or `LightHeap`
     pub polarity: Polarity,
+    /// the seed the view was generated with
     pub seed: u64,
 }
 

@@ -18,8 +18,9 @@ pub struct PlateEllipse {
     pub centre_row: f64,
     /// how far the near rim sags below the centre row in the middle, px
     pub sagitta_px: f64,
-    /// centre column and half width (the plate's ends) of the ellipse, px
+    /// centre column of the ellipse, px
     pub centre_col: f64,
+    /// half width of the ellipse (the plate's ends are at centre_col ± half_width_px), px
     pub half_width_px: f64,
     /// RMS distance of the edge points from the fitted arc, px
     pub rms_px: f64,

@@ -12,9 +12,11 @@ use glam::DVec3;
 /// Projection.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Projection {
+    /// parallel rays along the viewing direction (the projection of SPEC.md §5)
     Orthographic,
     /// pinhole at this distance (mm) from the aim point
     Perspective {
+        /// distance of the pinhole from the aim point, mm
         distance_mm: f64,
     },
 }
@@ -22,19 +24,29 @@ pub enum Projection {
 /// One view's camera, in pixels and millimetres.
 #[derive(Clone, Copy, Debug)]
 pub struct Camera {
+    /// orthographic or pinhole
     pub projection: Projection,
+    /// the image's horizontal axis (unit; columns grow along it)
     pub right: DVec3,
+    /// the image's up axis (unit; rows grow against it)
     pub up: DVec3,
+    /// viewing direction (unit): `forward` turned down by the elevation
     pub dir: DVec3,
     /// horizontal direction towards the backdrop
     pub forward: DVec3,
+    /// the aim point, mm
     pub aim: DVec3,
+    /// image column where the aim point is drawn
     pub aim_col: f64,
+    /// image row where the aim point is drawn
     pub aim_row: f64,
+    /// scale at the aim point's depth, px/mm
     pub px_per_mm: f64,
 }
 
 impl Camera {
+    /// The camera of a view at `azimuth_deg` looking down by `elevation_deg` (both degrees),
+    /// aimed at `aim` (mm), which is drawn at image position `aim_px` (column, row).
     pub fn new(
         projection: Projection,
         azimuth_deg: f64,

@@ -32,7 +32,9 @@ pub struct PhotoOptions {
     pub views: usize,
     /// scale at the aim point, px/mm
     pub px_per_mm: f64,
+    /// plate diameter, mm
     pub plate_diameter_mm: f64,
+    /// thickness of the plate slab below its top (z = 0), mm
     pub plate_thickness_mm: f64,
     /// pedestal diameter as a fraction of the plate's
     pub pedestal_fraction: f64,
@@ -44,34 +46,50 @@ pub struct PhotoOptions {
     pub margin_mm: f64,
     /// fixed image size; None: from the plate, the heap and the camera
     pub image_size: Option<(u32, u32)>,
+    /// orthographic, or a pinhole at a finite distance
     pub projection: Projection,
     /// camera elevation above the plate top, degrees (0: level)
     pub elevation_deg: f64,
+    /// materials and lights
     pub look: Look,
+    /// exposure, vignetting, noise and file format
     pub sensor: Sensor,
     /// sub-samples per axis in pixels on an edge between surfaces
     pub edge_samples: usize,
+    /// seed of every random choice (textures, shadow samples, noise): same seed, same images
     pub seed: u64,
 }
 
 /// Where the aim point lands and how big the image is.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PhotoLayout {
+    /// image width, px
     pub width: u32,
+    /// image height, px
     pub height: u32,
-    /// image position of the aim point (0, 0, aim_z)
+    /// image column of the aim point (0, 0, aim_z)
     pub aim_col: f64,
+    /// image row of the aim point
     pub aim_row: f64,
+    /// height of the aim point above the plate top, mm (0 for an orthographic camera; the
+    /// middle of the picture for a pinhole)
     pub aim_z_mm: f64,
 }
 
 /// What is wrong with a photo request.
 #[derive(thiserror::Error, Debug, PartialEq)]
 pub enum PhotoError {
+    /// An option is out of range (the message names it).
     #[error("photo options: {0}")]
     Options(String),
+    /// A sphere cannot be drawn.
     #[error("sphere {index}: {problem}")]
-    Sphere { index: usize, problem: String },
+    Sphere {
+        /// its index in the slice given
+        index: usize,
+        /// what is wrong with it
+        problem: String,
+    },
 }
 
 /// Checks the options and the spheres.
@@ -229,7 +247,9 @@ pub fn build_scene(spheres: &[Sphere], o: &PhotoOptions) -> Scene {
 /// One rendered view: its file name and the developed photograph.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PhotoView {
+    /// file name, `view_kk.png` or `view_kk.jpg`
     pub name: String,
+    /// the image (and the JPEG bytes when the sensor saves JPEG)
     pub photo: Developed,
 }
 

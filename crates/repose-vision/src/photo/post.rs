@@ -89,7 +89,9 @@ fn vignette(v: f64, x: usize, y: usize, w: usize, h: usize) -> f64 {
 /// bytes when the sensor saves JPEG.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Developed {
+    /// the image (for JPEG, as decoded from `jpeg`)
     pub image: DynamicImage,
+    /// the JPEG file's bytes; None when the sensor saves PNG
     pub jpeg: Option<Vec<u8>>,
 }
 

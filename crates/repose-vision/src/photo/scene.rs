@@ -16,8 +16,11 @@ pub enum Surface {
     PlateTop,
     /// the plate's cylindrical side (the "slab" seen from the front)
     PlateSide,
+    /// the pedestal under the plate
     Pedestal,
+    /// the table top
     Table,
+    /// the wall or light panel behind the heap
     Backdrop,
     /// nothing (the ray leaves the scene)
     Sky,
@@ -41,16 +44,22 @@ impl Surface {
 /// A ray hit: distance along the (unit) ray, point, outward normal, surface.
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
+    /// distance along the ray, mm
     pub t: f64,
+    /// the point hit, mm
     pub p: DVec3,
+    /// outward unit normal at `p`
     pub n: DVec3,
+    /// what was hit
     pub surface: Surface,
 }
 
 /// The fixed parts of the set-up, mm.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stage {
+    /// plate radius, mm
     pub plate_radius: f64,
+    /// thickness of the plate slab below its top (z = 0), mm
     pub plate_thickness: f64,
     /// pedestal radius (narrower than the plate)
     pub pedestal_radius: f64,
@@ -143,6 +152,7 @@ pub struct Scene {
     centers: Vec<DVec3>,
     radii: Vec<f64>,
     grid: Grid,
+    /// plate, pedestal, table and backdrop
     pub stage: Stage,
 }
 

@@ -49,12 +49,18 @@ impl Material {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum LightShape {
     /// parallel light from a source of this angular diameter (the sun: 0.5°)
-    Directional { angular_diameter_deg: f64 },
+    Directional {
+        /// angular diameter of the source, degrees (0: a point, hard shadows)
+        angular_diameter_deg: f64,
+    },
     /// a rectangle (softbox, lamp panel) of this size, at `distance_mm` from the aim point,
     /// facing it
     Area {
+        /// horizontal side of the rectangle, mm
         width_mm: f64,
+        /// the other side, mm
         height_mm: f64,
+        /// distance of its centre from the aim point, mm
         distance_mm: f64,
     },
 }
@@ -66,6 +72,7 @@ pub struct Light {
     pub azimuth_deg: f64,
     /// angle above the horizontal, degrees
     pub elevation_deg: f64,
+    /// directional or a rectangle
     pub shape: LightShape,
     /// irradiance on a surface facing the light, linear RGB
     pub intensity: [f64; 3],
@@ -100,6 +107,7 @@ impl Light {
 /// The backdrop: a wall or a light panel.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Backdrop {
+    /// the wall's (or panel's) surface
     pub material: Material,
     /// relative change of the wall's brightness per 100 mm upwards (a gradient on the wall)
     pub gradient_per_100mm: f64,
@@ -110,11 +118,17 @@ pub struct Backdrop {
 /// Materials and lights of a set-up.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Look {
+    /// the grains
     pub grain: Material,
+    /// the plate (top and side)
     pub plate: Material,
+    /// the pedestal under the plate
     pub pedestal: Material,
+    /// the table top
     pub table: Material,
+    /// the wall or light panel behind
     pub backdrop: Backdrop,
+    /// the lights, each placed relative to the camera
     pub lights: Vec<Light>,
     /// uniform ambient irradiance, linear RGB (room light, bounce)
     pub ambient: [f64; 3],
@@ -124,9 +138,11 @@ pub struct Look {
 pub struct Rng(u64);
 
 impl Rng {
+    /// A generator started from `seed`.
     pub fn new(seed: u64) -> Rng {
         Rng(seed ^ 0x9E37_79B9_7F4A_7C15)
     }
+    /// The next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
