@@ -7,10 +7,10 @@
 //! values refined `--refine` times) the second-axis values hitting the target and the intervals
 //! within target ± sd, on the bilinear interpolation of the grid. Printed as a table (or JSON)
 //! and drawn on the heat map (`DIR/calibration_<method>.png`).
+use crate::grid::calibrate::{calibrate_1d, calibrate_2d, CalibrationLine, Grid2};
+use crate::grid::{read_csv, Row};
 use crate::sweep::{Pick, METHODS};
 use anyhow::{anyhow, bail, Context, Result};
-use repose::grid::calibrate::{calibrate_1d, calibrate_2d, CalibrationLine, Grid2};
-use repose::grid::{read_csv, Row};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

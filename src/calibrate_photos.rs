@@ -26,11 +26,11 @@ mod output;
 mod plots;
 
 use crate::children::{self, Children};
+use crate::grid::{resolve_alias, short_name, Point, Row, Shard};
 use crate::run_dir;
 use crate::sweep::{PointStatus, Sweep};
 use anyhow::{anyhow, bail, Context, Result};
 use ndarray::Array2;
-use repose::grid::{resolve_alias, short_name, Point, Row, Shard};
 use repose_dem::case::Case;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

@@ -214,21 +214,6 @@ fn figures(
     })
 }
 
-/// All grains of a scenario as dump atoms, sorted by id.
-fn all_atoms(s: &Scenario) -> Vec<DumpAtom> {
-    let p = &s.sim.particles;
-    let mut atoms: Vec<DumpAtom> = (0..p.len())
-        .map(|k| DumpAtom {
-            id: p.id[k],
-            kind: p.material[k] as u32 + 1,
-            x: p.x[k].to_array(),
-            v: Some(p.v[k].to_array()),
-            radius: p.radius[k],
-        })
-        .collect();
-    atoms.sort_by_key(|a| a.id);
-    atoms
-}
 
 fn cross_check(
     case: &Case,
@@ -257,7 +242,7 @@ fn cross_check(
                     Control::Stop
                 }
             })?;
-            let atoms = all_atoms(&s);
+            let atoms = repose_dem::dump::atoms_of(&s.sim.particles, |_| true);
             let path = a.out.join("packing.dump");
             write_atoms(&path, s.sim.step_count, &atoms)?;
             eprintln!(

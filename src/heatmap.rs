@@ -1,8 +1,8 @@
 //! Pictures of a sweep: a heat map of an angle over a 2-D grid (with the target's iso-line and
 //! the band consistent with target ± sd), or the angle against the parameter for a 1-D sweep.
+use crate::grid::calibrate::{CalibrationLine, Grid2};
 use anyhow::{anyhow, Context, Result};
 use plotters::prelude::*;
-use repose::grid::calibrate::{CalibrationLine, Grid2};
 use repose_vision::plot::{register_font, FONT_FAMILY};
 use std::path::Path;
 

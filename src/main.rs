@@ -1,32 +1,9 @@
-//! `repose`: the command-line tool. One module per subcommand, thin glue over the crates.
+//! `repose`: the command-line tool: the subcommands and their dispatch. Each subcommand's
+//! options and work live in the library (`src/lib.rs`), one module per subcommand.
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
-
-mod angle_history;
-mod batch;
-mod calibrate;
-mod calibrate_photos;
-mod children;
-mod compare;
-mod demo;
-mod design;
-mod export_liggghts;
-mod gp;
-mod heatmap;
-mod measure;
-mod npy;
-mod povray;
-mod reference;
-mod render;
-mod report;
-mod response_surface;
-mod run_dir;
-mod run_summary;
-mod schema;
-mod sim_measure;
-mod simulate;
-mod stdout;
-mod sweep;
-mod sweep_maps;
+use repose::{
+    calibrate, compare, demo, export_liggghts, measure, render, report, schema, simulate, sweep,
+};
 
 #[derive(Parser)]
 #[command(

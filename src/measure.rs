@@ -552,7 +552,7 @@ fn usual_size(sizes: &[Option<(u32, u32)>]) -> Option<(u32, u32)> {
 }
 
 /// Everything measured, plus the messages for stderr, in view order.
-pub(crate) struct Report {
+pub struct Report {
     pub heap: HeapMeasurement,
     pub messages: Vec<String>,
     pub write_errors: usize,

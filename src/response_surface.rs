@@ -7,9 +7,9 @@
 //! the covariance of the parameters (its diagonal is the square of linregress' standard errors;
 //! the off-diagonal terms matter: the quadratic terms are strongly correlated with the linear
 //! ones, so a band from the standard errors alone, as if independent, would be far too wide).
+use crate::grid::calibrate::{band, crossings};
 use anyhow::{anyhow, bail, Result};
 use linregress::{FormulaRegressionBuilder, RegressionDataBuilder};
-use repose::grid::calibrate::{band, crossings};
 use repose_vision::stats::student_t_quantile;
 use serde::Serialize;
 

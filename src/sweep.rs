@@ -20,10 +20,10 @@ mod point;
 pub use point::{read_row, PointStatus};
 
 use crate::children::{self, Children};
+use crate::grid::{self, Axis, Point, Row, Shard};
 use crate::run_dir::{self, RunDir, RunState};
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
-use repose::grid::{self, Axis, Point, Row, Shard};
 use repose_dem::case::Case;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

@@ -3,11 +3,11 @@
 //! the pictures: the angles against the parameter (1 axis), a heat map per method over the
 //! first two axes (2 axes), one per slice of the further axes (3 axes and more), and the
 //! silhouette RMSE against a reference photo set when the table has it.
+use crate::grid::calibrate::{calibrate_2d, CalibrationLine, Grid2};
+use crate::grid::{Axis, Row};
 use crate::heatmap::{heat_map_of, line_plot, Quantity, ANGLE};
 use anyhow::Result;
 use ndarray::{ArrayD, Axis as NdAxis, IxDyn};
-use repose::grid::calibrate::{calibrate_2d, CalibrationLine, Grid2};
-use repose::grid::{Axis, Row};
 use std::path::{Path, PathBuf};
 
 /// How a quantity is taken from a row.
@@ -202,7 +202,7 @@ pub fn pictures(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use repose::grid::{parse_axis, points};
+    use crate::grid::{parse_axis, points};
 
     fn rows(axes: &[Axis], f: impl Fn(&[f64]) -> f64) -> Vec<Row> {
         points(axes)

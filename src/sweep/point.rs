@@ -2,9 +2,9 @@
 //! simulate`, and reading its row of sweep.csv.
 use super::Sweep;
 use crate::children::Children;
+use crate::grid::{Point, Row};
 use crate::run_dir::{self, RunDir, RunState};
 use anyhow::{anyhow, bail, Context, Result};
-use repose::grid::{Point, Row};
 use repose_vision::result::HeapMeasurement;
 use std::path::Path;
 use std::process::{Command, Stdio};

@@ -486,9 +486,10 @@ pub fn write_atoms(path: &Path, timestep: u64, atoms: &[DumpAtom]) -> Result<(),
     })
 }
 
-/// The atoms of the particles `p` for which `keep(i)` holds (type = material + 1).
+/// The atoms of the particles `p` for which `keep(i)` holds (type = material + 1), sorted by
+/// id: the one conversion from the engine's particles to dump atoms.
 pub fn atoms_of(p: &crate::particles::Particles, keep: impl Fn(usize) -> bool) -> Vec<DumpAtom> {
-    (0..p.id.len())
+    let mut atoms: Vec<DumpAtom> = (0..p.id.len())
         .filter(|&i| keep(i))
         .map(|i| DumpAtom {
             id: p.id[i],
@@ -497,7 +498,9 @@ pub fn atoms_of(p: &crate::particles::Particles, keep: impl Fn(usize) -> bool) -
             v: Some(p.v[i].to_array()),
             radius: p.radius[i],
         })
-        .collect()
+        .collect();
+    atoms.sort_by_key(|a| a.id);
+    atoms
 }
 
 /// Writes the particles for which `keep(i)` holds as one snapshot (see [`write_atoms`]).

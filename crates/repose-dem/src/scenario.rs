@@ -611,19 +611,7 @@ impl Scenario {
 
     /// The grains on the plate as dump atoms (type = material + 1), sorted by id.
     pub fn heap_atoms(&self) -> Vec<crate::dump::DumpAtom> {
-        let p = &self.sim.particles;
-        let mut atoms: Vec<crate::dump::DumpAtom> = (0..p.len())
-            .filter(|&k| self.on_plate(k))
-            .map(|k| crate::dump::DumpAtom {
-                id: p.id[k],
-                kind: p.material[k] as u32 + 1,
-                x: p.x[k].to_array(),
-                v: Some(p.v[k].to_array()),
-                radius: p.radius[k],
-            })
-            .collect();
-        atoms.sort_by_key(|a| a.id);
-        atoms
+        crate::dump::atoms_of(&self.sim.particles, |k| self.on_plate(k))
     }
 }
 
