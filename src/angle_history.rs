@@ -5,7 +5,8 @@ use crate::sim_measure::HistoryEntry;
 use anyhow::{anyhow, bail, Context, Result};
 use image::RgbImage;
 use plotters::prelude::*;
-use repose_vision::plot::{angle_range, register_font, FONT_FAMILY};
+use repose_vision::plot::{angle_range, colour, register_font, FONT_FAMILY};
+use repose_vision::Method;
 use std::path::Path;
 
 /// Width and height of the picture, pixels.
@@ -15,7 +16,7 @@ pub const SIZE: (u32, u32) = (1000, 600);
 /// breaks the line.
 pub fn segments(
     history: &[HistoryEntry],
-    pick: fn(&HistoryEntry) -> Option<(f64, f64)>,
+    pick: impl Fn(&HistoryEntry) -> Option<(f64, f64)>,
 ) -> Vec<Vec<(f64, f64, f64)>> {
     let mut out: Vec<Vec<(f64, f64, f64)>> = Vec::new();
     let mut open = false;
@@ -38,26 +39,27 @@ pub fn segments(
     out
 }
 
-type Pick = fn(&HistoryEntry) -> Option<(f64, f64)>;
-
-fn regression(e: &HistoryEntry) -> Option<(f64, f64)> {
-    Some((e.regression_deg?, e.regression_std_deg.unwrap_or(0.0)))
-}
-
-fn triangle(e: &HistoryEntry) -> Option<(f64, f64)> {
-    Some((e.triangle_deg?, e.triangle_std_deg.unwrap_or(0.0)))
+/// The method's (mean, std) of an entry (std 0 when missing); None in a gap.
+fn angle(m: Method) -> impl Fn(&HistoryEntry) -> Option<(f64, f64)> {
+    move |e| {
+        let (mean, std) = e.angle(m);
+        Some((mean?, std.unwrap_or(0.0)))
+    }
 }
 
 /// Draws the history into an image; `stopped_by` goes into the title.
 pub fn history_image(history: &[HistoryEntry], stopped_by: &str) -> Result<RgbImage> {
-    let (reg, tri) = (segments(history, regression), segments(history, triangle));
-    if reg.is_empty() && tri.is_empty() {
+    let segs: Vec<Vec<_>> = Method::ALL
+        .iter()
+        .map(|&m| segments(history, angle(m)))
+        .collect();
+    if segs.iter().all(Vec::is_empty) {
         bail!("no moment of the collapse could be measured, nothing to plot");
     }
     register_font();
     let (w, h) = SIZE;
     let mut buf = vec![0u8; (w * h * 3) as usize];
-    draw(history, &reg, &tri, stopped_by, &mut buf)
+    draw(history, &segs, stopped_by, &mut buf)
         .map_err(|e| anyhow!("drawing the angle history failed: {e}"))?;
     RgbImage::from_raw(w, h, buf).ok_or_else(|| anyhow!("angle history: buffer size"))
 }
@@ -71,18 +73,18 @@ pub fn write_history_plot(history: &[HistoryEntry], stopped_by: &str, path: &Pat
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
 
-type Segs = [Vec<(f64, f64, f64)>];
+/// Each method's segments, in `Method::ALL` order.
+type Segs = [Vec<Vec<(f64, f64, f64)>>];
 
 fn draw(
     history: &[HistoryEntry],
-    reg: &Segs,
-    tri: &Segs,
+    segs: &Segs,
     stopped_by: &str,
     buf: &mut [u8],
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let all: Vec<f64> = reg
+    let all: Vec<f64> = segs
         .iter()
-        .chain(tri)
+        .flatten()
         .flatten()
         .flat_map(|&(_, v, s)| [v - s, v + s])
         .collect();
@@ -92,7 +94,7 @@ fn draw(
     let (x0, x1) = (0.0, (t_end * 1.03).max(0.01));
     let gaps = history
         .iter()
-        .filter(|e| e.regression_deg.is_none())
+        .filter(|e| e.angle(Method::ALL[0]).0.is_none())
         .count();
     let root = BitMapBackend::with_buffer(buf, SIZE).into_drawing_area();
     root.fill(&WHITE)?;
@@ -121,14 +123,8 @@ fn draw(
         .y_label_formatter(&|y| format!("{y:.1}"))
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
-    let (blue, orange) = (
-        repose_vision::plot::REGRESSION_COLOUR,
-        repose_vision::plot::TRIANGLE_COLOUR,
-    );
-    for (segs, colour, name) in [
-        (reg, blue, "regression"),
-        (tri, orange, "equal-area triangle"),
-    ] {
+    for (segs, &m) in segs.iter().zip(&Method::ALL) {
+        let (colour, name) = (colour(m), m.label());
         let last = segs.last().and_then(|s| s.last()).map(|p| p.1);
         for (k, seg) in segs.iter().enumerate() {
             let band: Vec<(f64, f64)> = seg
@@ -156,7 +152,8 @@ fn draw(
         }
     }
     // Markers: filled where every view was measured, hollow where only some were.
-    for (pick, colour) in [(regression as Pick, blue), (triangle as Pick, orange)] {
+    for m in Method::ALL {
+        let (pick, colour) = (angle(m), colour(m));
         chart.draw_series(history.iter().filter_map(|e| {
             let (v, _) = pick(e)?;
             let style = if e.complete() {
@@ -169,7 +166,7 @@ fn draw(
     }
     if history
         .iter()
-        .any(|e| e.regression_deg.is_some() && !e.complete())
+        .any(|e| e.angle(Method::ALL[0]).0.is_some() && !e.complete())
     {
         chart
             .draw_series(std::iter::once(Circle::new((x0, y0), 0, BLACK.mix(0.0))))?
@@ -221,7 +218,7 @@ mod tests {
             entry(0.15, None),
             entry(0.2, Some(36.0)),
         ];
-        let s = segments(&h, regression);
+        let s = segments(&h, angle(Method::Regression));
         assert_eq!(s.len(), 2);
         assert_eq!(s[0], vec![(0.05, 40.0, 1.0), (0.1, 38.0, 1.0)]);
         assert_eq!(s[1], vec![(0.2, 36.0, 1.0)]);

@@ -8,6 +8,7 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use repose_vision::flank_uncertainty::HeapIntervals;
 use repose_vision::result::HeapMeasurement;
+use repose_vision::{Method, Stored};
 use schemars::JsonSchema;
 use serde::Serialize;
 use std::io::IsTerminal;
@@ -80,6 +81,23 @@ pub struct ViewRow {
     pub warnings: Option<String>,
     /// Why the view could not be measured.
     pub error: Option<String>,
+}
+
+impl HeapRow {
+    /// The method's mean and std over the views, °; None for a method heaps.csv has no
+    /// columns for.
+    pub fn angle(&self, m: Method) -> (Option<f64>, Option<f64>) {
+        match m.stored() {
+            Some(Stored::Regression) => (self.regression_deg_mean, self.regression_deg_std),
+            Some(Stored::Triangle) => (self.triangle_deg_mean, self.triangle_deg_std),
+            None => (None, None),
+        }
+    }
+}
+
+/// The width of a method's mean column in the printed table.
+fn method_width(m: Method) -> usize {
+    m.name().len().max(8)
 }
 
 /// The heap row of a measurement (or of a heap that could not be measured: `error`).
@@ -264,17 +282,23 @@ fn line(r: &HeapRow) -> String {
     let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.2}"));
     match &r.error {
         Some(e) => format!("{:<20}  not measured: {e}", r.heap),
-        None => format!(
-            "{:<20}  {:>5}  {:>8}  {:>10} ± {:<5}  {:>8} ± {:<5}  {:>9}",
-            r.heap,
-            r.views,
-            r.failures,
-            f(r.regression_deg_mean),
-            f(r.regression_deg_std),
-            f(r.triangle_deg_mean),
-            f(r.triangle_deg_std),
-            f(r.height_mm_mean)
-        ),
+        None => {
+            let angles: String = Method::ALL
+                .iter()
+                .map(|&m| {
+                    let (mean, std) = r.angle(m);
+                    let w = method_width(m);
+                    format!("  {:>w$} ± {:<5}", f(mean), f(std))
+                })
+                .collect();
+            format!(
+                "{:<20}  {:>5}  {:>8}{angles}  {:>9}",
+                r.heap,
+                r.views,
+                r.failures,
+                f(r.height_mm_mean)
+            )
+        }
     }
 }
 
@@ -330,9 +354,13 @@ pub fn run(args: &Args, root: &Path) -> Result<ExitCode> {
             serde_json::to_string_pretty(&serde_json::json!({ "heaps": list }))?
         );
     } else {
+        let angles: String = Method::ALL
+            .iter()
+            .map(|&m| format!("  {:>w$}", format!("{m} °"), w = method_width(m) + 8))
+            .collect();
         println!(
-            "{:<20}  {:>5}  {:>8}  {:>18}  {:>16}  {:>9}",
-            "heap", "views", "failures", "regression °", "triangle °", "height mm"
+            "{:<20}  {:>5}  {:>8}{angles}  {:>9}",
+            "heap", "views", "failures", "height mm"
         );
         for h in &heaps {
             println!("{}", line(h));

@@ -7,33 +7,59 @@
 //! values refined `--refine` times) the second-axis values hitting the target and the intervals
 //! within target ± sd, on the bilinear interpolation of the grid. Printed as a table (or JSON)
 //! and drawn on the heat map (`DIR/calibration_<method>.png`).
-use crate::sweep::{Pick, METHODS};
 use anyhow::{anyhow, bail, Context, Result};
 use repose::grid::calibrate::{calibrate_1d, calibrate_2d, CalibrationLine, Grid2};
 use repose::grid::{read_csv, Row};
+use repose_vision::Method;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// Which angle to calibrate on.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Method {
-    /// Flank regression (SPEC §5)
-    Regression,
-    /// Triangle (height and base)
-    Triangle,
-    /// Both, one after the other
+/// Which angle to calibrate on (`--method`): one method by its name, or `both`: every method,
+/// one after the other.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MethodChoice {
+    /// One method.
+    One(Method),
+    /// Every method, one after the other.
     Both,
 }
 
-impl Method {
-    /// The method names this selects.
-    fn names(self) -> Vec<&'static str> {
-        match self {
-            Method::Regression => vec!["regression"],
-            Method::Triangle => vec!["triangle"],
-            Method::Both => vec!["regression", "triangle"],
+impl MethodChoice {
+    /// Every choice, in the order of `--help`: the methods, then `both`.
+    const ALL: [MethodChoice; Method::COUNT + 1] = {
+        let mut a = [MethodChoice::Both; Method::COUNT + 1];
+        let mut i = 0;
+        while i < Method::COUNT {
+            a[i] = MethodChoice::One(Method::ALL[i]);
+            i += 1;
         }
+        a
+    };
+
+    /// The methods this selects.
+    fn methods(self) -> Vec<Method> {
+        match self {
+            MethodChoice::One(m) => vec![m],
+            MethodChoice::Both => Method::ALL.to_vec(),
+        }
+    }
+}
+
+impl clap::ValueEnum for MethodChoice {
+    fn value_variants<'a>() -> &'a [Self] {
+        &MethodChoice::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(match self {
+            MethodChoice::One(m) => {
+                clap::builder::PossibleValue::new(m.name()).help(m.description())
+            }
+            MethodChoice::Both => {
+                clap::builder::PossibleValue::new("both").help("Both, one after the other")
+            }
+        })
     }
 }
 
@@ -72,8 +98,8 @@ pub struct Args {
     #[arg(long, value_name = "DEG", default_value_t = 0.0)]
     pub sd: f64,
     /// Which angle
-    #[arg(long, value_enum, default_value_t = Method::Both)]
-    pub method: Method,
+    #[arg(long, value_enum, default_value_t = MethodChoice::Both)]
+    pub method: MethodChoice,
     /// Sub-steps between first-axis grid values (2 axes)
     #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub refine: u32,
@@ -87,7 +113,7 @@ struct SweepArgs {
     sweep: PathBuf,
     target: f64,
     sd: f64,
-    method: Method,
+    method: MethodChoice,
     refine: u32,
     json: bool,
 }
@@ -150,9 +176,14 @@ pub struct SurfaceResult {
 }
 
 /// Fits the response surface of one method and its iso-line at `refine` steps per grid interval.
-fn surface_of(rows: &[Row], pick: Pick, labels: &[String], goal: Goal) -> Result<SurfaceResult> {
+fn surface_of(
+    rows: &[Row],
+    method: Method,
+    labels: &[String],
+    goal: Goal,
+) -> Result<SurfaceResult> {
     let points: Vec<Vec<f64>> = rows.iter().map(|r| r.values.clone()).collect();
-    let angles: Vec<f64> = rows.iter().map(|r| pick(r).0).collect();
+    let angles: Vec<f64> = rows.iter().map(|r| r.angles[method].0).collect();
     let fit = crate::response_surface::fit(labels, &points, &angles)?;
     let ranges: Vec<(f64, f64)> = (0..labels.len())
         .map(|k| {
@@ -200,16 +231,17 @@ pub struct Goal {
     pub refine: usize,
 }
 
-/// Calibrates one method (name, how to pick its angle) on the table and draws it into `picture`.
+/// Calibrates one method on the table and draws it into `picture`.
 pub fn calibrate_method(
     labels: &[String],
     rows: &[Row],
-    (method, pick): (&str, Pick),
+    method: Method,
     goal: Goal,
     picture: &Path,
 ) -> Result<MethodResult> {
     let Goal { target, sd, refine } = goal;
-    let (surface, surface_note) = match surface_of(rows, pick, labels, goal) {
+    let pick = |r: &Row| r.angles[method];
+    let (surface, surface_note) = match surface_of(rows, method, labels, goal) {
         Ok(s) => (Some(s), None),
         Err(e) => (None, Some(format!("{e:#}"))),
     };
@@ -226,7 +258,10 @@ pub fn calibrate_method(
             let ys: Vec<f64> = sorted.iter().map(|r| pick(r).0).collect();
             let (hits, consistent) =
                 calibrate_1d(&xs, &ys, target, sd).map_err(|e| anyhow!("{method}: {e}"))?;
-            let series = [(method, sorted.iter().map(|r| pick(r)).collect::<Vec<_>>())];
+            let series = [(
+                method.name(),
+                sorted.iter().map(|r| pick(r)).collect::<Vec<_>>(),
+            )];
             crate::heatmap::line_plot(
                 &xs,
                 &series,
@@ -273,7 +308,7 @@ pub fn calibrate_method(
         n => bail!("the sweep has {n} axes; calibrate works on 1 or 2"),
     };
     Ok(MethodResult {
-        method: method.into(),
+        method: method.name().into(),
         range_deg: range,
         calibration,
         surface,
@@ -434,13 +469,9 @@ fn run_sweep(args: Args, sweep: PathBuf, target: f64) -> Result<ExitCode> {
         refine: args.refine as usize,
     };
     let (mut results, mut errors) = (Vec::new(), Vec::new());
-    for name in args.method.names() {
-        let (_, pick) = METHODS
-            .iter()
-            .find(|(n, _)| *n == name)
-            .expect("known method");
-        let picture = args.sweep.join(format!("calibration_{name}.png"));
-        match calibrate_method(&labels, &rows, (name, *pick), goal, &picture) {
+    for method in args.method.methods() {
+        let picture = args.sweep.join(format!("calibration_{method}.png"));
+        match calibrate_method(&labels, &rows, method, goal, &picture) {
             Ok(r) => results.push(r),
             Err(e) => errors.push(format!("{e:#}")),
         }

@@ -32,6 +32,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use ndarray::Array2;
 use repose::grid::{resolve_alias, short_name, Point, Row, Shard};
 use repose_dem::case::Case;
+use repose_vision::{ByMethod, Method};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -49,6 +50,24 @@ pub enum Terms {
     /// Angles and map
     Both,
 }
+
+/// The default `--weights`: 1 for every method and for the map ("1,1,1").
+const DEFAULT_WEIGHTS: &str = {
+    const N: usize = Method::COUNT + 1;
+    const B: [u8; 2 * N - 1] = {
+        let mut b = [b','; 2 * N - 1];
+        let mut i = 0;
+        while i < N {
+            b[2 * i] = b'1';
+            i += 1;
+        }
+        b
+    };
+    match std::str::from_utf8(&B) {
+        Ok(s) => s,
+        Err(_) => panic!("ASCII"),
+    }
+};
 
 /// Options of `repose calibrate --photos` (flattened into `repose calibrate`).
 #[derive(clap::Args, Debug)]
@@ -80,7 +99,7 @@ pub struct PhotoArgs {
     #[arg(long, value_enum, default_value_t = Terms::Both)]
     pub target_only: Terms,
     /// Weights of the regression, triangle and map terms
-    #[arg(long, value_name = "W_REG,W_TRI,W_MAP", default_value = "1,1,1")]
+    #[arg(long, value_name = "W_REG,W_TRI,W_MAP", default_value = DEFAULT_WEIGHTS)]
     pub weights: String,
     /// Smallest angle uncertainty, degrees (the photos' sd over the views is used when larger)
     #[arg(long, value_name = "DEG", default_value_t = 1.0)]
@@ -162,15 +181,16 @@ impl Param {
 pub struct Target {
     /// Views measured.
     pub views: usize,
-    /// Regression angle: mean and sd over the views, and σ of the misfit (degrees).
-    pub regression: Angle,
-    /// Triangle angle, likewise.
-    pub triangle: Angle,
+    /// Per method (JSON fields by method name, "regression", "triangle"): its angle's mean and
+    /// sd over the views, and σ of the misfit (degrees).
+    #[serde(flatten)]
+    pub angles: ByMethod<Angle>,
     /// Mean RMSE of one view's map against the photos' mean map, and σ_map.
     pub map_view_rmse: f64,
     pub map_sigma: f64,
-    /// Weights of the regression, triangle and map terms (0 for a term left out).
-    pub weights: [f64; 3],
+    /// Weights of the methods' terms (in `Method::ALL` order) and the map term (0 for a term
+    /// left out).
+    pub weights: Vec<f64>,
     /// Terms kept.
     pub terms: Terms,
     /// χ² 95 % threshold for that many terms.
@@ -187,7 +207,8 @@ pub struct Angle {
 
 /// The 95 % quantile of χ² with k degrees of freedom.
 fn chi2_95(k: usize) -> f64 {
-    [0.0, 3.841, 5.991, 7.815][k.min(3)]
+    const Q: [f64; 7] = [0.0, 3.841, 5.991, 7.815, 9.488, 11.070, 12.592];
+    Q[k.min(Q.len() - 1)]
 }
 
 impl Target {
@@ -199,12 +220,22 @@ impl Target {
             .as_ref()
             .ok_or_else(|| anyhow!("{}: no view could be measured", r.dir.display()))?;
         let w = parse_weights(&args.weights)?;
-        let keep = match args.target_only {
-            Terms::Angles => [1.0, 1.0, 0.0],
-            Terms::Map => [0.0, 0.0, 1.0],
-            Terms::Both => [1.0, 1.0, 1.0],
+        let (keep_angles, keep_map) = match args.target_only {
+            Terms::Angles => (1.0, 0.0),
+            Terms::Map => (0.0, 1.0),
+            Terms::Both => (1.0, 1.0),
         };
-        let weights = [w[0] * keep[0], w[1] * keep[1], w[2] * keep[2]];
+        let weights: Vec<f64> = w
+            .iter()
+            .enumerate()
+            .map(|(k, w)| {
+                w * if k < Method::COUNT {
+                    keep_angles
+                } else {
+                    keep_map
+                }
+            })
+            .collect();
         let dof = weights.iter().filter(|w| **w > 0.0).count();
         if dof == 0 {
             bail!(
@@ -225,11 +256,14 @@ impl Target {
             sd: m.std,
             sigma: m.std.max(args.angle_sd_floor),
         };
+        let stats = r
+            .measured
+            .all_stats()
+            .expect("a summary means measured views");
         let view_rmse = r.view_rmse.iter().sum::<f64>() / r.view_rmse.len().max(1) as f64;
         Ok(Target {
             views: s.views,
-            regression: angle(&s.regression_deg),
-            triangle: angle(&s.triangle_deg),
+            angles: stats.map(|_, m| angle(m)),
             map_view_rmse: view_rmse,
             map_sigma: view_rmse.max(args.map_sd_floor),
             weights,
@@ -239,33 +273,48 @@ impl Target {
     }
 
     /// The misfit terms of a run (each already weighted) and their sum.
-    pub fn misfit(&self, row: &Row) -> Result<([f64; 3], f64)> {
-        let reg = ((row.regression.0 - self.regression.mean) / self.regression.sigma).powi(2);
-        let tri = ((row.triangle.0 - self.triangle.mean) / self.triangle.sigma).powi(2);
-        let map = match row.silhouette {
+    pub fn misfit(&self, row: &Row) -> Result<(Vec<f64>, f64)> {
+        let mut raw: Vec<f64> = Method::ALL
+            .iter()
+            .map(|&m| {
+                let a = &self.angles[m];
+                ((row.angles[m].0 - a.mean) / a.sigma).powi(2)
+            })
+            .collect();
+        raw.push(match row.silhouette {
             Some((rmse, _)) => (rmse / self.map_sigma).powi(2),
-            None if self.weights[2] == 0.0 => 0.0,
+            None if self.weights[Method::COUNT] == 0.0 => 0.0,
             None => bail!("no silhouette map of the heap, so no map term"),
-        };
-        let t = [
-            self.weights[0] * reg,
-            self.weights[1] * tri,
-            self.weights[2] * map,
-        ];
-        Ok((t, t.iter().sum()))
+        });
+        let t: Vec<f64> = self.weights.iter().zip(&raw).map(|(w, x)| w * x).collect();
+        let sum = t.iter().sum();
+        Ok((t, sum))
     }
 }
 
-/// Parses `--weights W_REG,W_TRI,W_MAP`.
-fn parse_weights(s: &str) -> Result<[f64; 3]> {
+/// Parses `--weights W_REG,W_TRI,W_MAP`: one weight per method, then the map's.
+fn parse_weights(s: &str) -> Result<Vec<f64>> {
+    let n = Method::COUNT + 1;
+    let count = ["one", "two", "three", "four", "five", "six"]
+        .get(n - 1)
+        .map_or(n.to_string(), |w| w.to_string());
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())
         .collect::<Result<_, _>>()
-        .map_err(|_| anyhow!("--weights {s}: expected three numbers, e.g. 1,1,1"))?;
-    match v[..] {
-        [a, b, c] if v.iter().all(|w| w.is_finite() && *w >= 0.0) => Ok([a, b, c]),
-        _ => bail!("--weights {s}: expected three finite numbers ≥ 0 (regression, triangle, map)"),
+        .map_err(|_| {
+            anyhow!(
+                "--weights {s}: expected {count} numbers, e.g. {}",
+                vec!["1"; n].join(",")
+            )
+        })?;
+    if v.len() == n && v.iter().all(|w| w.is_finite() && *w >= 0.0) {
+        Ok(v)
+    } else {
+        bail!(
+            "--weights {s}: expected {count} finite numbers ≥ 0 ({}, map)",
+            Method::names()
+        )
     }
 }
 
@@ -300,7 +349,7 @@ const PROPOSALS_JSON: &str = "proposals.json";
 #[derive(Clone, Debug)]
 pub struct Outcome {
     pub proposal: Proposal,
-    pub result: Result<(Row, [f64; 3], f64), String>,
+    pub result: Result<(Row, Vec<f64>, f64), String>,
 }
 
 /// Everything of one calibration in progress.
@@ -402,13 +451,16 @@ fn calibrate(photos: &Path, args: &PhotoArgs, json: bool, children: &Children) -
             .collect();
         write_proposals(out, &ledger)?;
     }
+    let targets: Vec<String> = cal
+        .target
+        .angles
+        .iter()
+        .map(|(m, a)| format!("{m} {:.2} ± {:.2}°", a.mean, a.sigma))
+        .collect();
     eprintln!(
-        "repose calibrate: {} parameter(s), budget {budget} run(s), {jobs} at a time; target regression {:.2} ± {:.2}°, triangle {:.2} ± {:.2}°, map σ {:.3} ({} views)",
+        "repose calibrate: {} parameter(s), budget {budget} run(s), {jobs} at a time; target {}, map σ {:.3} ({} views)",
         d,
-        cal.target.regression.mean,
-        cal.target.regression.sigma,
-        cal.target.triangle.mean,
-        cal.target.triangle.sigma,
+        targets.join(", "),
         cal.target.map_sigma,
         cal.target.views
     );
@@ -527,10 +579,13 @@ fn run_batch(
             let name = cal.point(&o.proposal).dir_name(&cal.sweep.axes);
             match &o.result {
                 Ok((r, _, m)) => eprintln!(
-                    "[{}/{budget}] {name}: regression {:.2}°, triangle {:.2}°, RMSE {}, misfit {m:.2}",
+                    "[{}/{budget}] {name}: {}, RMSE {}, misfit {m:.2}",
                     o.proposal.index + 1,
-                    r.regression.0,
-                    r.triangle.0,
+                    r.angles
+                        .iter()
+                        .map(|(k, a)| format!("{k} {:.2}°", a.0))
+                        .collect::<Vec<_>>()
+                        .join(", "),
                     r.silhouette.map_or("—".into(), |s| format!("{:.3}", s.0)),
                 ),
                 Err(_) if children.stopped_by().is_some() => {}
@@ -697,7 +752,17 @@ mod tests {
 
     #[test]
     fn weights_parse() {
+        assert_eq!(DEFAULT_WEIGHTS, "1,1,1");
+        assert_eq!(parse_weights(DEFAULT_WEIGHTS).unwrap(), [1.0; 3]);
         assert_eq!(parse_weights("1,2,0").unwrap(), [1.0, 2.0, 0.0]);
+        assert_eq!(
+            parse_weights("1,2").unwrap_err().to_string(),
+            "--weights 1,2: expected three finite numbers ≥ 0 (regression, triangle, map)"
+        );
+        assert_eq!(
+            parse_weights("1,x,1").unwrap_err().to_string(),
+            "--weights 1,x,1: expected three numbers, e.g. 1,1,1"
+        );
         assert!(parse_weights("1,2").is_err());
         assert!(parse_weights("1,-1,1").is_err());
         assert!(parse_weights("1,x,1").is_err());

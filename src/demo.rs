@@ -10,7 +10,7 @@ use crate::run_summary::RunSummary;
 use crate::simulate;
 use anyhow::{bail, Context, Result};
 use repose_vision::result::HeapMeasurement;
-use repose_vision::MeasureOptions;
+use repose_vision::{MeasureOptions, Method};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -198,16 +198,21 @@ fn report(
     );
     match &m.summary {
         Some(s) => {
-            let _ = writeln!(
-                r,
-                "  regression    {:.2}° ± {:.2}°   (mean ± std over {} views)",
-                s.regression_deg.mean, s.regression_deg.std, s.views
-            );
-            let _ = writeln!(
-                r,
-                "  triangle      {:.2}° ± {:.2}°",
-                s.triangle_deg.mean, s.triangle_deg.std
-            );
+            for (k, method) in Method::ALL.into_iter().enumerate() {
+                let a = m.stats(method).expect("a summary means measured views");
+                let over = if k == 0 {
+                    format!("   (mean ± std over {} views)", s.views)
+                } else {
+                    String::new()
+                };
+                let _ = writeln!(
+                    r,
+                    "  {:<13} {:.2}° ± {:.2}°{over}",
+                    method.name(),
+                    a.mean,
+                    a.std
+                );
+            }
         }
         None => {
             let _ = writeln!(

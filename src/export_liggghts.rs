@@ -17,7 +17,8 @@ use repose_dem::dump::{read_dump, write_atoms, DumpAtom, DumpData};
 use repose_dem::liggghts::{self, ExportOptions, LogSummary, Packing};
 use repose_dem::scenario::{Control, Phase, Scenario};
 use repose_vision::render::{render_views, RenderOptions, Sphere};
-use repose_vision::{measure_views, MeasureOptions};
+use repose_vision::result::MeanStd;
+use repose_vision::{measure_views, ByMethod, MeasureOptions, Method};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -118,10 +119,10 @@ fn print_run(dir: &Path, log: &LogSummary) -> anyhow::Result<()> {
 #[derive(Serialize, Debug)]
 pub struct HeapFigures {
     pub on_plate: usize,
-    pub regression_deg: f64,
-    pub regression_std_deg: f64,
-    pub triangle_deg: f64,
-    pub triangle_std_deg: f64,
+    /// Each method's mean and std over the views (fields `regression_deg`,
+    /// `regression_std_deg`, `triangle_deg`, …), °.
+    #[serde(flatten, serialize_with = "mean_std_fields")]
+    pub angles: ByMethod<MeanStd>,
     pub height_mm: f64,
     pub views_measured: usize,
     /// simulated duration of the collapse (cylinder removal to rest), s
@@ -140,16 +141,38 @@ struct CrossCheck {
     liggghts_ranks: usize,
     repose: HeapFigures,
     liggghts: HeapFigures,
-    diff_regression_deg: f64,
-    diff_triangle_deg: f64,
+    /// repose − LIGGGHTS per method (fields `diff_regression_deg`, `diff_triangle_deg`), °.
+    #[serde(flatten, serialize_with = "diff_fields")]
+    diff: ByMethod<f64>,
     diff_on_plate_rel: f64,
+}
+
+/// A method's angle as the fields `<name>_deg` (mean) and `<name>_std_deg`.
+fn mean_std_fields<S: serde::Serializer>(a: &ByMethod<MeanStd>, s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut map = s.serialize_map(Some(2 * Method::COUNT))?;
+    for (m, v) in a.iter() {
+        map.serialize_entry(m.json_key(), &v.mean)?;
+        map.serialize_entry(&format!("{}_std_deg", m.name()), &v.std)?;
+    }
+    map.end()
+}
+
+/// A method's difference as the field `diff_<name>_deg`.
+fn diff_fields<S: serde::Serializer>(d: &ByMethod<f64>, s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut map = s.serialize_map(Some(Method::COUNT))?;
+    for (m, v) in d.iter() {
+        map.serialize_entry(&format!("diff_{}", m.json_key()), v)?;
+    }
+    map.end()
 }
 
 /// Renders and measures a heap (metres) on the case's plate.
 fn measure(
     atoms: &[DumpAtom],
     plate_diameter_m: f64,
-) -> anyhow::Result<(f64, f64, f64, f64, f64, usize)> {
+) -> anyhow::Result<(ByMethod<MeanStd>, f64, usize)> {
     let spheres: Vec<Sphere> = atoms
         .iter()
         .map(|a| Sphere {
@@ -172,7 +195,7 @@ fn measure(
             ..MeasureOptions::default()
         },
     );
-    let s = m.summary.with_context(|| {
+    let s = m.summary.as_ref().with_context(|| {
         format!(
             "no view of the heap could be measured: {}",
             m.failures
@@ -182,14 +205,8 @@ fn measure(
                 .join("; ")
         )
     })?;
-    Ok((
-        s.regression_deg.mean,
-        s.regression_deg.std,
-        s.triangle_deg.mean,
-        s.triangle_deg.std,
-        s.height_mm.mean,
-        s.views,
-    ))
+    let angles = m.all_stats().expect("a summary means measured views");
+    Ok((angles, s.height_mm.mean, s.views))
 }
 
 fn figures(
@@ -199,13 +216,10 @@ fn figures(
     wall_s: f64,
     psteps: f64,
 ) -> anyhow::Result<HeapFigures> {
-    let (r, rs, t, ts, h, v) = measure(atoms, plate)?;
+    let (angles, h, v) = measure(atoms, plate)?;
     Ok(HeapFigures {
         on_plate: atoms.len(),
-        regression_deg: r,
-        regression_std_deg: rs,
-        triangle_deg: t,
-        triangle_std_deg: ts,
+        angles,
         height_mm: h,
         views_measured: v,
         simulated_s,
@@ -329,8 +343,7 @@ fn cross_check(
         rolling: format!("{:?}", case.contact.rolling).to_lowercase(),
         grains,
         liggghts_ranks: np,
-        diff_regression_deg: rp.regression_deg - lg.regression_deg,
-        diff_triangle_deg: rp.triangle_deg - lg.triangle_deg,
+        diff: ByMethod::from_fn(|m| rp.angles[m].mean - lg.angles[m].mean),
         diff_on_plate_rel: (rp.on_plate as f64 - lg.on_plate as f64) / (lg.on_plate.max(1) as f64),
         repose: rp,
         liggghts: lg,
@@ -338,33 +351,40 @@ fn cross_check(
     let json = a.out.join("crosscheck.json");
     std::fs::write(&json, serde_json::to_string_pretty(&cc)?)
         .with_context(|| format!("{}: cannot write", json.display()))?;
+    // one column per method, its name + 4 wide
+    let head: String = Method::ALL
+        .map(|m| format!(" {:>w$}", format!("{m} °"), w = m.name().len() + 4))
+        .concat();
+    let row = |name: &str, f: &HeapFigures| {
+        let angles: String = Method::ALL
+            .map(|m| format!(" {:>w$.2}", f.angles[m].mean, w = m.name().len() + 4))
+            .concat();
+        format!(
+            "  {:<9} {:>9}{angles} {:>10.1} {:>8.3} {:>14.2}",
+            name,
+            f.on_plate,
+            f.height_mm,
+            f.simulated_s,
+            f.particle_steps_per_s / 1e6
+        )
+    };
+    let diffs: Vec<String> = cc
+        .diff
+        .iter()
+        .map(|(m, d)| format!("{m} {d:+.2}°"))
+        .collect();
     crate::stdout::line(format_args!(
-        "cross-check ({} grains, rolling {}):\n  {:<9} {:>9} {:>14} {:>12} {:>10} {:>8} {:>14}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>8.3} {:>14.2}\n  {:<9} {:>9} {:>14.2} {:>12.2} {:>10.1} {:>8.3} {:>14.2}\n  difference: regression {:+.2}°, triangle {:+.2}°, on plate {:+.2} %",
+        "cross-check ({} grains, rolling {}):\n  {:<9} {:>9}{head} {:>10} {:>8} {:>14}\n{}\n{}\n  difference: {}, on plate {:+.2} %",
         cc.grains,
         cc.rolling,
         "",
         "on plate",
-        "regression °",
-        "triangle °",
         "height mm",
         "t rest s",
         "M p-steps/s",
-        "repose",
-        cc.repose.on_plate,
-        cc.repose.regression_deg,
-        cc.repose.triangle_deg,
-        cc.repose.height_mm,
-        cc.repose.simulated_s,
-        cc.repose.particle_steps_per_s / 1e6,
-        "LIGGGHTS",
-        cc.liggghts.on_plate,
-        cc.liggghts.regression_deg,
-        cc.liggghts.triangle_deg,
-        cc.liggghts.height_mm,
-        cc.liggghts.simulated_s,
-        cc.liggghts.particle_steps_per_s / 1e6,
-        cc.diff_regression_deg,
-        cc.diff_triangle_deg,
+        row("repose", &cc.repose),
+        row("LIGGGHTS", &cc.liggghts),
+        diffs.join(", "),
         100.0 * cc.diff_on_plate_rel
     ))?;
     crate::stdout::line(json.display())?;

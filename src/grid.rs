@@ -4,6 +4,7 @@
 //! A grid argument is `KEY=START:STOP:STEP` or `KEY=V1,V2,...`; `KEY1,KEY2=...` links several case
 //! keys to one axis (e.g. `mu_s,mu_r=0.3:0.8:0.1` sweeps μs = μr). Keys are the case file's dotted
 //! keys (`friction.mu_s`); the short names `mu_s`, `mu_r`, `e`, `eta_r` are accepted as aliases.
+use repose_vision::{ByMethod, Method};
 use std::fmt::Write as _;
 
 pub mod calibrate;
@@ -212,10 +213,8 @@ pub struct Row {
     pub index: usize,
     /// Axis values.
     pub values: Vec<f64>,
-    /// Regression angle mean and std over the views, degrees.
-    pub regression: (f64, f64),
-    /// Triangle angle mean and std over the views, degrees.
-    pub triangle: (f64, f64),
+    /// Each method's angle, mean and std over the views, degrees.
+    pub angles: ByMethod<(f64, f64)>,
     /// Heap height, mm (mean over views).
     pub height_mm: f64,
     /// Grains left on the plate.
@@ -226,16 +225,18 @@ pub struct Row {
     pub silhouette: Option<(f64, f64)>,
 }
 
-/// The columns after the axes, in order.
-const FIXED: [&str; 7] = [
-    "regression_deg",
-    "regression_std_deg",
-    "triangle_deg",
-    "triangle_std_deg",
-    "height_mm",
-    "particles_on_plate",
-    "wall_s",
-];
+/// The columns after the methods', in order.
+const AFTER_ANGLES: [&str; 3] = ["height_mm", "particles_on_plate", "wall_s"];
+
+/// The columns after the axes, in order: per method its mean and std, then the heap's.
+fn fixed_columns() -> Vec<String> {
+    let mut c: Vec<String> = Method::ALL
+        .iter()
+        .flat_map(|m| [m.json_key().to_string(), format!("{}_std_deg", m.name())])
+        .collect();
+    c.extend(AFTER_ANGLES.map(String::from));
+    c
+}
 /// The silhouette columns, written when a row has them.
 const SILHOUETTE: [&str; 2] = ["silhouette_rmse", "silhouette_iou"];
 
@@ -243,7 +244,7 @@ const SILHOUETTE: [&str; 2] = ["silhouette_rmse", "silhouette_iou"];
 pub fn csv_header(axes: &[Axis], silhouette: bool) -> Vec<String> {
     let mut h = vec!["index".to_string()];
     h.extend(axes.iter().map(Axis::label));
-    h.extend(FIXED.iter().map(|s| s.to_string()));
+    h.extend(fixed_columns());
     if silhouette {
         h.extend(SILHOUETTE.iter().map(|s| s.to_string()));
     }
@@ -264,11 +265,10 @@ pub fn write_csv(axes: &[Axis], rows: &[Row]) -> String {
     for r in rows {
         let mut f = vec![r.index.to_string()];
         f.extend(r.values.iter().map(|v| v.to_string()));
+        for (_, (mean, std)) in r.angles.iter() {
+            f.extend([format!("{mean:.4}"), format!("{std:.4}")]);
+        }
         f.extend([
-            format!("{:.4}", r.regression.0),
-            format!("{:.4}", r.regression.1),
-            format!("{:.4}", r.triangle.0),
-            format!("{:.4}", r.triangle.1),
             format!("{:.3}", r.height_mm),
             r.particles_on_plate.to_string(),
             format!("{:.1}", r.wall_s),
@@ -300,17 +300,18 @@ pub fn read_csv(text: &str) -> Result<(Vec<String>, Vec<Row>), String> {
     }
     let bad_header =
         || "line 1: not a repose sweep.csv header (index,<axes...>,regression_deg,...)".to_string();
+    let fixed = fixed_columns();
     let first_fixed = header
         .iter()
-        .position(|h| h == FIXED[0])
+        .position(|h| *h == fixed[0])
         .ok_or_else(bad_header)?;
     let n_axes = first_fixed.saturating_sub(1);
     let tail: Vec<&str> = header[first_fixed..].iter().map(String::as_str).collect();
-    let silhouette = tail.len() == FIXED.len() + SILHOUETTE.len();
+    let silhouette = tail.len() == fixed.len() + SILHOUETTE.len();
     if header[0] != "index"
         || n_axes == 0
-        || tail[..FIXED.len().min(tail.len())] != FIXED[..]
-        || !(tail.len() == FIXED.len() || (silhouette && tail[FIXED.len()..] == SILHOUETTE[..]))
+        || tail[..fixed.len().min(tail.len())] != fixed[..]
+        || !(tail.len() == fixed.len() || (silhouette && tail[fixed.len()..] == SILHOUETTE[..]))
     {
         return Err(bad_header());
     }
@@ -344,20 +345,24 @@ pub fn read_csv(text: &str) -> Result<(Vec<String>, Vec<Row>), String> {
         if rows.iter().any(|r: &Row| r.index == index) {
             return Err(format!("line {lno}: grid point {index} appears twice"));
         }
-        let sil = b + FIXED.len();
+        let sil = b + fixed.len();
         let silhouette = if silhouette && !rec[sil].is_empty() {
             Some((num(sil)?, num(sil + 1)?))
         } else {
             None
         };
+        let mut angles = ByMethod([(0.0, 0.0); Method::COUNT]);
+        for (k, m) in Method::ALL.into_iter().enumerate() {
+            angles[m] = (num(b + 2 * k)?, num(b + 2 * k + 1)?);
+        }
+        let h = b + 2 * Method::COUNT;
         rows.push(Row {
             index,
             values,
-            regression: (num(b)?, num(b + 1)?),
-            triangle: (num(b + 2)?, num(b + 3)?),
-            height_mm: num(b + 4)?,
-            particles_on_plate: num(b + 5)? as u64,
-            wall_s: num(b + 6)?,
+            angles,
+            height_mm: num(h)?,
+            particles_on_plate: num(h + 1)? as u64,
+            wall_s: num(h + 2)?,
             silhouette,
         });
     }
@@ -430,8 +435,10 @@ mod tests {
             Row {
                 index: 1,
                 values: vec![0.2],
-                regression: (35.5, 0.5),
-                triangle: (30.25, 0.75),
+                angles: ByMethod::from_fn(|m| {
+                    let k = m.index() as f64;
+                    (35.5 - 5.25 * k, 0.5 + 0.25 * k)
+                }),
                 height_mm: 40.0,
                 particles_on_plate: 9000,
                 wall_s: 12.0,
@@ -440,8 +447,10 @@ mod tests {
             Row {
                 index: 0,
                 values: vec![0.1],
-                regression: (25.5, 0.5),
-                triangle: (20.25, 0.75),
+                angles: ByMethod::from_fn(|m| {
+                    let k = m.index() as f64;
+                    (25.5 - 5.25 * k, 0.5 + 0.25 * k)
+                }),
                 height_mm: 30.0,
                 particles_on_plate: 8000,
                 wall_s: 11.0,
@@ -453,7 +462,7 @@ mod tests {
         assert_eq!(labels, vec!["mu_s"]);
         assert_eq!(back.len(), 2);
         assert_eq!(back[0].index, 0);
-        assert_eq!(back[1].regression, (35.5, 0.5));
+        assert_eq!(back[1].angles[Method::Regression], (35.5, 0.5));
         assert_eq!(
             (back[0].silhouette, back[1].silhouette),
             (None, Some((0.125, 0.75)))

@@ -13,6 +13,7 @@ use repose_vision::overlay_failure::draw_failure_overlay;
 use repose_vision::pipeline::{self, FitMethod, MeasureOptions, Polarity};
 use repose_vision::plot::summary_plot;
 use repose_vision::result::{HeapMeasurement, ViewFailure, ViewMeasurement};
+use repose_vision::Method;
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -696,10 +697,25 @@ pub fn format_table(heap: &HeapMeasurement, view_names: &[String]) -> String {
         .max(5);
     let n = view_names.len();
     let mut s = String::new();
+    // one column per method, as wide as its name (at least 8)
+    let mw: Vec<usize> = Method::ALL.map(|m| m.name().len().max(8)).to_vec();
+    let methods = |cell: &dyn Fn(Method) -> String| -> String {
+        Method::ALL
+            .iter()
+            .zip(&mw)
+            .map(|(&m, &w)| format!("  {:>w$}", cell(m)))
+            .collect()
+    };
     let _ = writeln!(
         s,
-        "{:>4}  {:<iw$}  {:>8}  {:>7}  {:>7}  {:>10}  {:>8}  {:>9}",
-        "view", "image", "azimuth", "left", "right", "regression", "triangle", "height mm"
+        "{:>4}  {:<iw$}  {:>8}  {:>7}  {:>7}{}  {:>9}",
+        "view",
+        "image",
+        "azimuth",
+        "left",
+        "right",
+        methods(&|m| m.name().to_string()),
+        "height mm"
     );
     // views keep the input order, so walk them alongside the names
     let mut measured = heap.views.iter().peekable();
@@ -712,14 +728,13 @@ pub fn format_table(heap: &HeapMeasurement, view_names: &[String]) -> String {
             Some(v) => {
                 let _ = writeln!(
                     s,
-                    "{:>4}  {:<iw$}  {:>8}  {:>7}  {:>7}  {:>10}  {:>8}  {:>9.2}",
+                    "{:>4}  {:<iw$}  {:>8}  {:>7}  {:>7}{}  {:>9.2}",
                     k + 1,
                     img,
                     format!("{:.1}°", v.azimuth_deg),
                     format!("{:.2}°", v.regression_deg.left),
                     format!("{:.2}°", v.regression_deg.right),
-                    format!("{:.2}°", v.regression_deg.mean),
-                    format!("{:.2}°", v.triangle_deg),
+                    methods(&|m| format!("{:.2}°", m.of_view(v))),
                     v.height_mm
                 );
             }
@@ -745,15 +760,14 @@ pub fn format_table(heap: &HeapMeasurement, view_names: &[String]) -> String {
                 "\nsummary over {} of {} views (mean ± sample std):",
                 sm.views, n
             );
+            for m in Method::ALL {
+                let a = heap.stats(m).expect("a summary means measured views");
+                let _ = writeln!(s, "  {:<11} {:.2}° ± {:.2}°", m.name(), a.mean, a.std);
+            }
             let _ = writeln!(
                 s,
-                "  regression  {:.2}° ± {:.2}°\n  triangle    {:.2}° ± {:.2}°\n  height      {:.1} ± {:.1} mm",
-                sm.regression_deg.mean,
-                sm.regression_deg.std,
-                sm.triangle_deg.mean,
-                sm.triangle_deg.std,
-                sm.height_mm.mean,
-                sm.height_mm.std
+                "  height      {:.1} ± {:.1} mm",
+                sm.height_mm.mean, sm.height_mm.std
             );
         }
         None => {

@@ -5,6 +5,7 @@ use crate::sim_measure::HistoryEntry;
 use anyhow::{Context, Result};
 use repose_dem::case::StopOn;
 use repose_vision::result::MeanStd;
+use repose_vision::{Method, Stored};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -116,6 +117,15 @@ pub struct RunSummary {
 }
 
 impl RunSummary {
+    /// The method's angle over the views (None when no view was measured), °.
+    /// None as well for a method run.json has no field for.
+    pub fn angle(&self, m: Method) -> Option<&MeanStd> {
+        match m.stored()? {
+            Stored::Regression => self.regression_deg.as_ref(),
+            Stored::Triangle => self.triangle_deg.as_ref(),
+        }
+    }
+
     /// Reads `dir/run.json`; errors name the file.
     pub fn read(dir: &Path) -> Result<RunSummary> {
         let path = dir.join(RUN_JSON);

@@ -10,8 +10,8 @@ use repose_dem::scenario::Scenario;
 use repose_vision::overlay::draw_overlay;
 use repose_vision::plot::summary_plot;
 use repose_vision::render::{try_render_views, Sphere};
-use repose_vision::result::HeapMeasurement;
-use repose_vision::{measure_views, MeasureOptions};
+use repose_vision::result::{HeapMeasurement, MeanStd};
+use repose_vision::{measure_views, MeasureOptions, Method, Stored};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -100,6 +100,27 @@ pub struct HistoryEntry {
 }
 
 impl HistoryEntry {
+    /// The method's angle: mean and sample std over the views, °; None for a method run.json
+    /// has no fields for.
+    pub fn angle(&self, m: Method) -> (Option<f64>, Option<f64>) {
+        match m.stored() {
+            Some(Stored::Regression) => (self.regression_deg, self.regression_std_deg),
+            Some(Stored::Triangle) => (self.triangle_deg, self.triangle_std_deg),
+            None => (None, None),
+        }
+    }
+
+    /// Sets the method's angle (mean and std over the views); a method run.json has no fields
+    /// for is not recorded.
+    pub fn set_angle(&mut self, m: Method, a: &MeanStd) {
+        let (mean, std) = match m.stored() {
+            Some(Stored::Regression) => (&mut self.regression_deg, &mut self.regression_std_deg),
+            Some(Stored::Triangle) => (&mut self.triangle_deg, &mut self.triangle_std_deg),
+            None => return,
+        };
+        (*mean, *std) = (Some(a.mean), Some(a.std));
+    }
+
     /// Whether every view was measured (the entry counts for the angle stop rule).
     pub fn complete(&self) -> bool {
         self.views_total > 0
@@ -137,11 +158,10 @@ pub fn history_entry(s: &Scenario, px_per_mm: f64) -> HistoryEntry {
 pub fn fill_entry(e: &mut HistoryEntry, m: &HeapMeasurement) {
     e.views_measured = m.views.len();
     e.views_total = m.views.len() + m.failures.len();
-    if let Some(s) = &m.summary {
-        e.regression_deg = Some(s.regression_deg.mean);
-        e.regression_std_deg = Some(s.regression_deg.std);
-        e.triangle_deg = Some(s.triangle_deg.mean);
-        e.triangle_std_deg = Some(s.triangle_deg.std);
+    if let (Some(s), Some(angles)) = (&m.summary, m.all_stats()) {
+        for (k, a) in angles.iter() {
+            e.set_angle(k, a);
+        }
         e.height_mm = Some(s.height_mm.mean);
     }
     e.error = m.failures.first().map(|f| {
@@ -173,13 +193,15 @@ pub fn angles_settled(history: &[HistoryEntry], tol_deg: f64, window_s: f64, sla
     if !win.iter().all(HistoryEntry::complete) {
         return false;
     }
-    let spread = |pick: fn(&HistoryEntry) -> Option<f64>| {
+    let spread = |pick: &dyn Fn(&HistoryEntry) -> Option<f64>| {
         let v: Vec<f64> = win.iter().filter_map(pick).collect();
         let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
         let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         hi - lo
     };
-    spread(|e| e.regression_deg) < tol_deg && spread(|e| e.triangle_deg) < tol_deg
+    Method::ALL
+        .iter()
+        .all(|&m| spread(&|e| e.angle(m).0) < tol_deg)
 }
 
 /// The final measurement into `work`: the views into views/, an overlay per view and

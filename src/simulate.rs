@@ -24,6 +24,7 @@ use repose_dem::case::Case;
 use repose_dem::checkpoint;
 use repose_dem::scenario::{Control, Outcome, Phase, Scenario};
 use repose_dem::vtk::{Snapshot, VtkSeries};
+use repose_vision::Method;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -448,12 +449,16 @@ fn measure_history(s: &Scenario, output: &mut OutputState, progress: &mut Progre
     if settled {
         output.stopped_by_angles = true;
         let last = output.history.last().expect("just pushed");
+        let angles: Vec<String> = Method::ALL
+            .iter()
+            .filter(|k| k.stored().is_some())
+            .map(|&k| format!("{k} {:.2}°", last.angle(k).0.unwrap_or(f64::NAN)))
+            .collect();
         progress.println(&format!(
-            "angles settled at t = {:.3} s ({:.3} s after the lift): regression {:.2}°, triangle {:.2}° (changed < {}° over {} s)",
+            "angles settled at t = {:.3} s ({:.3} s after the lift): {} (changed < {}° over {} s)",
             last.t_s,
             last.t_after_lift_s,
-            last.regression_deg.unwrap_or(f64::NAN),
-            last.triangle_deg.unwrap_or(f64::NAN),
+            angles.join(", "),
             m.settle_tol_deg,
             m.settle_window_s
         ));
@@ -534,13 +539,14 @@ fn finish(run: &RunDir, s: &Scenario, output: &mut OutputState, threads: usize) 
     crash_point("finish");
     run.publish()?;
     let r = s.report();
-    if let Some(m) = &measurement.summary {
+    if let (Some(m), Some(angles)) = (&measurement.summary, measurement.all_stats()) {
+        let angles: Vec<String> = angles
+            .iter()
+            .map(|(k, a)| format!("{k} {:.2}° ± {:.2}°", a.mean, a.std))
+            .collect();
         eprintln!(
-            "measured: regression {:.2}° ± {:.2}°, triangle {:.2}° ± {:.2}° over {} views (stopped by {})",
-            m.regression_deg.mean,
-            m.regression_deg.std,
-            m.triangle_deg.mean,
-            m.triangle_deg.std,
+            "measured: {} over {} views (stopped by {})",
+            angles.join(", "),
             m.views,
             stopped_by(s, output)
         );

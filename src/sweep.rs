@@ -392,15 +392,6 @@ impl Sweep {
     }
 }
 
-/// How a method's angle (mean, std) is taken from a row.
-pub type Pick = fn(&Row) -> (f64, f64);
-
-/// The two measurement methods and how to pick each from a row (mean, std).
-pub const METHODS: [(&str, Pick); 2] = [
-    ("regression", |r| r.regression),
-    ("triangle", |r| r.triangle),
-];
-
 /// Rejects grids that would be ambiguous: a key on two axes or also in --set, repeated values.
 fn check_axes(args: &[String], axes: &[Axis], set: &[String]) -> Result<()> {
     let set_keys: Vec<String> = set
@@ -451,9 +442,16 @@ pub fn clock(s: f64) -> String {
 
 /// One progress line for a finished point.
 fn row_line(name: &str, r: &Row) -> String {
+    let angles: Vec<String> = r
+        .angles
+        .iter()
+        .map(|(m, (mean, std))| format!("{m} {mean:.2} ± {std:.2}°"))
+        .collect();
     format!(
-        "{name}: regression {:.2} ± {:.2}°, triangle {:.2} ± {:.2}°, {} grains, wall {:.1} s",
-        r.regression.0, r.regression.1, r.triangle.0, r.triangle.1, r.particles_on_plate, r.wall_s
+        "{name}: {}, {} grains, wall {:.1} s",
+        angles.join(", "),
+        r.particles_on_plate,
+        r.wall_s
     )
 }
 

@@ -8,25 +8,42 @@ use anyhow::Result;
 use ndarray::{ArrayD, Axis as NdAxis, IxDyn};
 use repose::grid::calibrate::{calibrate_2d, CalibrationLine, Grid2};
 use repose::grid::{Axis, Row};
+use repose_vision::Method;
 use std::path::{Path, PathBuf};
 
 /// How a quantity is taken from a row.
-pub type Field = fn(&Row) -> Option<f64>;
+pub type Field = Box<dyn Fn(&Row) -> Option<f64>>;
 
-/// The quantities of the table written as grids: (file name part, field).
-pub const QUANTITIES: [(&str, Field); 7] = [
-    ("regression_deg", |r| Some(r.regression.0)),
-    ("regression_std_deg", |r| Some(r.regression.1)),
-    ("triangle_deg", |r| Some(r.triangle.0)),
-    ("triangle_std_deg", |r| Some(r.triangle.1)),
-    ("height_mm", |r| Some(r.height_mm)),
-    ("silhouette_rmse", |r| r.silhouette.map(|s| s.0)),
-    ("silhouette_iou", |r| r.silhouette.map(|s| s.1)),
-];
+/// The quantities of the table written as grids, in sweep.csv's column order: (file name part,
+/// field): per method its mean and std, then the heap height and the silhouette comparison.
+pub fn quantities() -> Vec<(String, Field)> {
+    let mut q: Vec<(String, Field)> = Vec::new();
+    for m in Method::ALL {
+        q.push((m.json_key().into(), Box::new(move |r| Some(r.angles[m].0))));
+        q.push((
+            format!("{}_std_deg", m.name()),
+            Box::new(move |r| Some(r.angles[m].1)),
+        ));
+    }
+    q.push(("height_mm".into(), Box::new(|r| Some(r.height_mm))));
+    q.push((SILHOUETTE_RMSE.into(), Box::new(silhouette_rmse)));
+    q.push((
+        "silhouette_iou".into(),
+        Box::new(|r| r.silhouette.map(|s| s.1)),
+    ));
+    q
+}
+
+/// The name of the silhouette RMSE quantity (and of its heat map).
+const SILHOUETTE_RMSE: &str = "silhouette_rmse";
+
+fn silhouette_rmse(r: &Row) -> Option<f64> {
+    r.silhouette.map(|s| s.0)
+}
 
 /// The grid of one quantity: shape = the axes' lengths; element [i0, i1, …] is the point with
 /// value `axes[k].values[ik]` on each axis; NaN where no row (or no value) is.
-pub fn grid(axes: &[Axis], rows: &[Row], field: Field) -> ArrayD<f64> {
+pub fn grid(axes: &[Axis], rows: &[Row], field: impl Fn(&Row) -> Option<f64>) -> ArrayD<f64> {
     let shape: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
     let mut g = ArrayD::from_elem(IxDyn(&shape), f64::NAN);
     let total = g.len();
@@ -42,12 +59,12 @@ pub fn grid(axes: &[Axis], rows: &[Row], field: Field) -> ArrayD<f64> {
 /// with each axis' values. Returns the files.
 pub fn write_npy(out: &Path, axes: &[Axis], rows: &[Row]) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    for (name, field) in QUANTITIES {
+    for (name, field) in quantities() {
         if !rows.iter().any(|r| field(r).is_some()) {
             continue;
         }
         let path = out.join(format!("sweep_{name}.npy"));
-        crate::npy::write(&path, &grid(axes, rows, field))?;
+        crate::npy::write(&path, &grid(axes, rows, &field))?;
         written.push(path);
     }
     for (k, a) in axes.iter().enumerate() {
@@ -103,12 +120,6 @@ fn grid2(x: &Axis, y: &Axis, z: &ndarray::Array2<f64>) -> Option<Grid2> {
     Grid2::from_points(&pts).ok()
 }
 
-/// The angle methods drawn: (name, field).
-const METHODS: [(&str, Field); 2] = [
-    ("regression", |r| Some(r.regression.0)),
-    ("triangle", |r| Some(r.triangle.0)),
-];
-
 /// Draws the sweep's pictures into `out`; returns the pictures written and notes on what could
 /// not be drawn.
 pub fn pictures(
@@ -126,10 +137,10 @@ pub fn pictures(
         let mut sorted: Vec<&Row> = rows.iter().collect();
         sorted.sort_by(|a, b| a.values[0].total_cmp(&b.values[0]));
         let xs: Vec<f64> = sorted.iter().map(|r| r.values[0]).collect();
-        let series = [
-            ("regression", sorted.iter().map(|r| r.regression).collect()),
-            ("triangle", sorted.iter().map(|r| r.triangle).collect()),
-        ];
+        let series: Vec<(&str, Vec<(f64, f64)>)> = Method::ALL
+            .iter()
+            .map(|&m| (m.name(), sorted.iter().map(|r| r.angles[m]).collect()))
+            .collect();
         let path = out.join("sweep.png");
         line_plot(&xs, &series, &axes[0].label(), target, None, &path)?;
         written.push(path);
@@ -137,12 +148,17 @@ pub fn pictures(
     }
     let (x, y) = (&axes[0], &axes[1]);
     let labels = (x.label(), y.label());
-    let rmse = ("silhouette_rmse", QUANTITIES[5].1);
     let with_rmse = rows.iter().any(|r| r.silhouette.is_some());
-    let drawn = METHODS
+    let drawn = Method::ALL
         .iter()
-        .map(|&(m, f)| (m, f, true))
-        .chain(with_rmse.then_some((rmse.0, rmse.1, false)));
+        .map(|&m| {
+            let f: Field = Box::new(move |r| Some(r.angles[m].0));
+            (m.name(), f, true)
+        })
+        .chain(with_rmse.then(|| {
+            let f: Field = Box::new(silhouette_rmse);
+            (SILHOUETTE_RMSE, f, false)
+        }));
     for (name, field, is_angle) in drawn {
         let g = grid(axes, rows, field);
         for (suffix, where_, slice) in slices(axes, &g) {
@@ -203,14 +219,14 @@ pub fn pictures(
 mod tests {
     use super::*;
     use repose::grid::{parse_axis, points};
+    use repose_vision::ByMethod;
 
     fn rows(axes: &[Axis], f: impl Fn(&[f64]) -> f64) -> Vec<Row> {
         points(axes)
             .into_iter()
             .map(|p| Row {
                 index: p.index,
-                regression: (f(&p.values), 0.5),
-                triangle: (f(&p.values) + 5.0, 0.5),
+                angles: ByMethod::from_fn(|m| (f(&p.values) + 5.0 * m.index() as f64, 0.5)),
                 values: p.values,
                 height_mm: 30.0,
                 particles_on_plate: 100,
@@ -228,7 +244,7 @@ mod tests {
             .collect();
         let f = |v: &[f64]| 100.0 * v[0] + 10.0 * v[1] + v[2];
         let mut all = rows(&axes, f);
-        let g = grid(&axes, &all, |r| Some(r.regression.0));
+        let g = grid(&axes, &all, |r| Some(r.angles[Method::Regression].0));
         assert_eq!(g.shape(), [2, 3, 2]);
         for ((i, j, k), axv) in [((1, 2, 0), 0.5), ((0, 1, 1), 0.9)] {
             let want = f(&[axes[0].values[i], axes[1].values[j], axv]);
@@ -241,7 +257,7 @@ mod tests {
         assert_eq!(s[1].2[[1, 0]], f(&[0.5, 0.1, 0.9]));
         // a missing point is NaN and its slice is not a complete grid
         all.retain(|r| r.index != 3);
-        let g = grid(&axes, &all, |r| Some(r.regression.0));
+        let g = grid(&axes, &all, |r| Some(r.angles[Method::Regression].0));
         assert!(g[[0, 1, 1]].is_nan());
         let s = slices(&axes, &g);
         assert!(grid2(&axes[0], &axes[1], &s[1].2).is_none());

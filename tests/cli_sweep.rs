@@ -3,6 +3,7 @@
 //! targets, and a real two-point sweep of a tiny case (table, plot, resume by skipping, shards).
 use assert_cmd::cargo::cargo_bin;
 use repose::grid::{parse_axis, points, write_csv, Row};
+use repose_vision::{ByMethod, Method};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -35,8 +36,13 @@ fn write_table(dir: &Path, grid: &[&str], f: impl Fn(&[f64]) -> f64, g: impl Fn(
         .into_iter()
         .map(|p| Row {
             index: p.index,
-            regression: (f(&p.values), 0.5),
-            triangle: (g(&p.values), 0.7),
+            angles: ByMethod::from_fn(|m| {
+                if m == Method::Regression {
+                    (f(&p.values), 0.5)
+                } else {
+                    (g(&p.values), 0.7)
+                }
+            }),
             values: p.values,
             height_mm: 30.0,
             particles_on_plate: 1000,
@@ -412,8 +418,9 @@ fn a_real_two_point_sweep_writes_its_table_and_plot_and_resumes_by_skipping() {
     // rise from μs = μr = 0.3 to 0.8 was 2.2–6.3° (triangle), 2.2–10.4° (regression) and
     // 2.4–5.4 mm (height), against a view-to-view std of the triangle angle of 0.4–0.9°.
     let (lo, hi) = (&rows[0], &rows[1]);
-    assert!(hi.triangle.0 > lo.triangle.0 + 1.5, "{lo:?} {hi:?}");
-    assert!(hi.regression.0 > lo.regression.0, "{lo:?} {hi:?}");
+    let (tri, reg) = (Method::Triangle, Method::Regression);
+    assert!(hi.angles[tri].0 > lo.angles[tri].0 + 1.5, "{lo:?} {hi:?}");
+    assert!(hi.angles[reg].0 > lo.angles[reg].0, "{lo:?} {hi:?}");
     assert!(hi.height_mm > lo.height_mm + 1.0, "{lo:?} {hi:?}");
     assert!(out.join("sweep.png").exists() && out.join("sweep.toml").exists());
     assert_eq!(
@@ -654,8 +661,8 @@ fn finished_points_make_the_table_and_heat_maps_without_running_again() {
     assert_eq!((r.index, r.values.clone()), (4, vec![0.6, 0.3]));
     assert_eq!(
         (
-            r.regression,
-            r.triangle,
+            r.angles[Method::Regression],
+            r.angles[Method::Triangle],
             r.height_mm,
             r.particles_on_plate,
             r.wall_s

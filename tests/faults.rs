@@ -459,8 +459,13 @@ fn write_table(dir: &Path) {
             let a = 10.0 + 25.0 * p.values[0] + 50.0 * p.values[1];
             Row {
                 index: p.index,
-                regression: (a, 0.5),
-                triangle: (a + 2.0, 0.5),
+                angles: repose_vision::ByMethod::from_fn(|m| {
+                    if m == repose_vision::Method::Regression {
+                        (a, 0.5)
+                    } else {
+                        (a + 2.0, 0.5)
+                    }
+                }),
                 values: p.values,
                 height_mm: 30.0,
                 particles_on_plate: 1000,

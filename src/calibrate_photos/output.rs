@@ -3,6 +3,7 @@
 use super::{gp_data, Cal, Outcome, Target};
 use crate::gp::Gp;
 use anyhow::{Context, Result};
+use repose_vision::ByMethod;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -22,12 +23,16 @@ struct RunOut {
     batch: usize,
     dir: String,
     values: BTreeMap<String, f64>,
-    regression_deg: Option<f64>,
-    triangle_deg: Option<f64>,
+    /// Each method's angle (fields "regression_deg", "triangle_deg").
+    #[serde(
+        flatten,
+        serialize_with = "repose_vision::method::serialize_by_json_key"
+    )]
+    angles: ByMethod<Option<f64>>,
     silhouette_rmse: Option<f64>,
     silhouette_iou: Option<f64>,
-    /// Weighted regression, triangle and map terms.
-    terms: Option<[f64; 3]>,
+    /// Weighted terms of the methods (in `Method::ALL` order) and the map.
+    terms: Option<Vec<f64>>,
     misfit: Option<f64>,
     /// Smallest misfit of the runs so far (this one included).
     best_so_far: Option<f64>,
@@ -140,11 +145,10 @@ fn run_out(cal: &Cal, o: &Outcome, best: &mut f64) -> RunOut {
             .zip(&p.values)
             .map(|(q, v)| (q.label(), *v))
             .collect(),
-        regression_deg: ok.map(|r| r.0.regression.0),
-        triangle_deg: ok.map(|r| r.0.triangle.0),
+        angles: ByMethod::from_fn(|m| ok.map(|r| r.0.angles[m].0)),
         silhouette_rmse: ok.and_then(|r| r.0.silhouette.map(|s| s.0)),
         silhouette_iou: ok.and_then(|r| r.0.silhouette.map(|s| s.1)),
-        terms: ok.map(|r| r.1),
+        terms: ok.map(|r| r.1.clone()),
         misfit: ok.map(|r| r.2),
         best_so_far: best.is_finite().then_some(*best),
         error: o.result.as_ref().err().cloned(),
@@ -270,18 +274,38 @@ fn summary(
             .collect::<Vec<_>>()
             .join(", ")
     };
+    let join = |v: Vec<String>, sep: &str| v.join(sep);
     let mut s = format!(
-        "photos: regression {:.2} ± {:.2}°, triangle {:.2} ± {:.2}° over {} views (σ {:.2}°, {:.2}°; map σ {:.3})\n",
-        t.regression.mean, t.regression.sd, t.triangle.mean, t.triangle.sd, t.views,
-        t.regression.sigma, t.triangle.sigma, t.map_sigma
+        "photos: {} over {} views (σ {}; map σ {:.3})\n",
+        join(
+            t.angles
+                .iter()
+                .map(|(m, a)| format!("{m} {:.2} ± {:.2}°", a.mean, a.sd))
+                .collect(),
+            ", "
+        ),
+        t.views,
+        join(
+            t.angles
+                .iter()
+                .map(|(_, a)| format!("{:.2}°", a.sigma))
+                .collect(),
+            ", "
+        ),
+        t.map_sigma
     );
     s += &format!(
-        "best of {} runs: {} (run {}): regression {:.2}°, triangle {:.2}°, RMSE {}, misfit {:.2}\n",
+        "best of {} runs: {} (run {}): {}, RMSE {}, misfit {:.2}\n",
         runs.len(),
         vals(&best.values),
         best.index,
-        best.regression_deg.unwrap_or(f64::NAN),
-        best.triangle_deg.unwrap_or(f64::NAN),
+        join(
+            best.angles
+                .iter()
+                .map(|(m, a)| format!("{m} {:.2}°", a.unwrap_or(f64::NAN)))
+                .collect(),
+            ", "
+        ),
         best.silhouette_rmse
             .map_or("—".into(), |r| format!("{r:.3}")),
         best.misfit.unwrap_or(f64::NAN)

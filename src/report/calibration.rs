@@ -5,6 +5,7 @@
 //! `calibration.toml` and the pictures next to them.
 use super::html::{figure_of_file, Block, Row, Section};
 use anyhow::{Context, Result};
+use repose_vision::Method;
 use serde_json::Value;
 use std::path::Path;
 
@@ -65,16 +66,14 @@ fn target_facts(j: &Value) -> Vec<(String, String)> {
             )
         })
         .collect();
-    vec![
+    let mut facts = vec![
         ("photos".into(), j["photos"].as_str().unwrap_or("–").into()),
         ("case".into(), j["config"].as_str().unwrap_or("–").into()),
         ("parameters".into(), ranges.join("; ")),
         ("views of the photos".into(), t["views"].to_string()),
-        (
-            "regression angle of the photos".into(),
-            angle(&t["regression"]),
-        ),
-        ("triangle angle of the photos".into(), angle(&t["triangle"])),
+    ];
+    facts.extend(Method::ALL.map(|m| (format!("{m} angle of the photos"), angle(&t[m.name()]))));
+    facts.extend([
         (
             "silhouette map RMSE (photo vs mean map)".into(),
             format!(
@@ -92,7 +91,8 @@ fn target_facts(j: &Value) -> Vec<(String, String)> {
             "runs".into(),
             j["runs"].as_array().map_or(0, Vec::len).to_string(),
         ),
-    ]
+    ]);
+    facts
 }
 
 fn result_facts(j: &Value) -> Vec<(String, String)> {
@@ -112,9 +112,10 @@ fn result_facts(j: &Value) -> Vec<(String, String)> {
         (
             "its angles".into(),
             format!(
-                "regression {}°, triangle {}°, map RMSE {}, IoU {}",
-                num(&b["regression_deg"], 2),
-                num(&b["triangle_deg"], 2),
+                "{}, map RMSE {}, IoU {}",
+                Method::ALL
+                    .map(|m| format!("{m} {}°", num(&b[m.json_key()], 2)))
+                    .join(", "),
                 num(&b["silhouette_rmse"], 4),
                 num(&b["silhouette_iou"], 3)
             ),
@@ -140,17 +141,8 @@ fn runs_table(j: &Value) -> Block {
     let best = j["best"]["index"].as_u64();
     let mut head: Vec<String> = vec!["run".into(), "phase".into(), "batch".into()];
     head.extend(keys.iter().cloned());
-    head.extend(
-        [
-            "regression °",
-            "triangle °",
-            "map RMSE",
-            "misfit",
-            "best so far",
-            "error",
-        ]
-        .map(String::from),
-    );
+    head.extend(Method::ALL.map(|m| format!("{m} °")));
+    head.extend(["map RMSE", "misfit", "best so far", "error"].map(String::from));
     let rows = j["runs"]
         .as_array()
         .into_iter()
@@ -170,9 +162,8 @@ fn runs_table(j: &Value) -> Block {
                 r["batch"].to_string(),
             ];
             cells.extend(keys.iter().map(|k| num(&r["values"][k], 4)));
+            cells.extend(Method::ALL.map(|m| num(&r[m.json_key()], 2)));
             cells.extend([
-                num(&r["regression_deg"], 2),
-                num(&r["triangle_deg"], 2),
                 num(&r["silhouette_rmse"], 4),
                 num(&r["misfit"], 3),
                 num(&r["best_so_far"], 3),

@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use repose_vision::compare::HeapComparison;
 use repose_vision::result::HeapMeasurement;
 use repose_vision::stats::{student_t_quantile, Sample};
+use repose_vision::Method;
 use std::path::Path;
 
 fn section(heading: impl Into<String>, blocks: Vec<Block>) -> Section {
@@ -40,42 +41,40 @@ fn mean_ci(s: &Sample, unit: &str, given: Option<[f64; 2]>) -> String {
     format!("{:.2}{unit} – {:.2}{unit}", s.mean - half, s.mean + half)
 }
 
+/// A row of the summary table: what, its sample over the views, unit, the given interval.
+type SummaryRow<'a> = (String, Option<Sample>, &'a str, Option<[f64; 2]>);
+
 /// The summary table of one heap: each method's mean, std, n and 95 % interval of the mean.
 fn summary_table(m: &HeapMeasurement) -> Block {
-    let per = |f: fn(&repose_vision::result::ViewMeasurement) -> f64| {
-        Sample::of(&m.views.iter().map(f).collect::<Vec<_>>())
-    };
     let iv = m.summary.as_ref().and_then(|s| s.intervals.as_ref());
-    let rows = [
-        (
-            "regression angle",
-            per(|v| v.regression_deg.mean),
-            "°",
-            iv.and_then(|i| i.regression_ci95_deg),
-        ),
-        (
-            "triangle angle",
-            per(|v| v.triangle_deg),
-            "°",
-            iv.and_then(|i| i.triangle_ci95_deg),
-        ),
-        ("heap height", per(|v| v.height_mm), " mm", None),
-    ]
-    .into_iter()
-    .filter_map(|(what, s, unit, given)| {
-        let s = s?;
-        Some(Row {
-            cells: vec![
-                what.into(),
-                format!("{:.2}{unit}", s.mean),
-                format!("{:.2}{unit}", s.std),
-                s.n.to_string(),
-                mean_ci(&s, unit, given),
-            ],
-            warn: false,
+    let mut rows: Vec<SummaryRow> = Method::ALL
+        .map(|k| {
+            (
+                format!("{k} angle"),
+                Sample::of(&m.per_view(k)),
+                "°",
+                iv.and_then(|i| k.ci95(i)),
+            )
         })
-    })
-    .collect();
+        .into();
+    let heights: Vec<f64> = m.views.iter().map(|v| v.height_mm).collect();
+    rows.push(("heap height".into(), Sample::of(&heights), " mm", None));
+    let rows = rows
+        .into_iter()
+        .filter_map(|(what, s, unit, given)| {
+            let s = s?;
+            Some(Row {
+                cells: vec![
+                    what,
+                    format!("{:.2}{unit}", s.mean),
+                    format!("{:.2}{unit}", s.std),
+                    s.n.to_string(),
+                    mean_ci(&s, unit, given),
+                ],
+                warn: false,
+            })
+        })
+        .collect();
     Block::Table {
         head: [
             "quantity",
@@ -106,22 +105,35 @@ fn view_interval(v: &repose_vision::result::ViewMeasurement) -> String {
 
 /// The per-view table: every view in order, measured or not, with its warnings.
 fn views_table(m: &HeapMeasurement, names: &[String]) -> Block {
+    let mut head: Vec<String> = ["view", "image", "azimuth", "left flank", "right flank"]
+        .map(String::from)
+        .to_vec();
+    for method in Method::ALL {
+        head.push(method.name().into());
+        if method == Method::Regression {
+            head.push("95 % interval (flank fits)".into());
+        }
+    }
+    head.extend(["height mm", "warnings"].map(String::from));
     let mut rows = Vec::new();
     for (k, name) in names.iter().enumerate() {
         if let Some(v) = m.views.iter().find(|v| &v.image == name) {
+            let mut cells = vec![
+                (k + 1).to_string(),
+                short(name),
+                format!("{:.1}°", v.azimuth_deg),
+                deg(v.regression_deg.left),
+                deg(v.regression_deg.right),
+            ];
+            for method in Method::ALL {
+                cells.push(deg(method.of_view(v)));
+                if method == Method::Regression {
+                    cells.push(view_interval(v));
+                }
+            }
+            cells.extend([format!("{:.2}", v.height_mm), v.warnings.join("; ")]);
             rows.push(Row {
-                cells: vec![
-                    (k + 1).to_string(),
-                    short(name),
-                    format!("{:.1}°", v.azimuth_deg),
-                    deg(v.regression_deg.left),
-                    deg(v.regression_deg.right),
-                    deg(v.regression_deg.mean),
-                    view_interval(v),
-                    deg(v.triangle_deg),
-                    format!("{:.2}", v.height_mm),
-                    v.warnings.join("; "),
-                ],
+                cells,
                 warn: !v.warnings.is_empty(),
             });
         } else {
@@ -133,28 +145,12 @@ fn views_table(m: &HeapMeasurement, names: &[String]) -> Block {
                     format!("not measured: {}", f.error)
                 });
             let mut cells = vec![(k + 1).to_string(), short(name)];
-            cells.extend(std::iter::repeat_n("–".to_string(), 7));
+            cells.extend(std::iter::repeat_n("–".to_string(), head.len() - 3));
             cells.push(why);
             rows.push(Row { cells, warn: true });
         }
     }
-    Block::Table {
-        head: [
-            "view",
-            "image",
-            "azimuth",
-            "left flank",
-            "right flank",
-            "regression",
-            "95 % interval (flank fits)",
-            "triangle",
-            "height mm",
-            "warnings",
-        ]
-        .map(String::from)
-        .to_vec(),
-        rows,
-    }
+    Block::Table { head, rows }
 }
 
 /// The overlays of the measured views (click to enlarge) and the summary plot, from `dir`.
@@ -169,11 +165,12 @@ fn overlay_blocks(m: &HeapMeasurement, names: &[String], dir: &Path) -> Result<V
         if path.is_file() {
             gallery.push(figure_of_file(
                 &format!(
-                    "view {}: {} — regression {}, triangle {}",
+                    "view {}: {} — {}",
                     k + 1,
                     short(name),
-                    deg(v.regression_deg.mean),
-                    deg(v.triangle_deg)
+                    Method::ALL
+                        .map(|m| format!("{m} {}", deg(m.of_view(v))))
+                        .join(", ")
                 ),
                 &path,
             )?);
@@ -294,13 +291,18 @@ pub fn run(dir: &Path) -> Result<Vec<Section>> {
             ),
         ),
     ];
-    if let (Some(a), Some(b)) = (&r.regression_deg, &r.triangle_deg) {
+    let angles: Option<Vec<String>> = Method::ALL
+        .iter()
+        .filter(|m| m.stored().is_some())
+        .map(|&m| {
+            r.angle(m)
+                .map(|a| format!("{m} {:.2}° ± {:.2}°", a.mean, a.std))
+        })
+        .collect();
+    if let Some(angles) = angles {
         facts.push((
             "angles".into(),
-            format!(
-                "regression {:.2}° ± {:.2}°, triangle {:.2}° ± {:.2}° over {} views",
-                a.mean, a.std, b.mean, b.std, r.views_measured
-            ),
+            format!("{} over {} views", angles.join(", "), r.views_measured),
         ));
     }
     let mut blocks = vec![Block::Facts(facts)];
@@ -373,31 +375,24 @@ fn history_blocks(dir: &Path, r: &RunSummary) -> Result<Vec<Block>> {
         .iter()
         .enumerate()
         .filter(|(k, _)| k % step == 0 || *k == n - 1)
-        .map(|(_, e)| Row {
-            cells: vec![
-                format!("{:.3}", e.t_after_lift_s),
-                f(e.regression_deg),
-                f(e.triangle_deg),
+        .map(|(_, e)| {
+            let mut cells = vec![format!("{:.3}", e.t_after_lift_s)];
+            cells.extend(Method::ALL.map(|m| f(e.angle(m).0)));
+            cells.extend([
                 f(e.height_mm),
                 e.particles_on_plate.to_string(),
                 format!("{}/{}", e.views_measured, e.views_total),
-            ],
-            warn: e.error.is_some(),
+            ]);
+            Row {
+                cells,
+                warn: e.error.is_some(),
+            }
         })
         .collect();
-    blocks.push(Block::Table {
-        head: [
-            "s after the lift",
-            "regression °",
-            "triangle °",
-            "height mm",
-            "grains on plate",
-            "views",
-        ]
-        .map(String::from)
-        .to_vec(),
-        rows,
-    });
+    let mut head = vec!["s after the lift".to_string()];
+    head.extend(Method::ALL.map(|m| format!("{m} °")));
+    head.extend(["height mm", "grains on plate", "views"].map(String::from));
+    blocks.push(Block::Table { head, rows });
     Ok(blocks)
 }
 
@@ -598,53 +593,38 @@ pub fn batch_table(heaps: &[HeapResult]) -> Section {
         .map(|h| match &h.report {
             Ok(r) => {
                 let s = r.heap.summary.as_ref();
-                let ms = |f: fn(&repose_vision::result::Summary) -> (f64, f64)| {
-                    s.map_or("–".into(), |s| {
-                        let (m, d) = f(s);
-                        format!("{m:.2} ± {d:.2}")
-                    })
+                let ms = |v: Option<(f64, f64)>| {
+                    v.map_or("–".into(), |(m, d)| format!("{m:.2} ± {d:.2}"))
                 };
+                let mut cells = vec![
+                    h.name.clone(),
+                    format!("{}/{}", r.heap.views.len(), r.total),
+                ];
+                cells.extend(
+                    Method::ALL
+                        .map(|m| ms(s.and_then(|_| r.heap.stats(m)).map(|a| (a.mean, a.std)))),
+                );
+                cells.extend([
+                    ms(s.map(|s| (s.height_mm.mean, s.height_mm.std))),
+                    String::new(),
+                ]);
                 Row {
                     warn: r.heap.views.len() < r.total,
-                    cells: vec![
-                        h.name.clone(),
-                        format!("{}/{}", r.heap.views.len(), r.total),
-                        ms(|s| (s.regression_deg.mean, s.regression_deg.std)),
-                        ms(|s| (s.triangle_deg.mean, s.triangle_deg.std)),
-                        ms(|s| (s.height_mm.mean, s.height_mm.std)),
-                        String::new(),
-                    ],
+                    cells,
                 }
             }
-            Err(e) => Row {
-                warn: true,
-                cells: vec![
-                    h.name.clone(),
-                    "0".into(),
-                    "–".into(),
-                    "–".into(),
-                    "–".into(),
-                    e.clone(),
-                ],
-            },
+            Err(e) => {
+                let mut cells = vec![h.name.clone(), "0".into()];
+                cells.extend(std::iter::repeat_n("–".to_string(), Method::COUNT + 1));
+                cells.push(e.clone());
+                Row { warn: true, cells }
+            }
         })
         .collect();
-    section(
-        "Heaps",
-        vec![Block::Table {
-            head: [
-                "heap",
-                "views measured",
-                "regression ° (mean ± std)",
-                "triangle ° (mean ± std)",
-                "height mm",
-                "error",
-            ]
-            .map(String::from)
-            .to_vec(),
-            rows,
-        }],
-    )
+    let mut head = vec!["heap".to_string(), "views measured".to_string()];
+    head.extend(Method::ALL.map(|m| format!("{m} ° (mean ± std)")));
+    head.extend(["height mm", "error"].map(String::from));
+    section("Heaps", vec![Block::Table { head, rows }])
 }
 
 /// The calibration.json of `repose calibrate`: per method, the target, the response surface's

@@ -2,6 +2,7 @@
 use crate::sim_measure::HistoryEntry;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use repose_dem::scenario::{Phase, Scenario};
+use repose_vision::Method;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::time::Instant;
@@ -16,8 +17,8 @@ pub(super) struct Progress {
     last_step: u64,
     last_wall: Instant,
     steps_per_s: f64,
-    /// The last measured (regression, triangle) mean angles.
-    angles: Option<(f64, f64)>,
+    /// The last measured mean angle of each method.
+    angles: Option<Vec<f64>>,
 }
 
 impl Progress {
@@ -48,8 +49,11 @@ impl Progress {
     }
 
     fn message(&self, s: &Scenario) -> String {
-        let angles = match self.angles {
-            Some((r, t)) => format!("  angles {r:.2}° / {t:.2}°"),
+        let angles = match &self.angles {
+            Some(a) => {
+                let a: Vec<String> = a.iter().map(|v| format!("{v:.2}°")).collect();
+                format!("  angles {}", a.join(" / "))
+            }
             None => String::new(),
         };
         let mem = match repose_dem::memory::process_mb("VmRSS:") {
@@ -68,8 +72,9 @@ impl Progress {
 
     /// Remembers the latest measured angles for the progress message.
     pub(super) fn note_angles(&mut self, e: &HistoryEntry) {
-        if let (Some(r), Some(t)) = (e.regression_deg, e.triangle_deg) {
-            self.angles = Some((r, t));
+        let angles: Vec<f64> = Method::ALL.iter().filter_map(|&m| e.angle(m).0).collect();
+        if !angles.is_empty() {
+            self.angles = Some(angles);
         }
     }
 

@@ -77,6 +77,7 @@ pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
         .with_context(|| format!("{}: cannot read", m_path.display()))?;
     let m: HeapMeasurement = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a repose measurement", m_path.display()))?;
+    let angles = m.all_stats();
     let s = m.summary.ok_or_else(|| {
         anyhow!(
             "{}: no view of the heap could be measured",
@@ -84,24 +85,18 @@ pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
         )
     })?;
     let run = crate::run_summary::RunSummary::read(dir)?;
+    let angles = angles.expect("a summary means measured views");
     let row = Row {
         index: point.index,
         values: point.values.clone(),
-        regression: (s.regression_deg.mean, s.regression_deg.std),
-        triangle: (s.triangle_deg.mean, s.triangle_deg.std),
+        angles: angles.map(|_, a| (a.mean, a.std)),
         height_mm: s.height_mm.mean,
         particles_on_plate: run.particles_on_plate as u64,
         wall_s: run.wall_s,
         silhouette: None,
     };
-    let finite = [
-        row.regression.0,
-        row.regression.1,
-        row.triangle.0,
-        row.triangle.1,
-        row.height_mm,
-        row.wall_s,
-    ];
+    let mut finite: Vec<f64> = row.angles.iter().flat_map(|(_, &(m, s))| [m, s]).collect();
+    finite.extend([row.height_mm, row.wall_s]);
     if finite.iter().any(|v| !v.is_finite()) {
         bail!(
             "{}: the summary holds a non-finite angle or height",

@@ -2,6 +2,7 @@
 //! method, the per-view values' mean ± std and n on each side, the difference B − A with its
 //! Welch 95 % confidence interval, and whether they agree (0 inside the interval); plus the
 //! whole-silhouette map comparison when both sides have images.
+use crate::method::Method;
 use crate::result::HeapMeasurement;
 use crate::silhouette_map::MapComparison;
 use crate::stats::{welch, Sample, Welch};
@@ -35,21 +36,39 @@ pub struct HeapComparison {
     pub notes: Vec<String>,
 }
 
-/// The per-view values of one method.
-pub fn per_view(m: &HeapMeasurement, method: &str) -> Vec<f64> {
-    m.views
-        .iter()
-        .map(|v| match method {
-            "regression_deg" => v.regression_deg.mean,
-            "triangle_deg" => v.triangle_deg,
-            "height_mm" => v.height_mm,
-            _ => f64::NAN,
-        })
-        .collect()
+/// What is compared: a method's angle, or a quantity that is not a method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Compared {
+    /// A method's angle, °.
+    Angle(Method),
+    /// The heap height, mm.
+    HeightMm,
 }
 
-/// The methods compared, in table order.
-pub const METHODS: [&str; 3] = ["regression_deg", "triangle_deg", "height_mm"];
+impl Compared {
+    /// Every row of the table, in order: the methods, then the height.
+    pub fn all() -> Vec<Compared> {
+        let mut v: Vec<Compared> = Method::ALL.into_iter().map(Compared::Angle).collect();
+        v.push(Compared::HeightMm);
+        v
+    }
+
+    /// The row's name in the table and the JSON ("regression_deg", …, "height_mm").
+    pub fn key(self) -> &'static str {
+        match self {
+            Compared::Angle(m) => m.json_key(),
+            Compared::HeightMm => "height_mm",
+        }
+    }
+
+    /// The per-view values.
+    pub fn per_view(self, m: &HeapMeasurement) -> Vec<f64> {
+        match self {
+            Compared::Angle(k) => m.per_view(k),
+            Compared::HeightMm => m.views.iter().map(|v| v.height_mm).collect(),
+        }
+    }
+}
 
 /// Compares each method of B against A at confidence `level` (e.g. 0.95).
 pub fn compare_measurements(
@@ -57,19 +76,16 @@ pub fn compare_measurements(
     b: &HeapMeasurement,
     level: f64,
 ) -> Vec<MethodComparison> {
-    METHODS
-        .iter()
-        .map(|&method| {
-            let (sa, sb) = (
-                Sample::of(&per_view(a, method)),
-                Sample::of(&per_view(b, method)),
-            );
+    Compared::all()
+        .into_iter()
+        .map(|row| {
+            let (sa, sb) = (Sample::of(&row.per_view(a)), Sample::of(&row.per_view(b)));
             let test = match (&sa, &sb) {
                 (Some(x), Some(y)) => Some(welch(x, y, level)),
                 _ => None,
             };
             MethodComparison {
-                method: method.to_string(),
+                method: row.key().to_string(),
                 a: sa,
                 b: sb,
                 test,

@@ -12,6 +12,7 @@ pub mod error;
 pub mod fit;
 pub mod flank_uncertainty;
 pub mod image_io;
+pub mod method;
 pub mod overlay;
 pub mod overlay_failure;
 pub mod photo;
@@ -28,6 +29,7 @@ pub mod synth;
 pub mod tilt;
 
 pub use error::MeasureError;
+pub use method::{ByMethod, Method, Stored};
 pub use pipeline::{
     load_image, measure_view, measure_view_diagnosed, measure_views, summarize, FitMethod,
     MeasureOptions, Polarity, ViewDiagnostics,

@@ -7,8 +7,9 @@ pub use crate::fit::FitMethod;
 use crate::fit::{apex, area_px, flank_fits, slope_angle_deg, triangle_angle_deg};
 pub use crate::image_io::load_image;
 use crate::image_io::{to_luma8, Luma};
+use crate::method::Method;
 use crate::plate::{find_plate, Plate};
-use crate::result::{FlankAngles, HeapMeasurement, MeanStd, Summary, ViewFailure, ViewMeasurement};
+use crate::result::{FlankAngles, HeapMeasurement, Summary, ViewFailure, ViewMeasurement};
 use crate::segment::segment;
 use crate::tilt::{self, PlateEllipse};
 use image::{DynamicImage, GenericImageView, GrayImage};
@@ -319,13 +320,8 @@ fn measure_into(
     };
     let thickness_mm = (plate.slab_bottom - plate.base_row).max(1.0) * mm_per_px;
     crate::camera_effect::apply(&mut m, ellipse.as_ref(), thickness_mm, ih as f64, opts);
-    let nums = [
-        m.regression_deg.mean,
-        m.triangle_deg,
-        m.height_mm,
-        m.mm_per_px,
-        m.base_row,
-    ];
+    let mut nums: Vec<f64> = Method::ALL.iter().map(|k| k.of_view(&m)).collect();
+    nums.extend([m.height_mm, m.mm_per_px, m.base_row]);
     if nums.iter().any(|x| !x.is_finite()) {
         return Err(MeasureError::Fit("a result is not a finite number".into()));
     }
@@ -382,30 +378,18 @@ pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) ->
     out
 }
 
-fn mean_std(v: &[f64]) -> MeanStd {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let std = if v.len() > 1 {
-        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    MeanStd { mean, std }
-}
-
 /// Mean and sample standard deviation (n − 1) over the views; None for no views.
 pub fn summarize(views: &[ViewMeasurement]) -> Option<Summary> {
     if views.is_empty() {
         return None;
     }
-    let reg: Vec<f64> = views.iter().map(|v| v.regression_deg.mean).collect();
-    let tri: Vec<f64> = views.iter().map(|v| v.triangle_deg).collect();
     let hgt: Vec<f64> = views.iter().map(|v| v.height_mm).collect();
+    let angle = |m| crate::method::stats_of_views(views, m).expect("views were measured");
     Some(Summary {
         views: views.len(),
-        regression_deg: mean_std(&reg),
-        triangle_deg: mean_std(&tri),
-        height_mm: mean_std(&hgt),
+        regression_deg: angle(Method::Regression),
+        triangle_deg: angle(Method::Triangle),
+        height_mm: crate::method::mean_std(&hgt),
         intervals: Some(crate::flank_uncertainty::heap_intervals(views)),
     })
 }

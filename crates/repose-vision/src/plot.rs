@@ -1,5 +1,6 @@
 //! The summary picture of one heap: angle per view (azimuth on x) for both methods, with
 //! the means as horizontal lines and ±1 std bands. Also owns the embedded font.
+use crate::method::{mean_std, Marker, Method};
 use crate::result::{HeapMeasurement, MeanStd};
 use ab_glyph::FontRef;
 use image::RgbImage;
@@ -14,9 +15,15 @@ pub static DEJAVU_SANS: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf")
 pub const FONT_FAMILY: &str = "sans-serif";
 
 /// Colour of the regression angle in every plot (summary, angle history).
-pub const REGRESSION_COLOUR: RGBColor = RGBColor(31, 100, 200);
+pub const REGRESSION_COLOUR: RGBColor = colour(Method::Regression);
 /// Colour of the equal-area triangle angle in every plot.
-pub const TRIANGLE_COLOUR: RGBColor = RGBColor(230, 120, 20);
+pub const TRIANGLE_COLOUR: RGBColor = colour(Method::Triangle);
+
+/// Colour of a method in every plot.
+pub const fn colour(m: Method) -> RGBColor {
+    let (r, g, b) = m.rgb();
+    RGBColor(r, g, b)
+}
 
 /// Width and height of the summary picture, pixels.
 pub const SUMMARY_SIZE: (u32, u32) = (1000, 600);
@@ -102,41 +109,24 @@ pub fn summary_image(m: &HeapMeasurement) -> Result<RgbImage, PlotError> {
     RgbImage::from_raw(w, h, buf).ok_or_else(|| PlotError::Draw("buffer size".into()))
 }
 
-/// Mean and sample std of `v` (std 0 for one value).
-fn mean_std(v: &[f64]) -> MeanStd {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let std = if v.len() > 1 {
-        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    MeanStd { mean, std }
-}
-
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
 fn draw_summary(m: &HeapMeasurement, buf: &mut [u8], size: (u32, u32)) -> DrawResult {
     let views = &m.views;
     let az: Vec<f64> = views.iter().map(|v| v.azimuth_deg).collect();
-    let reg: Vec<f64> = views.iter().map(|v| v.regression_deg.mean).collect();
-    let tri: Vec<f64> = views.iter().map(|v| v.triangle_deg).collect();
-    let (reg_s, tri_s) = match &m.summary {
-        Some(s) => (s.regression_deg.clone(), s.triangle_deg.clone()),
-        None => (mean_std(&reg), mean_std(&tri)),
-    };
-    let mut all: Vec<f64> = reg.iter().chain(&tri).cloned().collect();
+    let per: Vec<(Method, Vec<f64>)> = Method::ALL.map(|k| (k, m.per_view(k))).into();
+    // the summary's mean ± std (computed from the views when the summary is missing)
+    let stats: Vec<MeanStd> = per
+        .iter()
+        .map(|(k, v)| m.stats(*k).unwrap_or_else(|| mean_std(v)))
+        .collect();
+    let mut all: Vec<f64> = per.iter().flat_map(|(_, v)| v.iter().cloned()).collect();
     all.extend(
         views
             .iter()
             .flat_map(|v| [v.regression_deg.left, v.regression_deg.right]),
     );
-    all.extend([
-        reg_s.mean - reg_s.std,
-        reg_s.mean + reg_s.std,
-        tri_s.mean - tri_s.std,
-        tri_s.mean + tri_s.std,
-    ]);
+    all.extend(stats.iter().flat_map(|s| [s.mean - s.std, s.mean + s.std]));
     let (x0, x1) = azimuth_range(&az);
     let (y0, y1) = angle_range(&all);
     let y1 = y1 + 0.3 * (y1 - y0); // headroom for the legend
@@ -169,8 +159,9 @@ fn draw_summary(m: &HeapMeasurement, buf: &mut [u8], size: (u32, u32)) -> DrawRe
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
 
-    let (blue, orange) = (REGRESSION_COLOUR, TRIANGLE_COLOUR);
-    for (s, c) in [(&reg_s, blue), (&tri_s, orange)] {
+    let blue = REGRESSION_COLOUR;
+    for (s, &k) in stats.iter().zip(&Method::ALL) {
+        let c = colour(k);
         let band = [(x0, s.mean - s.std), (x1, s.mean + s.std)];
         chart.draw_series(std::iter::once(Rectangle::new(band, c.mix(0.15).filled())))?;
         chart.draw_series(LineSeries::new(
@@ -188,36 +179,29 @@ fn draw_summary(m: &HeapMeasurement, buf: &mut [u8], size: (u32, u32)) -> DrawRe
         .label("left / right flank")
         .legend(move |(x, y)| Circle::new((x + 10, y), 3, blue.mix(0.5)));
     chart.draw_series(flank(|f| f.right))?;
-    chart
-        .draw_series(LineSeries::new(
-            az.iter().cloned().zip(reg.iter().cloned()),
-            blue.stroke_width(2),
-        ))?
-        .label(format!(
-            "regression (flank mean): {:.2}° ± {:.2}°",
-            reg_s.mean, reg_s.std
-        ))
-        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], blue.stroke_width(2)));
-    chart.draw_series(
-        az.iter()
-            .zip(&reg)
-            .map(|(&x, &y)| Circle::new((x, y), 5, blue.filled())),
-    )?;
-    chart
-        .draw_series(LineSeries::new(
-            az.iter().cloned().zip(tri.iter().cloned()),
-            orange.stroke_width(2),
-        ))?
-        .label(format!(
-            "equal-area triangle: {:.2}° ± {:.2}°",
-            tri_s.mean, tri_s.std
-        ))
-        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], orange.stroke_width(2)));
-    chart.draw_series(
-        az.iter()
-            .zip(&tri)
-            .map(|(&x, &y)| TriangleMarker::new((x, y), 6, orange.filled())),
-    )?;
+    for ((k, vals), s) in per.iter().zip(&stats) {
+        let c = colour(*k);
+        chart
+            .draw_series(LineSeries::new(
+                az.iter().cloned().zip(vals.iter().cloned()),
+                c.stroke_width(2),
+            ))?
+            .label(format!(
+                "{}: {:.2}° ± {:.2}°",
+                k.plot_label(),
+                s.mean,
+                s.std
+            ))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+        let points = az.iter().cloned().zip(vals.iter().cloned());
+        match k.marker() {
+            Marker::Circle => {
+                chart.draw_series(points.map(|(x, y)| Circle::new((x, y), 5, c.filled())))?
+            }
+            Marker::Triangle => chart
+                .draw_series(points.map(|(x, y)| TriangleMarker::new((x, y), 6, c.filled())))?,
+        };
+    }
     chart
         .configure_series_labels()
         .label_font((FONT_FAMILY, 16))
