@@ -85,7 +85,12 @@ pub fn read_row(dir: &Path, point: &Point) -> Result<Row> {
         )
     })?;
     let run = crate::run_summary::RunSummary::read(dir)?;
-    let angles = angles.expect("a summary means measured views");
+    let angles = angles.ok_or_else(|| {
+        anyhow!(
+            "{}: the summary lacks a method's angle and no view is there to compute it",
+            m_path.display()
+        )
+    })?;
     let row = Row {
         index: point.index,
         values: point.values.clone(),

@@ -273,10 +273,14 @@ impl HeapMeasurement {
         }
     }
 
-    /// Every method's mean ± std over the measured views; None when no view was measured.
+    /// Every method's mean ± std ([`HeapMeasurement::stats`]); None when a method has none (no
+    /// view was measured).
     pub fn all_stats(&self) -> Option<ByMethod<MeanStd>> {
-        (!self.views.is_empty())
-            .then(|| ByMethod::from_fn(|m| self.stats(m).expect("views were measured")))
+        let mut v = Vec::with_capacity(Method::COUNT);
+        for m in Method::ALL {
+            v.push(self.stats(m)?);
+        }
+        Some(ByMethod(v.try_into().ok()?))
     }
 }
 
@@ -384,6 +388,15 @@ mod tests {
         let mut stored = h.clone();
         stored.summary.as_mut().unwrap().triangle_deg.std = 0.5;
         assert_eq!(stored.stats(Method::Triangle).unwrap().std, 0.5);
+        // a summary without views (as a hand-written measurement.json) still gives its values
+        let no_views = HeapMeasurement {
+            views: vec![],
+            ..h.clone()
+        };
+        assert_eq!(
+            no_views.all_stats().unwrap()[Method::Regression],
+            s.regression_deg
+        );
         // independent of summarize: the plain formula
         let reg: Vec<f64> = h.views.iter().map(|v| v.regression_deg.mean).collect();
         let mean = reg.iter().sum::<f64>() / 5.0;
