@@ -121,8 +121,15 @@ pub fn with_forwarded_signals<R>(children: &Children, work: impl FnOnce() -> R) 
     unsafe {
         libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old);
     }
+    // the old mask comes back however `work` ends, a panic included
+    let _restore = OnDrop(move || {
+        // SAFETY: restores the mask saved above.
+        unsafe {
+            libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+        }
+    });
     let done = AtomicBool::new(false);
-    let result = std::thread::scope(|scope| {
+    std::thread::scope(|scope| {
         scope.spawn(|| {
             let timeout = libc::timespec {
                 tv_sec: 0,
@@ -136,15 +143,21 @@ pub fn with_forwarded_signals<R>(children: &Children, work: impl FnOnce() -> R) 
                 }
             }
         });
-        let r = work();
-        done.store(true, Ordering::SeqCst);
-        r
-    });
-    // SAFETY: restores the mask saved above.
-    unsafe {
-        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+        // the watcher ends however `work` ends: a panic in `work` must not leave the scope
+        // waiting for it forever (with the stop signals blocked, the process could then be
+        // stopped only by SIGKILL)
+        let _stop_watcher = OnDrop(|| done.store(true, Ordering::SeqCst));
+        work()
+    })
+}
+
+/// Runs a closure when dropped, also while unwinding from a panic.
+struct OnDrop<F: FnMut()>(F);
+
+impl<F: FnMut()> Drop for OnDrop<F> {
+    fn drop(&mut self) {
+        (self.0)()
     }
-    result
 }
 
 /// A signal's name for messages.
@@ -173,5 +186,25 @@ mod tests {
         assert_eq!(children.stopped_by(), Some(libc::SIGTERM));
         assert!(children.pids.lock().unwrap().is_empty());
         assert_eq!(signal_name(libc::SIGTERM), "SIGTERM");
+    }
+
+    #[test]
+    fn a_panic_in_the_work_is_passed_on_instead_of_hanging_the_watcher() {
+        // on the build before the fix the watcher thread never ended and this thread waited
+        // for it forever: the receiver below then gets nothing
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let children = Children::default();
+            let r = std::panic::catch_unwind(|| {
+                with_forwarded_signals(&children, || -> u32 { panic!("a worker's bug") })
+            });
+            let _ = tx.send(r.is_err());
+        });
+        let panicked = rx
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("with_forwarded_signals did not return after its work panicked");
+        assert!(panicked, "the panic was not passed on");
+        // and a work that ends normally still gives its value
+        assert_eq!(with_forwarded_signals(&Children::default(), || 7), 7);
     }
 }
