@@ -16,7 +16,7 @@ use repose_dem::case::Case;
 use repose_dem::dump::{read_dump, write_atoms, DumpAtom, DumpData};
 use repose_dem::liggghts::{self, ExportOptions, LogSummary, Packing};
 use repose_dem::scenario::{Control, Phase, Scenario};
-use repose_vision::render::{render_views, RenderOptions, Sphere};
+use repose_vision::render::{try_render_images, RenderOptions, Sphere};
 use repose_vision::result::MeanStd;
 use repose_vision::{measure_views, ByMethod, MeasureOptions, Method};
 use serde::Serialize;
@@ -184,10 +184,7 @@ fn measure(
         plate_diameter_mm: plate_diameter_m * 1e3,
         ..RenderOptions::default()
     };
-    let views: Vec<(String, image::DynamicImage)> = render_views(&spheres, &ropts)
-        .into_iter()
-        .map(|(n, g)| (n, image::DynamicImage::ImageLuma8(g)))
-        .collect();
+    let (_, views) = try_render_images(&spheres, &ropts).context("cannot render the heap")?;
     let m = measure_views(
         &views,
         &MeasureOptions {

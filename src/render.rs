@@ -5,7 +5,7 @@
 use anyhow::{bail, Context, Result};
 use image::DynamicImage;
 use repose_vision::photo::{self, camera::Projection, PhotoOptions, PhotoView};
-use repose_vision::render::{try_render_views, Layout, RenderOptions, Sphere};
+use repose_vision::render::{try_render_images, Layout, RenderOptions, Sphere};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -209,14 +209,8 @@ pub fn views_from_dump_unit(
     let dump = dump_path(path)?;
     let spheres = spheres_from_dump(&dump, unit)?;
     let (lay, views) =
-        try_render_views(&spheres, opts).with_context(|| format!("{}", dump.display()))?;
-    Ok((
-        views
-            .into_iter()
-            .map(|(n, img)| (n, DynamicImage::ImageLuma8(img)))
-            .collect(),
-        lay,
-    ))
+        try_render_images(&spheres, opts).with_context(|| format!("{}", dump.display()))?;
+    Ok((views, lay))
 }
 
 /// The render options of the command line.
@@ -271,11 +265,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         Style::Pov => return crate::povray::run(&args, &dump, &spheres),
     }
     let (lay, views) =
-        try_render_views(&spheres, &opts).with_context(|| format!("{}", dump.display()))?;
-    let views: Vec<(String, DynamicImage)> = views
-        .into_iter()
-        .map(|(n, img)| (n, DynamicImage::ImageLuma8(img)))
-        .collect();
+        try_render_images(&spheres, &opts).with_context(|| format!("{}", dump.display()))?;
     write_views(&args.out, &views)?;
     crate::stdout::line(format_args!(
         "rendered {} spheres of {} into {} views of {}×{} px at {} px/mm (plate top at row {}, plate {} mm) in {}",

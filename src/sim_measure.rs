@@ -9,7 +9,7 @@ use image::DynamicImage;
 use repose_dem::scenario::Scenario;
 use repose_vision::overlay::draw_overlay;
 use repose_vision::plot::summary_plot;
-use repose_vision::render::{try_render_views, Sphere};
+use repose_vision::render::{try_render_images, Sphere};
 use repose_vision::result::{HeapMeasurement, MeanStd};
 use repose_vision::{measure_views, MeasureOptions, Method, Stored};
 use serde::{Deserialize, Serialize};
@@ -51,11 +51,8 @@ pub fn render(
     plate_diameter_mm: f64,
 ) -> Result<Vec<(String, DynamicImage)>> {
     let opts = crate::render::options(views, px_per_mm, plate_diameter_mm, false);
-    let (_, imgs) = try_render_views(spheres, &opts).context("cannot render the heap")?;
-    Ok(imgs
-        .into_iter()
-        .map(|(n, img)| (n, DynamicImage::ImageLuma8(img)))
-        .collect())
+    let (_, imgs) = try_render_images(spheres, &opts).context("cannot render the heap")?;
+    Ok(imgs)
 }
 
 /// Renders the heap of `s` at `px_per_mm` and measures the views; returns the views too.

@@ -19,7 +19,7 @@
 //! every cell it touches is already full (discs are visited largest first; by induction every
 //! dropped disc lies inside the union of the discs kept). The union is therefore unchanged, and
 //! of a heap of 262,560 grains only the surface grains (and the first, largest ones) are drawn.
-use image::{GrayImage, Luma};
+use image::{DynamicImage, GrayImage, Luma};
 use rayon::prelude::*;
 
 /// One grain: centre and radius in metres (SI, as the DEM and dump files use).
@@ -703,6 +703,21 @@ pub fn try_render_views(
 ) -> Result<(Layout, Vec<(String, GrayImage)>), RenderError> {
     validate(spheres, opts)?;
     Ok((layout(spheres, opts), render_views(spheres, opts)))
+}
+
+/// [`try_render_views`] with the views as the images [`crate::measure_views`] takes: the one
+/// render step of every render-then-measure path (simulated runs, dumps, the LIGGGHTS
+/// cross-check).
+pub fn try_render_images(
+    spheres: &[Sphere],
+    opts: &RenderOptions,
+) -> Result<(Layout, Vec<(String, DynamicImage)>), RenderError> {
+    let (lay, views) = try_render_views(spheres, opts)?;
+    let images = views
+        .into_iter()
+        .map(|(name, img)| (name, DynamicImage::ImageLuma8(img)))
+        .collect();
+    Ok((lay, images))
 }
 
 /// A synthetic heap: `n` spheres with radii uniform in `radius_m` (min, max), centres uniformly
