@@ -31,7 +31,7 @@ pub mod synth;
 pub mod tilt;
 
 pub use error::MeasureError;
-pub use method::{ByMethod, Method, Stored};
+pub use method::{ByMethod, Method, MethodInfo, Stored};
 pub use pipeline::{
     load_image, measure_view, measure_view_diagnosed, measure_views, summarize, FitMethod,
     MeasureOptions, Polarity, ViewDiagnostics,

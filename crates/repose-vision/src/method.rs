@@ -1,6 +1,7 @@
 //! The measurement methods: the one set every table, plot, comparison, sweep column,
 //! calibration and angle history loops over. Adding a method means adding a variant to
-//! [`Method`], its names, and its arm in [`Method::of_view`].
+//! [`Method`] (and to [`Method::ALL`]) and its arm in [`Method::info`], which holds everything
+//! that defines it: its value of a view, its names, its look in plots.
 use crate::flank_uncertainty::HeapIntervals;
 use crate::result::{HeapMeasurement, MeanStd, Summary, ViewMeasurement};
 use schemars::JsonSchema;
@@ -39,20 +40,43 @@ impl Method {
     /// The number of methods.
     pub const COUNT: usize = Method::ALL.len();
 
-    /// The method's angle of one measured view, °: THE place that says what a method measures.
-    pub fn of_view(self, v: &ViewMeasurement) -> f64 {
+    /// THE definition of each method: its value of a view, its names and its look. Adding a
+    /// method is a variant of [`Method`] (and its place in [`Method::ALL`]) and its arm here.
+    pub const fn info(self) -> &'static MethodInfo {
         match self {
-            Method::Regression => v.regression_deg.mean,
-            Method::Triangle => v.triangle_deg,
+            Method::Regression => &MethodInfo {
+                of_view: |v| v.regression_deg.mean,
+                stored: Some(Stored::Regression),
+                name: "regression",
+                json_key: "regression_deg",
+                label: "regression",
+                plot_label: "regression (flank mean)",
+                description: "Flank regression (SPEC §5)",
+                rgb: (31, 100, 200),
+                marker: Marker::Circle,
+            },
+            Method::Triangle => &MethodInfo {
+                of_view: |v| v.triangle_deg,
+                stored: Some(Stored::Triangle),
+                name: "triangle",
+                json_key: "triangle_deg",
+                label: "equal-area triangle",
+                plot_label: "equal-area triangle",
+                description: "Triangle (height and base)",
+                rgb: (230, 120, 20),
+                marker: Marker::Triangle,
+            },
         }
+    }
+
+    /// The method's angle of one measured view, °.
+    pub fn of_view(self, v: &ViewMeasurement) -> f64 {
+        (self.info().of_view)(v)
     }
 
     /// The method's fields in the JSON and CSV contracts; None for a method they have none for.
     pub const fn stored(self) -> Option<Stored> {
-        match self {
-            Method::Regression => Some(Stored::Regression),
-            Method::Triangle => Some(Stored::Triangle),
-        }
+        self.info().stored
     }
 
     /// The method's mean ± std over the views as the summary stores it; None for a method the
@@ -74,58 +98,37 @@ impl Method {
 
     /// The short name: CLI option values, CSV column stems, file names ("regression").
     pub const fn name(self) -> &'static str {
-        match self {
-            Method::Regression => "regression",
-            Method::Triangle => "triangle",
-        }
+        self.info().name
     }
 
     /// The key of the method's angle in the JSON outputs ("regression_deg").
     pub const fn json_key(self) -> &'static str {
-        match self {
-            Method::Regression => "regression_deg",
-            Method::Triangle => "triangle_deg",
-        }
+        self.info().json_key
     }
 
     /// The human label in legends and captions ("equal-area triangle").
-    pub const fn label(self) -> &'static str {
-        match self {
-            Method::Regression => "regression",
-            Method::Triangle => "equal-area triangle",
-        }
+    pub fn label(self) -> &'static str {
+        self.info().label
     }
 
     /// The label of the summary plot's legend, which says what the regression angle is.
-    pub const fn plot_label(self) -> &'static str {
-        match self {
-            Method::Regression => "regression (flank mean)",
-            Method::Triangle => "equal-area triangle",
-        }
+    pub fn plot_label(self) -> &'static str {
+        self.info().plot_label
     }
 
     /// What the method is, in a few words (e.g. the help of `--method`).
-    pub const fn description(self) -> &'static str {
-        match self {
-            Method::Regression => "Flank regression (SPEC §5)",
-            Method::Triangle => "Triangle (height and base)",
-        }
+    pub fn description(self) -> &'static str {
+        self.info().description
     }
 
     /// The method's colour (RGB) in every plot.
     pub const fn rgb(self) -> (u8, u8, u8) {
-        match self {
-            Method::Regression => (31, 100, 200),
-            Method::Triangle => (230, 120, 20),
-        }
+        self.info().rgb
     }
 
     /// The method's point marker in the per-view plots.
     pub const fn marker(self) -> Marker {
-        match self {
-            Method::Regression => Marker::Circle,
-            Method::Triangle => Marker::Triangle,
-        }
+        self.info().marker
     }
 
     /// The position of the method in [`Method::ALL`].
@@ -140,6 +143,29 @@ impl Method {
     pub fn names() -> String {
         Method::ALL.map(Method::name).join(", ")
     }
+}
+
+/// What defines a method (see [`Method::info`]).
+#[derive(Debug)]
+pub struct MethodInfo {
+    /// The method's angle of one measured view, °.
+    pub of_view: fn(&ViewMeasurement) -> f64,
+    /// Its fields in the JSON and CSV contracts (None: it has none).
+    pub stored: Option<Stored>,
+    /// The short name: CLI option values, CSV column stems, file names.
+    pub name: &'static str,
+    /// The key of its angle in the JSON outputs.
+    pub json_key: &'static str,
+    /// The human label in legends and captions.
+    pub label: &'static str,
+    /// The label of the summary plot's legend.
+    pub plot_label: &'static str,
+    /// What it is, in a few words (the help of `--method`).
+    pub description: &'static str,
+    /// Its colour (RGB) in every plot.
+    pub rgb: (u8, u8, u8),
+    /// Its point marker in the per-view plots.
+    pub marker: Marker,
 }
 
 /// The shape of a method's per-view points in plots.
