@@ -661,3 +661,130 @@ fn prepare_out_dir(run: &RunDir, overwrite: bool) -> Result<()> {
     run.remove_leftovers()?;
     run.clear_work()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use repose_vision::result::HeapMeasurement;
+
+    fn tiny_case(extra: &str) -> Case {
+        let text = format!("[particles]\ncount = 10\n{extra}");
+        Case::from_toml_str(&text, "t", &[], false).unwrap()
+    }
+
+    fn output(fill_wall_s: f64, measure_wall_s: f64) -> OutputState {
+        OutputState {
+            vtk: VtkSeries::new("heap"),
+            next_vtk_s: 0.0,
+            next_checkpoint_s: 0.1,
+            particle_steps: 0.0,
+            fill_wall_s,
+            history: Vec::new(),
+            next_measure_s: None,
+            stopped_by_angles: false,
+            measure_wall_s,
+        }
+    }
+
+    fn no_views() -> HeapMeasurement {
+        HeapMeasurement {
+            views: Vec::new(),
+            failures: Vec::new(),
+            summary: None,
+        }
+    }
+
+    #[test]
+    fn run_json_of_a_fresh_run_says_what_happened_and_nothing_more() {
+        let s = Scenario::new(tiny_case("")).unwrap();
+        let j = run_json(&s, &output(0.25, 0.5), 3, &no_views());
+        // no phase ran: the wall time is the fill and the measuring, the rate is 0 (not NaN)
+        assert_eq!(j.wall_s, 0.75);
+        assert_eq!(j.particle_steps_per_s, 0.0);
+        assert_eq!((j.steps, j.threads, j.particles_initial), (0, 3, 10));
+        assert!(!j.settled && !j.at_rest);
+        // nothing measured: no angles, rather than zeros
+        assert!(j.regression_deg.is_none() && j.triangle_deg.is_none());
+        assert_eq!((j.views_measured, j.views_failed), (0, 0));
+        assert_eq!(j.stopped_by, "max_s");
+        assert_eq!(j.case, "t");
+        // what is written reads back as the same summary (the type is the file)
+        let text = serde_json::to_string(&j).unwrap();
+        let back: RunSummary = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, j);
+    }
+
+    #[test]
+    fn the_angle_stop_rule_is_named_as_what_stopped_the_run() {
+        let s = Scenario::new(tiny_case("")).unwrap();
+        let mut o = output(0.0, 0.0);
+        assert_eq!(stopped_by(&s, &o), "max_s");
+        o.stopped_by_angles = true;
+        assert_eq!(stopped_by(&s, &o), "angles");
+    }
+
+    #[test]
+    fn a_checkpoint_resumes_the_same_run_and_output_state() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = Scenario::new(tiny_case("")).unwrap();
+        let mut o = output(0.125, 0.0);
+        o.particle_steps = 1234.0;
+        o.next_measure_s = Some(0.75);
+        save_checkpoint(dir.path(), &s, &o).unwrap();
+        let back = checkpoint::load(dir.path(), |st: &State| st.scenario.check_restored()).unwrap();
+        let st = back.state;
+        assert!(back.fallback.is_none());
+        assert_eq!(st.scenario.particles_initial, s.particles_initial);
+        assert_eq!(st.scenario.sim.time, s.sim.time);
+        assert_eq!(st.scenario.sim.particles.x, s.sim.particles.x);
+        assert_eq!(st.output.particle_steps, 1234.0);
+        assert_eq!(st.output.fill_wall_s, 0.125);
+        assert_eq!(st.output.next_measure_s, Some(0.75));
+    }
+
+    #[test]
+    fn an_earlier_run_is_kept_unless_overwrite_is_given() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = RunDir::new(dir.path());
+        std::fs::write(dir.path().join(run_dir::RUN_JSON), "{}").unwrap();
+        std::fs::write(dir.path().join(run_dir::HEAP_DUMP), "old heap").unwrap();
+        let e = prepare_out_dir(&run, false).unwrap_err().to_string();
+        assert!(
+            e.contains("holds an earlier run") && e.contains("--overwrite"),
+            "{e}"
+        );
+        assert!(e.contains(run_dir::RUN_JSON), "{e}");
+        // refused: nothing touched
+        let heap = std::fs::read_to_string(dir.path().join(run_dir::HEAP_DUMP)).unwrap();
+        assert_eq!(heap, "old heap");
+        // with --overwrite the earlier results stay until the new run publishes its own
+        prepare_out_dir(&run, true).unwrap();
+        assert!(dir.path().join(run_dir::HEAP_DUMP).is_file());
+        assert!(run.work().is_dir() || !run.work().exists());
+    }
+
+    #[test]
+    fn a_case_too_big_for_the_memory_is_refused_before_any_grain_is_made() {
+        let Some(available) = available_memory_bytes() else {
+            repose_testkit::note("SKIPPED: /proc/meminfo has no MemAvailable here");
+            return;
+        };
+        let grains = (available / BYTES_PER_GRAIN * 4.0).ceil();
+        let case = Case::from_toml_str(
+            &format!("[particles]\ncount = {grains}\n"),
+            "big",
+            &[],
+            false,
+        );
+        let Ok(case) = case else {
+            // the case's own range check refused it first: also before any grain
+            return;
+        };
+        let e = check_memory(&case).unwrap_err().to_string();
+        assert!(
+            e.contains("GB of memory") && e.contains("particles.count"),
+            "{e}"
+        );
+        assert!(check_memory(&tiny_case("")).is_ok());
+    }
+}

@@ -29,7 +29,7 @@ pub struct HeapComparison {
     pub a: String,
     /// side B as given (its path)
     pub b: String,
-    /// one entry per method, in the order of [`METHODS`]
+    /// one entry per compared row, in the order of [`Compared::all`] (the methods, then the height)
     pub methods: Vec<MethodComparison>,
     /// whole-silhouette comparison (None when a side has no images)
     pub map: Option<MapComparison>,
