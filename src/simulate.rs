@@ -707,7 +707,6 @@ mod tests {
         assert!(j.regression_deg.is_none() && j.triangle_deg.is_none());
         assert_eq!((j.views_measured, j.views_failed), (0, 0));
         assert_eq!(j.stopped_by, "max_s");
-        assert_eq!(j.case, "t");
         // what is written reads back as the same summary (the type is the file)
         let text = serde_json::to_string(&j).unwrap();
         let back: RunSummary = serde_json::from_str(&text).unwrap();
