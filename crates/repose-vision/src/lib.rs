@@ -28,6 +28,8 @@ pub mod segment;
 pub mod silhouette_map;
 pub mod stats;
 pub mod synth;
+#[cfg(test)]
+mod test_views;
 pub mod tilt;
 
 pub use error::MeasureError;
