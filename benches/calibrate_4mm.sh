@@ -8,7 +8,9 @@
 #     (the hidden material at three seeds: |best − photos| ≤ 2 sd of the seeds, sd floored at
 #     0.25° since three seeds estimate it roughly).
 #
-#   benches/calibrate_4mm.sh          # about 20 min on 2 idle cores (33 runs of the 4 mm case)
+#   benches/calibrate_4mm.sh                  # about 20 min on 2 idle cores (33 runs of the 4 mm case)
+#   ENGINE=liggghts benches/calibrate_4mm.sh  # the calibration's runs by LIGGGHTS (the lab stays
+#                                             # repose's); results in calibrate-4mm-liggghts/
 #
 # Lab: μs 0.55, μr 0.25 (hidden), seeds 2, 3, 4; the photos are repose's photo-realistic
 # front-lit glossy coke (`render --style photo --preset coke-front`, 8 px/mm, 8 views) of the
@@ -17,8 +19,10 @@
 # benches/results/calibrate-4mm/ (summary.json, calibration.json, the three pictures).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+ENGINE=${ENGINE:-repose}
+SUFFIX=$([ "$ENGINE" = repose ] || echo "-$ENGINE")
 WORK=${WORK:-target/calibrate-4mm}
-RES=benches/results/calibrate-4mm
+RES=benches/results/calibrate-4mm$SUFFIX
 BUDGET=${BUDGET:-30}
 mkdir -p "$WORK" "$RES"
 if [ -z "${REPOSE:-}" ]; then cargo build --release --quiet --bin repose; fi
@@ -34,17 +38,17 @@ done
   --preset coke-front --px-per-mm 8 --out "$WORK/photos" > "$WORK/render.log"
 t1=$(date +%s)
 "$R" calibrate --photos "$WORK/photos" --config $CASE --vary mu_s=0.2:1.0 --vary mu_r=0.05:0.8 \
-  --budget "$BUDGET" --seed 1 --out "$WORK/cal" 2> "$WORK/calibrate.log"
+  --budget "$BUDGET" --seed 1 --engine "$ENGINE" --out "$WORK/cal$SUFFIX" 2> "$WORK/calibrate$SUFFIX.log"
 t2=$(date +%s)
-cp "$WORK/cal/calibration.json" "$WORK"/cal/calibration_*.png "$RES/"
-python3 - "$WORK" "$RES" "$((t1 - t0))" "$((t2 - t1))" "$(lscpu | sed -n 's/^Model name: *//p' | head -1)" <<'PY'
+cp "$WORK/cal$SUFFIX/calibration.json" "$WORK/cal$SUFFIX"/calibration_*.png "$RES/"
+python3 - "$WORK" "$RES" "$((t1 - t0))" "$((t2 - t1))" "$(lscpu | sed -n 's/^Model name: *//p' | head -1)" "$SUFFIX" "$ENGINE" <<'PY'
 import json, sys, statistics
-work, res, t_lab, t_cal, cpu = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
+work, res, t_lab, t_cal, cpu, suffix, engine = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5], sys.argv[6], sys.argv[7]
 seeds = {}
 for s in (2, 3, 4):
     m = json.load(open(f"{work}/hidden-{s}/measurement.json"))["summary"]
     seeds[s] = {k: m[f"{k}_deg"]["mean"] for k in ("regression", "triangle")}
-cal = json.load(open(f"{work}/cal/calibration.json"))
+cal = json.load(open(f"{work}/cal{suffix}/calibration.json"))
 hidden = (0.55, 0.25)
 reg = cal["consistent"]
 box = [(0.2, 1.0), (0.05, 0.8)]
@@ -52,7 +56,7 @@ steps = reg["steps"]
 half = [0.5 * (hi - lo) / (steps - 1) + 1e-9 for lo, hi in box]
 inside = any(abs(p[0] - hidden[0]) <= half[0] and abs(p[1] - hidden[1]) <= half[1] for p in reg["points"])
 best = cal["best"]
-out = {"cpu": cpu, "lab_wall_s": t_lab, "calibration_wall_s": t_cal, "runs": len(cal["runs"]),
+out = {"cpu": cpu, "engine": engine, "lab_wall_s": t_lab, "calibration_wall_s": t_cal, "runs": len(cal["runs"]),
        "hidden": {"mu_s": hidden[0], "mu_r": hidden[1], "seeds": seeds},
        "photos": {k: cal["target"][k] for k in ("regression", "triangle")},
        "best": {"values": best["values"], "regression_deg": best["regression_deg"],

@@ -13,8 +13,9 @@
 //! The runs: a seeded maximin Latin hypercube of 2·d + 2 points over the box of `--vary`, then
 //! batches of `--jobs` points, each maximising the expected improvement of a Gaussian process
 //! (`crate::gp`) fitted to ln(1 + misfit) over a seeded candidate set, until `--budget` runs.
-//! Every run is a sweep point (`crate::sweep`): a child `repose simulate` in CAL/points/<k>/,
-//! tied to its case by the case key. Every proposal is recorded in CAL/proposals.json before it
+//! Every run is a sweep point (`crate::sweep`): a child `repose simulate` in CAL/points/<k>/
+//! (by repose, or by LIGGGHTS with `--engine liggghts`), tied to its case by the case key and to
+//! its engine by the folder (`crate::engine`). Every proposal is recorded in CAL/proposals.json before it
 //! runs, so rerunning the command resumes: finished runs are reused, interrupted ones continue
 //! from their checkpoint, and since the proposals are a deterministic function of the finished
 //! runs, the seed and the batch size, a calibration stopped and resumed proposes what an
@@ -110,6 +111,10 @@ pub struct PhotoArgs {
     /// Accept a time step above 0.5 T_R (passed to every run)
     #[arg(long)]
     pub force: bool,
+    /// The engine of every run: `--engine liggghts` runs each point as an exported LIGGGHTS deck
+    /// (on cores/jobs MPI ranks)
+    #[command(flatten)]
+    pub engine: crate::engine::EngineArgs,
     /// Run only shard I of N of every batch (the runs whose index is I modulo N) and wait for
     /// the other shards' runs in the same folder: every shard proposes the same next batch, as
     /// the proposals depend on the finished runs only
@@ -333,6 +338,11 @@ struct CalFile {
     photos: String,
     config: String,
     set: Vec<String>,
+    /// The engine of the runs (repose in files older than the option).
+    #[serde(default)]
+    engine: crate::engine::Engine,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    discretise: Option<u32>,
     param: Vec<Param>,
     seed: u64,
     terms: Terms,
@@ -419,7 +429,9 @@ fn calibrate(photos: &Path, args: &PhotoArgs, json: bool, children: &Children) -
         .map(|p| format!("{}={},{}", p.keys.join(","), p.lo, p.hi))
         .collect();
     // The corners of the box are resolved here, so a bad key or range fails before anything runs.
+    args.engine.check()?;
     let mut sweep = Sweep::new(config, &grid, &args.set, args.force, out)?;
+    sweep.engine = args.engine.clone();
     let reference = crate::reference::Reference::load(photos, sweep.plate_diameter_mm())
         .with_context(|| format!("--photos {}", photos.display()))?;
     let target = Target::new(&reference, args)?;
@@ -637,6 +649,8 @@ fn prepare(cal: &Cal, photos: &Path, args: &PhotoArgs) -> Result<()> {
         photos: photos.display().to_string(),
         config: cal.sweep.config.display().to_string(),
         set: args.set.clone(),
+        engine: args.engine.engine,
+        discretise: args.engine.discretise,
         param: cal.params.clone(),
         seed: args.seed,
         terms: args.target_only,
@@ -673,6 +687,14 @@ fn prepare(cal: &Cal, photos: &Path, args: &PhotoArgs) -> Result<()> {
             file.angle_sd_floor,
             file.map_sd_floor,
         );
+        if (old.engine, old.discretise) != (file.engine, file.discretise) {
+            bail!(
+                "{}: holds a calibration run with --engine {}{}; use the same to resume it, or another --out",
+                out.display(),
+                old.engine,
+                old.discretise.map_or(String::new(), |k| format!(" --discretise {k}"))
+            );
+        }
         if !same_search || old.base != file.base {
             bail!(
                 "{}: holds a different calibration (of {} from {}); use another --out, or the same options to resume it",

@@ -46,9 +46,15 @@ impl Children {
         {
             let parent = std::process::id() as libc::pid_t;
             // SAFETY: between fork and exec the closure only makes async-signal-safe system
-            // calls (prctl, getppid, raise).
+            // calls (sigprocmask, prctl, getppid, raise) on a set made before the fork.
+            let unblocked = empty_set();
             unsafe {
                 cmd.pre_exec(move || {
+                    // The stop signals are blocked in the threads of [`with_forwarded_signals`],
+                    // and a child inherits the mask: a child that does not take them with
+                    // sigwait, as `repose simulate` does, would never see SIGTERM (mpirun
+                    // ignored it and ran LIGGGHTS to its end).
+                    libc::sigprocmask(libc::SIG_SETMASK, &unblocked, std::ptr::null_mut());
                     libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
                     // The parent may have died before the request was made.
                     if libc::getppid() != parent {
@@ -98,6 +104,16 @@ fn terminate(pid: u32) {
 
 /// The signals that stop a sweep.
 const STOP_SIGNALS: [i32; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
+
+/// The empty signal set.
+fn empty_set() -> libc::sigset_t {
+    // SAFETY: sigemptyset initialises a local set.
+    unsafe {
+        let mut set = std::mem::zeroed::<libc::sigset_t>();
+        libc::sigemptyset(&mut set);
+        set
+    }
+}
 
 fn stop_set() -> libc::sigset_t {
     // SAFETY: sigemptyset/sigaddset initialise and fill a local set.
@@ -186,6 +202,24 @@ mod tests {
         assert_eq!(children.stopped_by(), Some(libc::SIGTERM));
         assert!(children.pids.lock().unwrap().is_empty());
         assert_eq!(signal_name(libc::SIGTERM), "SIGTERM");
+    }
+
+    #[test]
+    fn a_child_starts_with_no_signal_blocked_though_the_work_blocks_the_stop_signals() {
+        // the mask of the child, as the kernel reports it (hex); not through a shell, which
+        // may clear its mask itself (dash does)
+        let blocked = with_forwarded_signals(&Children::default(), || {
+            let children = Children::default();
+            let mut cmd = Command::new("grep");
+            cmd.args(["SigBlk", "/proc/self/status"])
+                .stdout(std::process::Stdio::piped());
+            let child = children.spawn(&mut cmd).unwrap();
+            let out = child.wait_with_output().unwrap();
+            String::from_utf8(out.stdout).unwrap()
+        });
+        let mask = u64::from_str_radix(blocked.trim().trim_start_matches("SigBlk:").trim(), 16)
+            .unwrap_or_else(|e| panic!("{blocked:?}: {e}"));
+        assert_eq!(mask, 0, "the child inherited blocked signals: {blocked}");
     }
 
     #[test]

@@ -275,6 +275,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         overwrite: false,
         threads: args.threads,
         report: false,
+        engine: Default::default(),
     })?;
     if code != ExitCode::SUCCESS {
         return Ok(code);

@@ -14,6 +14,7 @@
 //! - [`grid`]: parameter sweeps — grid axes from `--grid` arguments, the grid points in a fixed
 //!   order, shards for job arrays, the `sweep.csv` table; [`grid::calibrate`]: the parameter
 //!   values of a sweep whose interpolated angle matches a target angle;
+//! - [`engine`]: repose or LIGGGHTS as the engine of a run (`--engine`);
 //! - [`design`], [`gp`]: space-filling designs and the Gaussian-process surrogate of
 //!   `calibrate --photos`; [`response_surface`]: the quadratic surface of a sweep;
 //! - [`angle_history`], [`heatmap`], [`sweep_maps`]: pictures; [`npy`]: NumPy files;
@@ -28,6 +29,7 @@ pub mod children;
 pub mod compare;
 pub mod demo;
 pub mod design;
+pub mod engine;
 pub mod export_liggghts;
 pub mod gp;
 pub mod grid;

@@ -54,6 +54,7 @@ const RESULTS: &[&str] = &[
     OVERLAYS,
     MEASUREMENT_JSON,
     ANGLE_HISTORY_PNG,
+    crate::engine::LIGGGHTS_DIR,
     RUN_JSON,
     CHECKPOINT,
 ];

@@ -44,6 +44,10 @@ enum StopOnSchema {
 pub struct RunSummary {
     /// Version of repose that ran it.
     pub repose_version: String,
+    /// The engine that simulated it ("repose" or "liggghts"; "repose" in run.json files older
+    /// than the option).
+    #[serde(default)]
+    pub engine: crate::engine::Engine,
     /// The case's name.
     pub case: String,
     /// The case's random seed.

@@ -6,6 +6,7 @@
 use crate::measure::{overlay_names, SUMMARY_NAME};
 use anyhow::{Context, Result};
 use image::DynamicImage;
+use repose_dem::case::Case;
 use repose_dem::scenario::Scenario;
 use repose_vision::overlay::draw_overlay;
 use repose_vision::plot::summary_plot;
@@ -207,7 +208,24 @@ pub fn angles_settled(history: &[HistoryEntry], tol_deg: f64, window_s: f64, sla
 /// measurement. A heap that cannot be measured still gives measurement.json, listing the
 /// failures.
 pub fn write_final(work: &Path, s: &Scenario) -> Result<HeapMeasurement> {
-    let (views, mut m) = shoot(s, s.case.measure.px_per_mm, true)?;
+    write_final_spheres(work, &heap_spheres(s), &s.case)
+}
+
+/// [`write_final`] for a heap given as spheres (metres) on the plate of `case`, rendered and
+/// measured with the case's `[measure]` settings (a heap another engine made).
+pub fn write_final_spheres(
+    work: &Path,
+    spheres: &[Sphere],
+    case: &Case,
+) -> Result<HeapMeasurement> {
+    let plate_mm = case.geometry.plate_diameter * 1e3;
+    let views = render(
+        spheres,
+        case.measure.views,
+        case.measure.px_per_mm,
+        plate_mm,
+    )?;
+    let mut m = measure_views(&views, &measure_options(plate_mm, true));
     crate::render::write_views(&work.join(VIEWS_DIR), &views)?;
     let dir = work.join(OVERLAYS_DIR);
     if dir.exists() {

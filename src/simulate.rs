@@ -15,6 +15,7 @@
 //! during the run to rest (angle versus time into run.json and angle_history.png; the angle stop
 //! rule of `rest.stop_on`) and at the end (views/, overlays/, measurement.json). The history is
 //! part of the checkpoint, so a resumed run gives the same measurements too.
+use crate::engine::Engine;
 use crate::run_dir::{self, crash_point, RunDir, RunState};
 use crate::run_summary::{PhaseSummary, RunSummary};
 use crate::sim_measure::{self, HistoryEntry};
@@ -61,14 +62,19 @@ pub struct Args {
     /// Replace the results of an earlier run in --out (only once the new run has finished)
     #[arg(long, conflicts_with = "resume")]
     pub overwrite: bool,
-    /// Worker threads (default: all cores); the result does not depend on it
+    /// Worker threads (default: all cores); the result does not depend on it. With --engine
+    /// liggghts: the MPI ranks
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     pub threads: Option<u32>,
+    /// The engine (a resumed run keeps the one that started it)
+    #[command(flatten)]
+    pub engine: crate::engine::EngineArgs,
     /// Also write DIR/report.html: one self-contained HTML report of the run
     #[arg(long)]
     pub report: bool,
 }
 
+mod liggghts;
 mod progress;
 
 /// The angle-versus-time picture.
@@ -123,6 +129,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .num_threads(threads)
             .build()
             .context("cannot start the worker threads")?;
+        if args.resume.is_some() && args.engine != crate::engine::EngineArgs::default() {
+            bail!("--engine and --discretise cannot be given with --resume: a run is resumed with the engine that started it");
+        }
         pool.install(|| match &args.resume {
             Some(dir) => resume(dir, threads),
             None => start(&args, threads),
@@ -154,6 +163,16 @@ fn start(args: &Args, threads: usize) -> Result<ExitCode> {
         args.out.as_ref().expect("clap requires --out"),
     );
     let case = Case::load(config, &args.set, args.force)?;
+    args.engine.check()?;
+    if args.engine.engine == Engine::Liggghts {
+        // the deck is exported before anything is written, so a case LIGGGHTS cannot run is
+        // refused naming the setting
+        let deck = liggghts::deck(&case, &args.engine)?;
+        let run = RunDir::new(out);
+        let _lock = run.lock()?;
+        prepare_out_dir(&run, args.overwrite)?;
+        return liggghts::begin(&run, &case, &deck, threads);
+    }
     check_memory(&case)?;
     let run = RunDir::new(out);
     let _lock = run.lock()?;
@@ -243,6 +262,9 @@ fn resume(dir: &Path, threads: usize) -> Result<ExitCode> {
     let run = RunDir::new(dir);
     let _lock = run.lock()?;
     let work = run.work();
+    if crate::engine::folder_engine(&run) == Some(Engine::Liggghts) {
+        return liggghts::resume(&run, threads);
+    }
     match run.state() {
         RunState::Interrupted => {
             let restored = checkpoint::load(&work, |s: &State| s.scenario.check_restored())?;
@@ -539,18 +561,7 @@ fn finish(run: &RunDir, s: &Scenario, output: &mut OutputState, threads: usize) 
     crash_point("finish");
     run.publish()?;
     let r = s.report();
-    if let (Some(m), Some(angles)) = (&measurement.summary, measurement.all_stats()) {
-        let angles: Vec<String> = angles
-            .iter()
-            .map(|(k, a)| format!("{k} {:.2}° ± {:.2}°", a.mean, a.std))
-            .collect();
-        eprintln!(
-            "measured: {} over {} views (stopped by {})",
-            angles.join(", "),
-            m.views,
-            stopped_by(s, output)
-        );
-    }
+    print_measured(&measurement, stopped_by(s, output));
     eprintln!(
         "done: {} of {} grains on the plate ({} fell off), heap height {:.1} mm, {:.3} s simulated in {} steps, {:.1} s wall, {:.2e} particle-steps/s, peak memory {:.0} MB",
         r.particles_on_plate,
@@ -564,6 +575,21 @@ fn finish(run: &RunDir, s: &Scenario, output: &mut OutputState, threads: usize) 
         json.peak_rss_mb.unwrap_or(0.0)
     );
     crate::stdout::line(run.path(run_dir::RUN_JSON).display())
+}
+
+/// The final angles on stderr: "measured: regression …° ± …°, … over N views (stopped by WHY)".
+fn print_measured(m: &repose_vision::result::HeapMeasurement, why: &str) {
+    if let (Some(sm), Some(angles)) = (&m.summary, m.all_stats()) {
+        let angles: Vec<String> = angles
+            .iter()
+            .map(|(k, a)| format!("{k} {:.2}° ± {:.2}°", a.mean, a.std))
+            .collect();
+        eprintln!(
+            "measured: {} over {} views (stopped by {why})",
+            angles.join(", "),
+            sm.views
+        );
+    }
 }
 
 /// What ended the run to rest: "angles" (the angle stop rule), "ke" (the kinetic-energy
@@ -604,6 +630,7 @@ fn run_json(
         .collect();
     RunSummary {
         repose_version: env!("CARGO_PKG_VERSION").into(),
+        engine: crate::engine::Engine::Repose,
         case: s.case.name.clone(),
         seed: s.case.numerics.seed,
         particles_initial: r.particles_initial,

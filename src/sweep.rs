@@ -17,6 +17,8 @@
 //! other commands (e.g. `repose demo`) can reuse them.
 mod point;
 
+use crate::engine::{Engine, EngineArgs};
+
 pub use point::{read_row, PointStatus};
 
 use crate::children::{self, Children};
@@ -66,6 +68,9 @@ pub struct Args {
     /// Accept a time step above 0.5 T_R (passed to every `repose simulate`)
     #[arg(long)]
     pub force: bool,
+    /// The engine of every point (each point's threads are its MPI ranks with liggghts)
+    #[command(flatten)]
+    pub engine: EngineArgs,
     /// A folder of photos of the real heap: add each point's silhouette RMSE and IoU against
     /// them to sweep.csv and draw an RMSE heat map
     #[arg(long, value_name = "DIR")]
@@ -105,6 +110,12 @@ struct SweepFile {
     config: String,
     /// The `--set` overrides applied at every point.
     set: Vec<String>,
+    /// The engine of the points (repose in sweep.toml files older than the option).
+    #[serde(default)]
+    engine: Engine,
+    /// Its `--discretise`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    discretise: Option<u32>,
     /// The grid axes.
     axis: Vec<AxisFile>,
     /// The resolved base case (config + overrides): what identifies the sweep with the grid.
@@ -132,6 +143,8 @@ pub struct Sweep {
     pub out: PathBuf,
     /// The reference photo set every point's silhouette is scored against (`--reference`).
     pub reference: Option<std::sync::Arc<crate::reference::Reference>>,
+    /// The engine every point runs with (`--engine`, `--discretise`).
+    pub engine: EngineArgs,
     base: Case,
     /// The case file as a TOML table (each point's case is resolved from it).
     table: toml::Table,
@@ -163,6 +176,7 @@ impl Sweep {
             force,
             out: out.to_path_buf(),
             reference: None,
+            engine: EngineArgs::default(),
             base,
             table: Case::parse_table(&text, &origin)?,
         };
@@ -276,6 +290,8 @@ impl Sweep {
         let file = SweepFile {
             config: self.config.display().to_string(),
             set: self.set.clone(),
+            engine: self.engine.engine,
+            discretise: self.engine.discretise,
             axis: self
                 .axes
                 .iter()
@@ -299,6 +315,14 @@ impl Sweep {
                     path.display()
                 )
             })?;
+            if (old.engine, old.discretise) != (file.engine, file.discretise) {
+                bail!(
+                    "{}: this folder holds a sweep run with --engine {}{}; use the same to resume it, or another --out",
+                    self.out.display(),
+                    old.engine,
+                    old.discretise.map_or(String::new(), |k| format!(" --discretise {k}"))
+                );
+            }
             if old.axis != file.axis {
                 bail!(
                     "{}: this folder holds a different sweep (grid {}); use another --out, or the same grid to resume it",
@@ -471,7 +495,9 @@ fn run_sweep(args: &Args, children: &Children) -> Result<ExitCode> {
     if args.sd < 0.0 {
         bail!("--sd {} must be ≥ 0", args.sd);
     }
+    args.engine.check()?;
     let mut sweep = Sweep::new(&args.config, &args.grid, &args.set, args.force, &args.out)?;
+    sweep.engine = args.engine.clone();
     if let Some(dir) = &args.reference {
         let r = crate::reference::Reference::load(dir, sweep.plate_diameter_mm())?;
         sweep.reference = Some(std::sync::Arc::new(r));

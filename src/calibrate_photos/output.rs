@@ -204,6 +204,7 @@ pub fn finish(cal: &Cal, outcomes: &[Outcome], out: &Path, json: bool) -> Result
     let j = serde_json::json!({
         "photos": cal.sweep.reference.as_ref().map(|r| r.dir.clone()),
         "config": cal.sweep.config,
+        "engine": cal.sweep.engine.engine,
         "parameters": cal.params,
         "seed": cal.seed,
         "target": cal.target,

@@ -2,6 +2,7 @@
 //! simulate`, and reading its row of sweep.csv.
 use super::Sweep;
 use crate::children::Children;
+use crate::engine::Engine;
 use crate::grid::{Point, Row};
 use crate::run_dir::{self, RunDir, RunState};
 use anyhow::{anyhow, bail, Context, Result};
@@ -26,8 +27,9 @@ pub enum PointStatus {
 }
 
 /// The state of the run folder `dir` of a grid point whose resolved case has the key `key`
-/// (see [`run_dir::case_key`]): a run made with another case is never taken as this point's.
-pub fn point_status(dir: &Path, key: &str) -> PointStatus {
+/// (see [`run_dir::case_key`]) and which runs with `engine`: a run made with another case or by
+/// another engine is never taken as this point's.
+pub fn point_status(dir: &Path, key: &str, engine: Engine) -> PointStatus {
     let run = RunDir::new(dir);
     if let Some(h) = run.busy_with() {
         return PointStatus::Busy(format!(
@@ -57,6 +59,15 @@ pub fn point_status(dir: &Path, key: &str) -> PointStatus {
             ))
         }
         Err(e) => return PointStatus::Unusable(format!("{e:#}")),
+    }
+    match crate::engine::folder_engine(&run) {
+        Some(e) if e != engine => {
+            return PointStatus::Unusable(format!(
+                "{}: holds a run made by {e}, but this point runs with --engine {engine}; use another --out, or remove the folder to run the point again",
+                dir.display()
+            ))
+        }
+        _ => {}
     }
     match state {
         RunState::Interrupted | RunState::Started => PointStatus::Interrupted,
@@ -115,13 +126,13 @@ impl Sweep {
     /// The state of a point's folder (see [`point_status`]).
     pub fn status(&self, p: &Point) -> PointStatus {
         match self.point_key(p) {
-            Ok(key) => point_status(&self.point_dir(p), &key),
+            Ok(key) => point_status(&self.point_dir(p), &key, self.engine.engine),
             Err(e) => PointStatus::Unusable(format!("{e:#}")),
         }
     }
 
-    /// Runs one point to the end as a child `repose simulate` (fresh or resumed, per its folder)
-    /// with `threads` threads, its messages going to [`Sweep::log_path`], and reads its row.
+    /// Runs one point to the end as a child `repose simulate` (fresh or resumed, per its folder;
+    /// with the sweep's engine) with `threads` threads (MPI ranks for LIGGGHTS), its messages going to [`Sweep::log_path`], and reads its row.
     /// The child stops with this process (see [`crate::children`]).
     pub fn run_point(
         &self,
@@ -149,6 +160,7 @@ impl Sweep {
                 if self.force {
                     cmd.arg("--force");
                 }
+                cmd.args(self.engine.child_args());
             }
         }
         cmd.arg("--threads").arg(threads.to_string());
@@ -210,36 +222,65 @@ mod tests {
         let case = Case::from_toml_str("[particles]\ncount = 10\n", "t", &[], false).unwrap();
         let other = Case::from_toml_str("[particles]\ncount = 11\n", "t", &[], false).unwrap();
         let key = run_dir::case_key(&case);
-        assert_eq!(point_status(&p, &key), PointStatus::Fresh);
+        assert_eq!(point_status(&p, &key, Engine::Repose), PointStatus::Fresh);
         let run = RunDir::new(&p);
         std::fs::create_dir_all(run.work()).unwrap();
-        assert_eq!(point_status(&p, &key), PointStatus::Fresh);
+        assert_eq!(point_status(&p, &key, Engine::Repose), PointStatus::Fresh);
         std::fs::write(run.work_path(run_dir::CASE_TOML), case.to_toml()).unwrap();
-        assert_eq!(point_status(&p, &key), PointStatus::Interrupted);
+        assert_eq!(
+            point_status(&p, &key, Engine::Repose),
+            PointStatus::Interrupted
+        );
         checkpoint::save(&run.work(), &1u8).unwrap();
-        assert_eq!(point_status(&p, &key), PointStatus::Interrupted);
+        assert_eq!(
+            point_status(&p, &key, Engine::Repose),
+            PointStatus::Interrupted
+        );
+        // A LIGGGHTS run in progress is not a repose point's, and the other way round.
+        crate::engine::mark_engine(&run, Engine::Liggghts).unwrap();
+        assert!(
+            matches!(point_status(&p, &key, Engine::Repose), PointStatus::Unusable(m) if m.contains("made by liggghts"))
+        );
+        assert_eq!(
+            point_status(&p, &key, Engine::Liggghts),
+            PointStatus::Interrupted
+        );
+        std::fs::remove_file(run.work_path(crate::engine::ENGINE_MARK)).unwrap();
         // Another case in the folder: never this point's, whatever its state.
         let other_key = run_dir::case_key(&other);
         assert!(
-            matches!(point_status(&p, &other_key), PointStatus::Unusable(m) if m.contains("different case"))
+            matches!(point_status(&p, &other_key, Engine::Repose), PointStatus::Unusable(m) if m.contains("different case"))
         );
         std::fs::write(run.path(run_dir::RUN_JSON), b"{}").unwrap();
         std::fs::write(run.path(run_dir::MEASUREMENT_JSON), b"{}").unwrap();
         // Results moved but not the checkpoint: the publishing was interrupted.
-        assert_eq!(point_status(&p, &key), PointStatus::Interrupted);
+        assert_eq!(
+            point_status(&p, &key, Engine::Repose),
+            PointStatus::Interrupted
+        );
         std::fs::rename(
             run.work_path(run_dir::CASE_TOML),
             run.path(run_dir::CASE_TOML),
         )
         .unwrap();
         std::fs::remove_dir_all(run.work()).unwrap();
-        assert_eq!(point_status(&p, &key), PointStatus::Finished);
+        assert_eq!(
+            point_status(&p, &key, Engine::Repose),
+            PointStatus::Finished
+        );
+        // ... but not a LIGGGHTS point's
+        assert!(
+            matches!(point_status(&p, &key, Engine::Liggghts), PointStatus::Unusable(m) if m.contains("made by repose"))
+        );
         assert!(matches!(
-            point_status(&p, &other_key),
+            point_status(&p, &other_key, Engine::Repose),
             PointStatus::Unusable(_)
         ));
         std::fs::remove_file(run.path(run_dir::MEASUREMENT_JSON)).unwrap();
-        assert!(matches!(point_status(&p, &key), PointStatus::Unusable(_)));
+        assert!(matches!(
+            point_status(&p, &key, Engine::Repose),
+            PointStatus::Unusable(_)
+        ));
     }
 
     #[test]
@@ -249,7 +290,7 @@ mod tests {
         let _lock = run.lock().unwrap();
         let key = "0".repeat(16);
         assert!(
-            matches!(point_status(run.root(), &key), PointStatus::Busy(m) if m.contains("being run by PID"))
+            matches!(point_status(run.root(), &key, Engine::Repose), PointStatus::Busy(m) if m.contains("being run by PID"))
         );
     }
 }

@@ -58,7 +58,10 @@ pub fn export_deck(case: &Case, opts: &ExportOptions) -> Result<Deck, ExportErro
             contents: data_file(&p.dump.atoms, case.material.density, &plan.sim_box, &title),
         });
     }
-    Ok(Deck { files })
+    Ok(Deck {
+        files,
+        column_top_m: plan.column_top,
+    })
 }
 
 /// The comment block at the top of `in.heap`: what the deck does and how to run it.
@@ -226,13 +229,14 @@ fn fill_and_settle(case: &Case, plan: &Plan) -> String {
          overlapcheck yes all_in yes vel constant 0. 0. 0. region fillreg particles_in_region {} ntry_mc 100000\n\
          run 1\n\
          unfix ins\n\
-         print \"REPOSE inserted atoms=${{natoms}} of {}\"\n\n\
+         print \"REPOSE inserted atoms=${{natoms}} of {} column_top={}\"\n\n\
          # ---- settle with the cylinder in place\n",
         liggghts_seed(seed, 1),
         plan.templates.len(),
         liggghts_seed(seed, 2),
         plan.n,
-        plan.n
+        plan.n,
+        num(plan.column_top)
     );
     rest_loop(&mut s, "settle", KE_ALL, &case.settle(), case, plan.dt);
     s.push_str("dump settled all custom 1 settled.dump id type x y z vx vy vz radius\n");

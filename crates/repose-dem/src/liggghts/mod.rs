@@ -56,10 +56,10 @@ mod stl;
 pub use data_file::{data_file, SimBox};
 pub use deck::{export_deck, liggghts_seed, write_deck, KE_ALL, KE_PLATE};
 pub use import::{particles_from_dump, scenario_from_packing};
-pub use log::{parse_log, LogSummary};
+pub use log::{parse_log, LogSummary, Mark};
 pub use model::{check_model, material_commands, model_words};
 pub use plan::particle_count;
-pub use run::{liggghts_available, run_deck};
+pub use run::{check_run, deck_command, liggghts_available, run_deck, SCREEN_FILE};
 pub use sizes::{size_templates, SizeTemplate};
 pub use stl::{plate_stl, tube_stl};
 
@@ -105,6 +105,8 @@ pub struct DeckFile {
 pub struct Deck {
     /// The files, `in.heap` first.
     pub files: Vec<DeckFile>,
+    /// Top of the loose column LIGGGHTS fills (or of the given packing's highest grain), m.
+    pub column_top_m: f64,
 }
 
 impl Deck {
