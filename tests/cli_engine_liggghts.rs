@@ -62,6 +62,7 @@ fn a_liggghts_run_is_a_measured_run_folder_and_resumes_before_and_after_liggghts
     assert!(!o.status.success(), "{}", stderr(&o));
     assert!(out.join(".partial/liggghts/in.heap").is_file());
     assert!(!out.join("run.json").exists());
+    let case_toml = std::fs::read_to_string(out.join(".partial/case.toml")).unwrap();
     // 2. resumed: the deck runs again; killed once LIGGGHTS has finished
     let o = resume(&out, &[("REPOSE_CRASH_AT", "checkpoint#1")]);
     let err = stderr(&o);
@@ -89,6 +90,11 @@ fn a_liggghts_run_is_a_measured_run_folder_and_resumes_before_and_after_liggghts
         "the finished deck's output was rewritten"
     );
     assert!(!out.join(".partial").exists());
+    // the resumed run published the very case it started with (a sweep ties its points to it)
+    assert_eq!(
+        std::fs::read_to_string(out.join("case.toml")).unwrap(),
+        case_toml
+    );
     // the folder of a repose run, said to be LIGGGHTS'
     let run = read_json(&out.join("run.json"));
     assert_eq!(run["engine"], "liggghts");

@@ -113,7 +113,7 @@ pub(super) fn resume(run: &RunDir, ranks: usize) -> Result<ExitCode> {
                 .into_iter()
                 .find(|p| p.is_file())
                 .context("the run's case.toml is gone")?;
-            let case = Case::load(&case_path, &[], true)?;
+            let case = Case::load(&case_path, &[], false)?;
             eprintln!(
                 "repose simulate: {}: LIGGGHTS had finished; measuring its heap",
                 run.root().display()
@@ -122,7 +122,7 @@ pub(super) fn resume(run: &RunDir, ranks: usize) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         RunState::Started => {
-            let case = Case::load(&case_path, &[], true)?;
+            let case = Case::load(&case_path, &[], false)?;
             eprintln!(
                 "repose simulate: {}: LIGGGHTS was stopped before it finished; running its deck again",
                 run.root().display()
