@@ -309,8 +309,10 @@ fn base_in_band(
         p[a.min(b - 1)..b].iter().sum::<f64>() / (b - a.min(b - 1)) as f64
     };
     let (coarse, tol) = match texture_edge(&rough, floor) {
-        // a textured heap ends where the rows turn smooth
-        Some(e) => {
+        // a textured heap ends where the rows turn smooth (or, past a smooth band of the bottom
+        // grains' lower halves, at the face's edge below)
+        Some((e, thr)) => {
+            let e = past_grain_bottoms(&prof, &rough, e, thr, delta).map_or(e, |s| s.pos);
             let step = (mean(&prof, e + 2.0, e + 8.0) - mean(&prof, e - 8.0, e - 2.0)).abs();
             (e + y0 as f64, (0.25 * step).max(4.0 * lv.noise).max(2.0))
         }
@@ -334,6 +336,9 @@ fn base_in_band(
                 }
                 from = (step.pos.ceil() as usize + 2).max(from + 1);
             };
+            // a step into the smooth lower halves of the bottom grains: the face is below them
+            let smooth = floor.max(0.6 * mean(&rough, step.pos - 8.0, step.pos - 2.0));
+            let step = past_grain_bottoms(&prof, &rough, step.pos, smooth, delta).unwrap_or(step);
             (
                 step.pos + y0 as f64,
                 (0.25 * (step.after - step.before).abs()).max(2.0),
@@ -345,9 +350,10 @@ fn base_in_band(
 }
 
 /// Where a textured heap's rows (roughness well above the smooth rows') give way to smooth rows
-/// that stay smooth for `BASE_PERSIST` rows: index into `rough` of the first smooth row. None
-/// when the heap itself is smooth (then the grey levels must tell).
-fn texture_edge(rough: &[f64], floor: f64) -> Option<f64> {
+/// that stay smooth for `BASE_PERSIST` rows: index into `rough` of the first smooth row, and the
+/// roughness below which a row is smooth. None when the heap itself is smooth (then the grey
+/// levels must tell).
+fn texture_edge(rough: &[f64], floor: f64) -> Option<(f64, f64)> {
     if rough.len() < 16 {
         return None;
     }
@@ -362,7 +368,45 @@ fn texture_edge(rough: &[f64], floor: f64) -> Option<f64> {
     let thr = smooth + 0.3 * (heap - smooth);
     (4..rough.len().saturating_sub(BASE_PERSIST))
         .find(|&i| rough[i..i + BASE_PERSIST].iter().all(|&r| r < thr))
-        .map(|i| i as f64)
+        .map(|i| (i as f64, thr))
+}
+
+/// Longest smooth band of the bottom grains' lower halves that is taken for heap, rows.
+const GRAIN_BOTTOM_BAND: usize = 4 * BASE_PERSIST;
+
+/// The smooth rows where a textured heap ends (`e`, from [`texture_edge`]) need not be the
+/// plate's face: under a back light the lower halves of the bottom grains are dark and free of
+/// glints, a smooth band at the heap's own level, and the face starts at the step below it.
+/// Returns that step (at an index into `prof`) when the rows from `e` are such a band: no longer
+/// than [`GRAIN_BOTTOM_BAND`]; nearer the level of the heap rows above it than half its step to
+/// the rows after it, which are smooth for `BASE_PERSIST` rows (roughness below `thr`); and that
+/// step goes back the other way (darker grain bottoms, then a brighter face, or the reverse).
+/// None otherwise: then `e` is the face's top. A face between the heap's level and what lies
+/// below it (light sand, a grey face, a dark backdrop) is never taken for grain bottoms.
+fn past_grain_bottoms(prof: &[f64], rough: &[f64], e: f64, thr: f64, delta: f64) -> Option<Step> {
+    let i = e as usize;
+    if i < 8 || i + 6 > prof.len() {
+        return None;
+    }
+    let mean = |a: usize, b: usize| prof[a..b].iter().sum::<f64>() / (b - a) as f64;
+    let (heap, band) = (mean(i - 8, i - 2), mean(i + 1, i + 6));
+    // the next step below the band (not the heap → band step itself, which a search from inside
+    // the band still sees through its look-back window)
+    let mut from = i + 1;
+    let step = loop {
+        let s = first_step(prof, from, delta, BASE_PERSIST)?;
+        if s.pos > e + 3.0 {
+            break s;
+        }
+        from = (s.pos.ceil() as usize + 1).max(from + 1);
+    };
+    let at = step.pos.ceil() as usize;
+    let face_rows = rough.get(at + 2..at + 2 + BASE_PERSIST)?;
+    let is_band = step.pos - e <= GRAIN_BOTTOM_BAND as f64
+        && face_rows.iter().all(|&r| r < thr)
+        && (band - heap).abs() <= 0.5 * (step.after - band).abs()
+        && (step.after - band).signum() != (band - heap).signum();
+    is_band.then_some(step)
 }
 
 /// Mean absolute difference of neighbouring pixels along row y over columns x0..x1.
@@ -651,6 +695,54 @@ fn edge_in_row(row: &[f64], from: usize, dir: isize, min_step: f64) -> Option<f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Row profile and roughness of: textured heap rows (level 45, rough 7) to row 40, then a
+    /// smooth band of `band_rows` at level `band`, then a smooth face at `face` to row 120, then
+    /// rows at `below`.
+    fn rows(band_rows: usize, band: f64, face: f64, below: f64) -> (Vec<f64>, Vec<f64>) {
+        let (mut prof, mut rough) = (Vec::new(), Vec::new());
+        for y in 0..160 {
+            let (p, r) = if y < 40 {
+                (45.0 + if y % 2 == 0 { 3.0 } else { -3.0 }, 7.0)
+            } else if y < 40 + band_rows {
+                (band, 1.8)
+            } else if y < 120 {
+                (face, 1.7)
+            } else {
+                (below, 1.5)
+            };
+            prof.push(p);
+            rough.push(r);
+        }
+        (prof, rough)
+    }
+
+    #[test]
+    fn the_smooth_lower_halves_of_the_bottom_grains_are_passed_over_to_the_face() {
+        // backlit: dark grain bottoms (28) under dark grains (45), a bright face (128)
+        let (prof, rough) = rows(17, 28.0, 128.0, 35.0);
+        let s = past_grain_bottoms(&prof, &rough, 40.0, 4.0, 15.0).expect("the face below");
+        assert!((s.pos - 56.5).abs() < 1.0, "face top at {}", s.pos);
+        assert!((s.after - 128.0).abs() < 1.0);
+        // no band: the smooth rows from the heap's end are the face itself (its next step, the
+        // face's bottom, goes on the same way as heap → face: light sand on a grey face over
+        // a dark pedestal)
+        let (prof, rough) = rows(0, 0.0, 118.0, 35.0);
+        let mut prof = prof;
+        prof[..40].iter_mut().for_each(|p| *p += 135.0);
+        assert_eq!(past_grain_bottoms(&prof, &rough, 40.0, 4.0, 15.0), None);
+        // ... even when that face is thin and near the heap's level: a step that goes on the
+        // same way is the face's bottom, not its top
+        let (mut prof, rough) = rows(17, 150.0, 35.0, 35.0);
+        prof[..40].iter_mut().for_each(|p| *p += 135.0);
+        assert_eq!(past_grain_bottoms(&prof, &rough, 40.0, 4.0, 15.0), None);
+        // a band longer than a grain's lower half is not one
+        let (prof, rough) = rows(GRAIN_BOTTOM_BAND + 8, 28.0, 128.0, 35.0);
+        assert_eq!(past_grain_bottoms(&prof, &rough, 40.0, 4.0, 15.0), None);
+        // a band at a level of its own (nearer the face's than the heap's) is the face
+        let (prof, rough) = rows(17, 100.0, 128.0, 35.0);
+        assert_eq!(past_grain_bottoms(&prof, &rough, 40.0, 4.0, 15.0), None);
+    }
 
     /// A triangle heap whose toe (row 150) is as wide as the 240 px plate face (rows 150-190),
     /// grains hanging 10 px over each rim, on a 120 px pedestal (rows 190-220): the real face

@@ -233,19 +233,24 @@ fn povray_photos_measure_within_the_targets() {
         return;
     }
     let spheres = heap();
-    let o = options("coke-front", 4.0, 2);
-    let lay = photo::layout(&spheres, &o);
+    let got = povray_views(&spheres, &options("coke-front", 4.0, 2), &[0, 1]);
+    assert_close("POV-Ray coke-front", &spheres, &got, 1.5, 0.5);
+}
+
+/// Renders views `ks` of `o` with POV-Ray and measures them; panics naming a view that fails.
+fn povray_views(spheres: &[Sphere], o: &PhotoOptions, ks: &[usize]) -> Vec<ViewMeasurement> {
+    let lay = photo::layout(spheres, o);
     let q = PovQuality {
         antialias: 0.3,
         aa_depth: 2,
         light_grid: 3,
     };
     let dir = tempfile::tempdir().unwrap();
-    let got: Vec<ViewMeasurement> = (0..o.views)
-        .map(|k| {
+    ks.iter()
+        .map(|&k| {
             let pov = dir.path().join(format!("view_{k:02}.pov"));
             let png = dir.path().join(format!("view_{k:02}.png"));
-            std::fs::write(&pov, scene(&spheres, &o, k, &lay, &q)).unwrap();
+            std::fs::write(&pov, scene(spheres, o, k, &lay, &q)).unwrap();
             let out = std::process::Command::new("povray")
                 .args(povray_args(&lay, &pov, &png, &q))
                 .output()
@@ -266,6 +271,28 @@ fn povray_photos_measure_within_the_targets() {
             )
             .unwrap_or_else(|e| panic!("POV-Ray view {k}: {e}"))
         })
-        .collect();
-    assert_close("POV-Ray coke-front", &spheres, &got, 1.5, 0.5);
+        .collect()
+}
+
+/// POV-Ray's backlit coke at 10 px/mm: under the light panel the lower halves of the bottom
+/// grains are dark and smooth like the plate's face, a band ~1.5 mm above it that was taken
+/// for the face top (the triangle read 2° low, silently). One view, to keep the suite fast.
+#[test]
+fn povray_backlit_at_10_px_per_mm_finds_the_plate_top_under_the_bottom_grains() {
+    if !repose_testkit::require_program(
+        "povray_backlit_at_10_px_per_mm_finds_the_plate_top_under_the_bottom_grains",
+        &["povray"],
+        "apt-get install -y povray",
+    ) {
+        return;
+    }
+    let spheres = heap();
+    let got = povray_views(&spheres, &options("backlit", 10.0, 8), &[1]);
+    let (reg, tri) = exact(&spheres, 1, 8);
+    let v = &got[0];
+    eprintln!(
+        "backlit 10 px/mm view 1: regression {:.3} (exact {reg:.3}), triangle {:.3} (exact {tri:.3})",
+        v.regression_deg.mean, v.triangle_deg
+    );
+    assert!((v.regression_deg.mean - reg).abs() <= 1.5 && (v.triangle_deg - tri).abs() <= 0.5);
 }
