@@ -223,14 +223,24 @@ fn measure_into(
     let mask = diag.mask.as_ref().expect("just set");
     let plate = find_plate(&v, &lv, t_init, opts.base_row, &first, &seg.background)?;
     diag.plate = Some(plate.clone());
-    let (plate, ellipse) = match opts.base_row {
+    let (mut plate, ellipse) = match opts.base_row {
         Some(_) => (plate, None),
         None => tilted_plate(&v, &lv, &seg.background, plate, opts)?,
     };
     diag.plate = Some(plate.clone());
     diag.ellipse = ellipse.clone();
     if opts.base_row.is_none() {
-        crate::plate::check_face_rows(mask, &plate)?;
+        if let Err(e) = crate::plate::check_face_rows(mask, &plate) {
+            // the face's bottom edge may have been taken for the plate top: its top above it
+            let retry = crate::plate::face_top_above(&v, &lv, &plate)
+                .and_then(|b| find_plate(&v, &lv, t_init, Some(b), &first, &seg.background).ok())
+                .filter(|p| !p.edges_from_heap && crate::plate::check_face_rows(mask, p).is_ok());
+            match retry {
+                Some(p) => plate = p,
+                None => return Err(e),
+            }
+            diag.plate = Some(plate.clone());
+        }
     }
     let b = extract_masked(&v, &lv, mask, fixed, &plate)?;
     diag.boundary =

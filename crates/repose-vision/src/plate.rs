@@ -371,6 +371,61 @@ fn texture_edge(rough: &[f64], floor: f64) -> Option<(f64, f64)> {
         .map(|i| (i as f64, thr))
 }
 
+/// The top of the plate's front face when its bottom edge (face → pedestal or backdrop) was taken
+/// for the plate top (`plate.base_row`), for a heap whose lowest grains are shaded down to nearly
+/// the face's level so that no step stood out from above (light sand on a grey face). Column by
+/// column under the apex, going up from just above that edge, where the grey level first leaves
+/// the column's face level for good; grains touching the face cast contact shadows on its top
+/// rows, which only ever move that point down, so the face top is a high quantile of the columns'
+/// points (the highest quarter; a few columns where a grain's bottom matches the face's level
+/// reach higher), accepted when a quarter of the columns agree with it within 1.5 px
+/// (a straight edge) and the face below it is at least `2 × BASE_PERSIST` rows high.
+pub fn face_top_above(v: &Luma, lv: &Levels, plate: &Plate) -> Option<f64> {
+    let w = v.width;
+    let half = (w / 20).max(3);
+    let (x0, x1) = (
+        plate.apex_col.saturating_sub(half),
+        (plate.apex_col + half + 1).min(w),
+    );
+    let bottom = (plate.base_row.floor() as usize).checked_sub(3)?;
+    let top = plate.apex_row.max(bottom.saturating_sub(400));
+    if bottom < top + 3 * BASE_PERSIST {
+        return None;
+    }
+    let tol = (4.0 * lv.noise).max(4.0);
+    let mut rows: Vec<f64> = (x0..x1)
+        .filter_map(|x| {
+            let g = |y: usize| v.get(x, y) as f64;
+            let mut face: Vec<f64> = (bottom - 8..bottom).map(g).collect();
+            let f = median(&mut face);
+            let mut y = bottom - 8;
+            while y > top + 2 {
+                if (g(y - 1) - f).abs() > tol && (g(y - 2) - f).abs() > tol {
+                    // the edge between row y (face) and y − 1 (beyond), at the mid-level
+                    let mid = 0.5 * (f + g(y - 2));
+                    let (a, b) = (g(y - 1), g(y));
+                    let t = if (b - a).abs() > 1e-9 {
+                        (mid - a) / (b - a)
+                    } else {
+                        0.5
+                    };
+                    return Some(y as f64 - 1.0 + t.clamp(0.0, 1.0));
+                }
+                y -= 1;
+            }
+            None
+        })
+        .collect();
+    if rows.len() * 2 < x1 - x0 {
+        return None;
+    }
+    rows.sort_by(|a, b| a.total_cmp(b));
+    let edge = rows[rows.len() / 4];
+    let agree = rows.iter().filter(|&&r| (r - edge).abs() <= 1.5).count();
+    let face_rows = plate.base_row - edge;
+    (agree * 4 >= rows.len() && face_rows >= (2 * BASE_PERSIST) as f64).then_some(edge)
+}
+
 /// Longest smooth band of the bottom grains' lower halves that is taken for heap, rows.
 const GRAIN_BOTTOM_BAND: usize = 4 * BASE_PERSIST;
 
@@ -748,6 +803,51 @@ mod tests {
     /// grains hanging 10 px over each rim, on a 120 px pedestal (rows 190-220): the real face
     /// passes; a band half-way up the heap fails, and so does the face's bottom edge taken for
     /// the plate top with the pedestal's edges (a face not told from the backdrop).
+    /// Light sand shaded down to 104 over rows 80-99, on a 118 face (rows 100-179) with contact
+    /// shadows (90) on its top 6 rows in the columns where a grain touches it, over a 35
+    /// pedestal; the face's bottom edge (row 180) was taken for the plate top.
+    fn sand_on_grey(shadowed: impl Fn(u32) -> bool) -> (image::GrayImage, Plate) {
+        let img = image::GrayImage::from_fn(400, 240, |x, y| {
+            let g = match y {
+                0..=79 => 170.0 + if (x / 7 + y / 5) % 2 == 0 { 6.0 } else { -6.0 },
+                80..=99 => 170.0 - 66.0 * (y - 80) as f64 / 19.0,
+                100..=105 if shadowed(x) => 90.0,
+                100..=179 => 118.0,
+                _ => 35.0,
+            };
+            image::Luma([g as u8])
+        });
+        let plate = Plate {
+            base_row: 180.0,
+            left: 140.0,
+            right: 260.0,
+            slab_bottom: 240.0,
+            apex_col: 200,
+            apex_row: 10,
+            edges_from_heap: false,
+        };
+        (img, plate)
+    }
+
+    #[test]
+    fn the_face_top_above_a_bottom_edge_taken_for_it_is_found_through_contact_shadows() {
+        let lv = Levels {
+            background: 40.0,
+            heap: 170.0,
+            dark_heap: false,
+            noise: 1.0,
+        };
+        // grains touch the face in 60 % of the columns: their shadows end at row 106
+        let (img, plate) = sand_on_grey(|x| (x / 10) % 5 < 3);
+        let top = face_top_above(&Luma::new(&img), &lv, &plate).expect("the face's top");
+        assert!((top - 100.0).abs() < 1.0, "face top at {top}");
+        // (the median column, shadowed, would put it at the shadows' end, row 106)
+        // a face too thin below the found edge is no face
+        let (img, mut plate) = sand_on_grey(|x| (x / 10) % 5 < 3);
+        plate.base_row = 110.0;
+        assert_eq!(face_top_above(&Luma::new(&img), &lv, &plate), None);
+    }
+
     #[test]
     fn a_band_inside_the_heap_or_an_edge_below_the_face_is_not_taken_for_the_plate() {
         let (w, h) = (400u32, 240u32);
