@@ -1,14 +1,17 @@
-//! Child processes that never outlive their parent (the runs of a sweep).
+//! Child processes that never outlive their parent (the runs of a sweep, LIGGGHTS' mpirun).
 //!
 //! - SIGINT, SIGTERM and SIGHUP sent to the parent are forwarded to every running child as
 //!   SIGTERM, and no new child is started: [`with_forwarded_signals`].
 //! - Each child runs in its own process group (so a Ctrl-C at the terminal reaches the parent
 //!   only, which stops the children in order), and asks the kernel to send it SIGTERM when the
 //!   parent dies, even by SIGKILL (`PR_SET_PDEATHSIG`, Linux).
+//! - A child starts with no signal blocked, though the stop signals are blocked in the threads
+//!   that start it (a child that does not take them with sigwait would never see SIGTERM).
 //!
-//! A stopped child is a stopped `repose simulate`: it writes a checkpoint and exits, and the next
-//! sweep resumes it. `repose simulate` uses the same watcher, with no children, as its own stop
-//! flag ([`Children::stopped_by`]).
+//! A stopped child of a sweep is a stopped `repose simulate`: it writes a checkpoint and exits,
+//! and the next sweep resumes it. `repose simulate` uses the same watcher as its own stop flag
+//! ([`Children::stopped_by`]), and for its own child with `--engine liggghts`: `mpirun`, which
+//! stops LIGGGHTS' ranks when it gets SIGTERM.
 use std::process::{Child, Command, ExitStatus};
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::Mutex;

@@ -16,7 +16,7 @@ use repose_dem::case::Case;
 use repose_dem::dump::{read_dump, write_atoms, DumpAtom, DumpData};
 use repose_dem::liggghts::{self, ExportOptions, LogSummary, Packing};
 use repose_dem::scenario::{Control, Phase, Scenario};
-use repose_vision::render::{try_render_images, RenderOptions, Sphere};
+use repose_vision::render::{try_render_images, RenderOptions};
 use repose_vision::result::MeanStd;
 use repose_vision::{measure_views, ByMethod, MeasureOptions, Method};
 use serde::Serialize;
@@ -173,13 +173,7 @@ fn measure(
     atoms: &[DumpAtom],
     plate_diameter_m: f64,
 ) -> anyhow::Result<(ByMethod<MeanStd>, f64, usize)> {
-    let spheres: Vec<Sphere> = atoms
-        .iter()
-        .map(|a| Sphere {
-            center: a.x,
-            radius: a.radius,
-        })
-        .collect();
+    let spheres = crate::sim_measure::atom_spheres(atoms, 1.0);
     let ropts = RenderOptions {
         plate_diameter_mm: plate_diameter_m * 1e3,
         ..RenderOptions::default()

@@ -172,15 +172,7 @@ pub fn dump_path(input: &Path) -> Result<PathBuf> {
 /// unit.
 pub fn spheres_from_dump(path: &Path, unit: Unit) -> Result<Vec<Sphere>> {
     let d = repose_dem::dump::read_dump(path)?;
-    let k = unit.metres();
-    let spheres: Vec<Sphere> = d
-        .atoms
-        .iter()
-        .map(|a| Sphere {
-            center: [a.x[0] * k, a.x[1] * k, a.x[2] * k],
-            radius: a.radius * k,
-        })
-        .collect();
+    let spheres = crate::sim_measure::atom_spheres(&d.atoms, unit.metres());
     if spheres.is_empty() {
         bail!("{}: the last snapshot has no atoms", path.display());
     }

@@ -34,6 +34,18 @@ pub fn heap_spheres(s: &Scenario) -> Vec<Sphere> {
         .collect()
 }
 
+/// Dump atoms as spheres, coordinates and radii times `metres_per_unit` (1 for SI dumps).
+pub fn atom_spheres(atoms: &[repose_dem::dump::DumpAtom], metres_per_unit: f64) -> Vec<Sphere> {
+    let k = metres_per_unit;
+    atoms
+        .iter()
+        .map(|a| Sphere {
+            center: [a.x[0] * k, a.x[1] * k, a.x[2] * k],
+            radius: a.radius * k,
+        })
+        .collect()
+}
+
 /// The pipeline options for a simulated heap: the defaults of `repose measure`, with the
 /// case's plate diameter.
 pub fn measure_options(plate_diameter_mm: f64, keep_boundary: bool) -> MeasureOptions {

@@ -1,7 +1,11 @@
 //! `repose simulate`: run the simulated cylinder-lift test of a case file.
 //!
-//! `repose simulate --config FILE [--set key=value ...] --out DIR [--force] [--overwrite] [--threads N]`
+//! `repose simulate --config FILE [--set key=value ...] --out DIR [--force] [--overwrite] [--threads N]
+//! [--engine repose|liggghts [--discretise K]]`
 //! `repose simulate --resume DIR [--threads N]`
+//!
+//! With `--engine liggghts` the case is run by LIGGGHTS from an exported deck into the same run
+//! folder (`simulate/liggghts.rs`); what follows is repose's own engine.
 //!
 //! The run folder (`crate::run_dir`) is locked while the run writes it. Everything is written
 //! into its work folder while the run goes on (case.toml at once, then ParaView snapshots and

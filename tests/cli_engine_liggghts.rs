@@ -7,7 +7,7 @@ use std::path::Path;
 
 mod common;
 mod support;
-use support::{ok, read_json, repose, s, stderr};
+use support::{ok, read_json, refused, repose, s, stderr};
 
 fn liggghts_missing(test: &str) -> bool {
     !repose_testkit::require_program(
@@ -143,43 +143,38 @@ fn a_liggghts_run_is_a_measured_run_folder_and_resumes_before_and_after_liggghts
 #[test]
 fn engine_options_that_cannot_work_are_refused_before_anything_is_written() {
     let (_dir, case, out) = setup();
-    let o = repose(&[
-        "simulate",
-        "--config",
-        s(&case),
-        "--out",
-        s(&out),
-        "--discretise",
-        "3",
-    ]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("--discretise is for --engine liggghts"),
-        "{}",
-        stderr(&o)
+    refused(
+        &[
+            "simulate",
+            "--config",
+            s(&case),
+            "--out",
+            s(&out),
+            "--discretise",
+            "3",
+        ],
+        "--discretise is for --engine liggghts",
     );
     // a setting the deck cannot express: named, and no run folder is started
-    let o = repose(&[
-        "simulate",
-        "--engine",
-        "liggghts",
-        "--config",
-        s(&case),
-        "--set",
-        "rest.stop_on=angles",
-        "--out",
-        s(&out),
-    ]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("rest.stop_on"), "{}", stderr(&o));
+    refused(
+        &[
+            "simulate",
+            "--engine",
+            "liggghts",
+            "--config",
+            s(&case),
+            "--set",
+            "rest.stop_on=angles",
+            "--out",
+            s(&out),
+        ],
+        "rest.stop_on",
+    );
     assert!(!out.exists(), "a refused case left {}", out.display());
     std::fs::create_dir_all(&out).unwrap();
-    let o = repose(&["simulate", "--resume", s(&out), "--engine", "liggghts"]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("resumed with the engine that started it"),
-        "{}",
-        stderr(&o)
+    refused(
+        &["simulate", "--resume", s(&out), "--engine", "liggghts"],
+        "resumed with the engine that started it",
     );
 }
 
@@ -246,9 +241,10 @@ fn a_photo_calibration_runs_its_points_with_liggghts_and_keeps_the_engine() {
     assert!((0.3..=0.9).contains(&best), "best mu_s {best}");
     // the same folder with the other engine: refused, naming the engine it was run with
     let b = args("repose");
-    let o = repose(&b.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("--engine liggghts"), "{}", stderr(&o));
+    refused(
+        &b.iter().map(String::as_str).collect::<Vec<_>>(),
+        "--engine liggghts",
+    );
     // the same command again: nothing runs, every point is reused
     let o = repose(&a.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(o.status.success(), "{}", stderr(&o));

@@ -26,8 +26,7 @@ use repose_dem::case::{Case, RestCriterion, StopOn};
 use repose_dem::checkpoint;
 use repose_dem::dump::{read_dump, write_atoms, DumpAtom};
 use repose_dem::liggghts::{self, Deck, ExportOptions, LogSummary, SCREEN_FILE};
-use repose_dem::scenario::{FillReport, FILL_HEIGHT_QUANTILE};
-use repose_vision::render::Sphere;
+use repose_dem::scenario::FillReport;
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Seek};
 use std::path::Path;
@@ -248,14 +247,7 @@ fn finish(run: &RunDir, case: &Case, ran: &Ran) -> Result<()> {
     )?;
     crash_point("finish");
     let started = Instant::now();
-    let spheres: Vec<Sphere> = heap
-        .atoms
-        .iter()
-        .map(|a| Sphere {
-            center: a.x,
-            radius: a.radius,
-        })
-        .collect();
+    let spheres = sim_measure::atom_spheres(&heap.atoms, 1.0);
     let measurement = sim_measure::write_final_spheres(&work, &spheres, case)?;
     let measure_wall_s = started.elapsed().as_secs_f64();
     if measurement.views.is_empty() {
@@ -372,14 +364,7 @@ fn summary(
     let column_top = logged(log, "inserted", "column_top")?;
     let fill = settled.map(|atoms| {
         let tops: Vec<f64> = atoms.iter().map(|a| a.x[2] + a.radius).collect();
-        FillReport {
-            particles: atoms.len(),
-            column_top_m: column_top,
-            fill_height_m: repose_dem::fill::bed_height(&tops, FILL_HEIGHT_QUANTILE).unwrap_or(0.0),
-            fill_top_m: repose_dem::fill::bed_height(&tops, 1.0).unwrap_or(0.0),
-            above_rim: tops.iter().filter(|&&t| t > rim).count(),
-            rim_m: rim,
-        }
+        FillReport::from_tops(atoms.len(), column_top, &tops, rim)
     });
     let fill = fill.ok_or_else(|| anyhow!("{LIGGGHTS_DIR}/settled.dump: missing or unreadable"))?;
     let s = measurement.summary.as_ref();

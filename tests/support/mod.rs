@@ -35,6 +35,18 @@ pub fn ok(args: &[&str]) -> Output {
     o
 }
 
+/// `repose ARGS`, which must fail with a message containing `why`.
+pub fn refused(args: &[&str], why: &str) -> Output {
+    let o = repose(args);
+    assert!(!o.status.success(), "repose {} succeeded", args.join(" "));
+    assert!(
+        stderr(&o).contains(why),
+        "expected {why:?} in:\n{}",
+        stderr(&o)
+    );
+    o
+}
+
 /// Writes 8 generated photos (view_00.png …) of a heap of flank angle `angle` into `dir`;
 /// returns the true mean regression angle.
 pub fn photo_set(dir: &Path, angle: f64, seed: u64) -> f64 {

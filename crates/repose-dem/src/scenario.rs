@@ -107,6 +107,20 @@ pub struct FillReport {
 }
 
 impl FillReport {
+    /// The report of a settled bed of `particles` grains whose tops (z + r) are `tops`, poured
+    /// from a column up to `column_top_m`, in a cylinder whose rim is at `rim_m` (also for a bed
+    /// another code settled).
+    pub fn from_tops(particles: usize, column_top_m: f64, tops: &[f64], rim_m: f64) -> FillReport {
+        FillReport {
+            particles,
+            column_top_m,
+            fill_height_m: fill::bed_height(tops, FILL_HEIGHT_QUANTILE).unwrap_or(0.0),
+            fill_top_m: fill::bed_height(tops, 1.0).unwrap_or(0.0),
+            above_rim: tops.iter().filter(|&&t| t > rim_m).count(),
+            rim_m,
+        }
+    }
+
     /// A warning when the bed settled above the cylinder rim, else `None`.
     pub fn warning(&self) -> Option<String> {
         (self.fill_height_m > self.rim_m).then(|| {
@@ -555,15 +569,12 @@ impl Scenario {
     pub fn fill_report(&self) -> FillReport {
         let p = &self.sim.particles;
         let tops: Vec<f64> = p.x.iter().zip(&p.radius).map(|(x, r)| x.z + r).collect();
-        let rim = self.case.geometry.cylinder_height;
-        FillReport {
-            particles: self.particles_initial,
-            column_top_m: self.column_top_m,
-            fill_height_m: fill::bed_height(&tops, FILL_HEIGHT_QUANTILE).unwrap_or(0.0),
-            fill_top_m: fill::bed_height(&tops, 1.0).unwrap_or(0.0),
-            above_rim: tops.iter().filter(|&&t| t > rim).count(),
-            rim_m: rim,
-        }
+        FillReport::from_tops(
+            self.particles_initial,
+            self.column_top_m,
+            &tops,
+            self.case.geometry.cylinder_height,
+        )
     }
 
     /// Whether particle `k` (index into `sim.particles`) is on the plate: centre above the plate

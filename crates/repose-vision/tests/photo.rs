@@ -225,16 +225,17 @@ fn clean_and_inverted_renders_stay_within_a_tenth_of_a_degree() {
 /// area-light sampling and anti-aliasing) measured within the targets.
 #[test]
 fn povray_photos_measure_within_the_targets() {
-    if !repose_testkit::require_program(
-        "povray_photos_measure_within_the_targets",
-        &["povray"],
-        "apt-get install -y povray",
-    ) {
+    if povray_missing("povray_photos_measure_within_the_targets") {
         return;
     }
     let spheres = heap();
     let got = povray_views(&spheres, &options("coke-front", 4.0, 2), &[0, 1]);
     assert_close("POV-Ray coke-front", &spheres, &got, 1.5, 0.5);
+}
+
+/// Whether a POV-Ray test must be skipped (visibly; a failure under REPOSE_REQUIRE_EXTERNAL=1).
+fn povray_missing(test: &str) -> bool {
+    !repose_testkit::require_program(test, &["povray"], "apt-get install -y povray")
 }
 
 /// Renders views `ks` of `o` with POV-Ray and measures them; panics naming a view that fails.
@@ -279,11 +280,8 @@ fn povray_views(spheres: &[Sphere], o: &PhotoOptions, ks: &[usize]) -> Vec<ViewM
 /// for the face top (the triangle read 2° low, silently). One view, to keep the suite fast.
 #[test]
 fn povray_backlit_at_10_px_per_mm_finds_the_plate_top_under_the_bottom_grains() {
-    if !repose_testkit::require_program(
-        "povray_backlit_at_10_px_per_mm_finds_the_plate_top_under_the_bottom_grains",
-        &["povray"],
-        "apt-get install -y povray",
-    ) {
+    if povray_missing("povray_backlit_at_10_px_per_mm_finds_the_plate_top_under_the_bottom_grains")
+    {
         return;
     }
     let spheres = heap();
