@@ -8,9 +8,10 @@ use crate::run_dir::{self, RunDir};
 use anyhow::{bail, Context, Result};
 use image::DynamicImage;
 use rayon::prelude::*;
+use repose_vision::borrowed_plate::PlateHint;
 use repose_vision::overlay::draw_overlay;
 use repose_vision::overlay_failure::draw_failure_overlay;
-use repose_vision::pipeline::{self, FitMethod, MeasureOptions, Polarity};
+use repose_vision::pipeline::{self, FitMethod, MeasureError, MeasureOptions, Polarity};
 use repose_vision::plot::summary_plot;
 use repose_vision::result::{HeapMeasurement, ViewFailure, ViewMeasurement};
 use repose_vision::Method;
@@ -470,6 +471,8 @@ struct Outcome {
     result: Result<ViewMeasurement, String>,
     /// problems writing the overlay (the measurement itself stands)
     write_error: Option<String>,
+    /// the view failed because its plate was not found (the other views' may be lent to it)
+    plate_not_found: bool,
 }
 
 /// Where the pictures of one view go.
@@ -482,7 +485,14 @@ struct Pictures<'a> {
 /// Measures one view and, if asked, writes its overlay (also for a view that could not be
 /// measured: what was found, and why it stopped) and its mask; the image is dropped
 /// afterwards.
-fn process(src: ViewSource, azimuth_deg: f64, opts: &MeasureOptions, out: &Pictures) -> Outcome {
+/// `hint`: measure with the plate lent by the other views (see `repose_vision::borrowed_plate`).
+fn process(
+    src: ViewSource,
+    azimuth_deg: f64,
+    opts: &MeasureOptions,
+    out: &Pictures,
+    hint: Option<&PlateHint>,
+) -> Outcome {
     let name = src.name;
     let img = match src.image.load() {
         Ok(img) => img,
@@ -492,11 +502,16 @@ fn process(src: ViewSource, azimuth_deg: f64, opts: &MeasureOptions, out: &Pictu
                 size: None,
                 result: Err(e),
                 write_error: None,
+                plate_not_found: false,
             }
         }
     };
     let size = Some((img.width(), img.height()));
-    let (result, diag) = pipeline::measure_view_diagnosed(&img, &name, azimuth_deg, opts);
+    let (result, diag) = match hint {
+        None => pipeline::measure_view_diagnosed(&img, &name, azimuth_deg, opts),
+        Some(h) => pipeline::measure_view_with_plate(&img, &name, azimuth_deg, opts, h),
+    };
+    let plate_not_found = matches!(result, Err(MeasureError::NoPlate(_)));
     let result = result.map_err(|e| e.to_string());
     let mut errors = Vec::new();
     if let Some(path) = out.overlay {
@@ -515,6 +530,7 @@ fn process(src: ViewSource, azimuth_deg: f64, opts: &MeasureOptions, out: &Pictu
         size,
         result,
         write_error: (!errors.is_empty()).then(|| errors.join("; ")),
+        plate_not_found,
     }
 }
 
@@ -562,6 +578,47 @@ pub struct Report {
     pub names: Vec<String>,
 }
 
+/// One view's messages for stderr, its result (a failure with its reason), and whether its
+/// pictures could not be written. `usual`: the usual image size of the views.
+fn view_outcome(
+    o: Outcome,
+    usual: Option<(u32, u32)>,
+    keep_boundary: bool,
+) -> (Vec<String>, Result<ViewMeasurement, ViewFailure>, bool) {
+    let mut messages = Vec::new();
+    let result = match o.result {
+        Ok(mut m) => {
+            if let (Some(s), Some(u)) = (o.size, usual) {
+                if s != u {
+                    m.warnings.push(format!(
+                        "image size {}×{} differs from the other views' {}×{}",
+                        s.0, s.1, u.0, u.1
+                    ));
+                }
+            }
+            for w in &m.warnings {
+                messages.push(format!("warning: {}: {w}", o.name));
+            }
+            if !keep_boundary {
+                m.boundary.clear();
+            }
+            Ok(m)
+        }
+        Err(error) => {
+            messages.push(format!("error: {}: {error}", o.name));
+            Err(ViewFailure {
+                image: o.name,
+                error,
+            })
+        }
+    };
+    let failed_write = o.write_error.is_some();
+    if let Some(e) = o.write_error {
+        messages.push(format!("error: {e}"));
+    }
+    (messages, result, failed_write)
+}
+
 /// Measures all views of `inputs` in parallel; deterministic whatever the thread count.
 pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
     let opts = options(args);
@@ -586,61 +643,92 @@ pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
             .map(|f| dir.join(f.replace("_overlay.png", "_mask.png")))
             .collect()
     });
+    // image files can be read again, for a view measured again with the other views' plate
+    let files: Vec<Option<PathBuf>> = sources
+        .iter()
+        .map(|s| match &s.image {
+            ViewImage::File(p) => Some(p.clone()),
+            _ => None,
+        })
+        .collect();
+    let pictures = |k: usize| Pictures {
+        overlay: overlay_paths.as_ref().map(|v| v[k].as_path()),
+        mask: mask_paths.as_ref().map(|v| v[k].as_path()),
+        forbidden: &forbidden,
+    };
+    let azimuth = |k: usize| k as f64 * 180.0 / n as f64;
     let outcomes: Vec<Outcome> = sources
         .into_par_iter()
         .enumerate()
-        .map(|(k, src)| {
-            let az = k as f64 * 180.0 / n as f64;
-            let out = Pictures {
-                overlay: overlay_paths.as_ref().map(|v| v[k].as_path()),
-                mask: mask_paths.as_ref().map(|v| v[k].as_path()),
-                forbidden: &forbidden,
-            };
-            process(src, az, &opts, &out)
-        })
+        .map(|(k, src)| process(src, azimuth(k), &opts, &pictures(k), None))
         .collect();
 
     let usual = usual_size(&outcomes.iter().map(|o| o.size).collect::<Vec<_>>());
-    let mut messages = Vec::new();
+    let comparable: Vec<bool> = outcomes
+        .iter()
+        .map(|o| o.size.is_some() && o.size == usual)
+        .collect();
+    // each view's messages, in view order
+    let plate_not_found: Vec<usize> = (0..outcomes.len())
+        .filter(|&k| outcomes[k].plate_not_found && comparable[k])
+        .collect();
+    let mut view_messages: Vec<Vec<String>> = Vec::new();
     let mut ordered = Vec::new();
-    let mut comparable = Vec::new();
     let mut write_errors = 0;
     for o in outcomes {
-        comparable.push(o.size.is_some() && o.size == usual);
-        match o.result {
-            Ok(mut m) => {
-                if let (Some(s), Some(u)) = (o.size, usual) {
-                    if s != u {
-                        m.warnings.push(format!(
-                            "image size {}×{} differs from the other views' {}×{}",
-                            s.0, s.1, u.0, u.1
-                        ));
-                    }
-                }
-                for w in &m.warnings {
-                    messages.push(format!("warning: {}: {w}", o.name));
-                }
-                if !args.boundary {
-                    m.boundary.clear();
-                }
-                ordered.push(Ok(m));
-            }
-            Err(error) => {
-                messages.push(format!("error: {}: {error}", o.name));
-                ordered.push(Err(ViewFailure {
-                    image: o.name,
-                    error,
-                }));
-            }
-        }
-        if let Some(e) = o.write_error {
-            messages.push(format!("error: {e}"));
-            write_errors += 1;
+        let (messages, result, failed_write) = view_outcome(o, usual, args.boundary);
+        view_messages.push(messages);
+        ordered.push(result);
+        write_errors += failed_write as usize;
+    }
+    let refused = repose_vision::consensus::refuse_disagreeing(&mut ordered, &comparable);
+    // the views refused for their plate, and those whose plate was not found: measured again
+    // with the plate of the others
+    let mut refused: Vec<(usize, String, String)> = refused;
+    for &k in &plate_not_found {
+        if let Err(f) = &ordered[k] {
+            refused.push((k, names[k].clone(), f.error.clone()));
         }
     }
-    for (image, reason) in repose_vision::consensus::refuse_disagreeing(&mut ordered, &comparable) {
-        messages.push(format!("error: {image}: {reason}"));
+    refused.sort_by_key(|r| r.0);
+    let refused_at: Vec<usize> = refused.iter().map(|r| r.0).collect();
+    let mut again: HashMap<usize, Outcome> = HashMap::new();
+    let retried = repose_vision::borrowed_plate::retry_refused(
+        &mut ordered,
+        &comparable,
+        &refused_at,
+        |k, h| {
+            let src = ViewSource {
+                name: names[k].clone(),
+                image: ViewImage::File(files[k].clone()?),
+            };
+            let o = process(src, azimuth(k), &opts, &pictures(k), Some(h));
+            let result = o.result.clone().map_err(|e| e.to_string());
+            again.insert(k, o);
+            Some(result)
+        },
+    );
+    for (k, _, reason) in &refused {
+        match again.remove(k) {
+            Some(o) if ordered[*k].is_ok() => {
+                let (messages, result, failed_write) = view_outcome(o, usual, args.boundary);
+                view_messages[*k] = messages;
+                ordered[*k] = result;
+                write_errors += failed_write as usize;
+            }
+            _ => {
+                let reason = match &ordered[*k] {
+                    Err(f) if retried.contains(k) => f.error.clone(),
+                    _ => reason.clone(),
+                };
+                // the first measurement's warnings and error give way to the final reason
+                let own = format!("error: {}: ", names[*k]);
+                view_messages[*k].retain(|m| !m.starts_with("warning: ") && !m.starts_with(&own));
+                view_messages[*k].push(format!("error: {}: {reason}", names[*k]));
+            }
+        }
     }
+    let mut messages: Vec<String> = view_messages.into_iter().flatten().collect();
     let (mut views, mut failures) = (Vec::new(), Vec::new());
     for r in ordered {
         match r {
@@ -1058,7 +1146,7 @@ mod tests {
             mask: None,
             forbidden: &none,
         };
-        let o = process(src, 0.0, &opts, &out);
+        let o = process(src, 0.0, &opts, &out, None);
         let m = o.result.unwrap();
         assert!((m.regression_deg.mean - truth.regression_mean_deg).abs() < 1.0);
         assert_eq!(o.size, Some((700, 500)));
@@ -1076,7 +1164,7 @@ mod tests {
             mask: None,
             forbidden: &forbidden,
         };
-        let o = process(src, 0.0, &opts, &out);
+        let o = process(src, 0.0, &opts, &out, None);
         assert!(o.result.is_ok());
         assert!(o.write_error.unwrap().contains("one of the input images"));
         let path = input;
@@ -1148,6 +1236,7 @@ mod tests {
             warnings: vec![],
             camera: None,
             uncertainty: None,
+            face: None,
         }
     }
 

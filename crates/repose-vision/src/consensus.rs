@@ -118,11 +118,11 @@ pub fn disagreeing_plates(views: &[PlateSeen]) -> Vec<(usize, String)> {
 
 /// Turns the measured views (in view order) whose plate disagrees with the majority's into
 /// failures saying why; `comparable[k]`: view k has the usual image size (others are not
-/// judged). Returns the (image, reason) of each view refused.
+/// judged). Returns the (index, image, reason) of each view refused.
 pub fn refuse_disagreeing(
     results: &mut [Result<ViewMeasurement, ViewFailure>],
     comparable: &[bool],
-) -> Vec<(String, String)> {
+) -> Vec<(usize, String, String)> {
     let judged: Vec<usize> = (0..results.len())
         .filter(|&k| comparable.get(k).copied().unwrap_or(false) && results[k].is_ok())
         .collect();
@@ -143,7 +143,7 @@ pub fn refuse_disagreeing(
             .as_ref()
             .map(|m| m.image.clone())
             .unwrap_or_default();
-        refused.push((image.clone(), reason.clone()));
+        refused.push((k, image.clone(), reason.clone()));
         results[k] = Err(ViewFailure {
             image,
             error: reason,

@@ -6,6 +6,7 @@
 
 pub mod background;
 pub mod binarize;
+pub mod borrowed_plate;
 pub mod boundary;
 pub mod camera_effect;
 pub mod compare;

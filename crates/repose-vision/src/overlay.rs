@@ -382,6 +382,7 @@ mod tests {
             warnings: vec![],
             camera: None,
             uncertainty: None,
+            face: None,
         }
     }
 

@@ -1,6 +1,7 @@
 //! The measurement pipeline of SPEC.md §5, view by view and per heap.
 use crate::binarize::detect_levels;
 pub use crate::binarize::Polarity;
+use crate::borrowed_plate::PlateHint;
 use crate::boundary::extract_masked;
 pub use crate::error::MeasureError;
 pub use crate::fit::FitMethod;
@@ -9,7 +10,9 @@ pub use crate::image_io::load_image;
 use crate::image_io::{to_luma8, Luma};
 use crate::method::Method;
 use crate::plate::{find_plate, Plate};
-use crate::result::{FlankAngles, HeapMeasurement, Summary, ViewFailure, ViewMeasurement};
+use crate::result::{
+    FaceFound, FlankAngles, HeapMeasurement, Summary, ViewFailure, ViewMeasurement,
+};
 use crate::segment::segment;
 use crate::tilt::{self, PlateEllipse};
 use image::{DynamicImage, GenericImageView, GrayImage};
@@ -134,7 +137,22 @@ pub fn measure_view_diagnosed(
     opts: &MeasureOptions,
 ) -> (Result<ViewMeasurement, MeasureError>, ViewDiagnostics) {
     let mut diag = ViewDiagnostics::default();
-    let r = measure_into(img, name, azimuth_deg, opts, &mut diag);
+    let r = measure_into(img, name, azimuth_deg, opts, None, &mut diag);
+    (r, diag)
+}
+
+/// [`measure_view_diagnosed`] with the plate lent by the other views of the same camera
+/// ([`crate::borrowed_plate`]), for a view whose plate top the heap's toe hides: measured only
+/// if what the view shows of the plate confirms it.
+pub fn measure_view_with_plate(
+    img: &DynamicImage,
+    name: &str,
+    azimuth_deg: f64,
+    opts: &MeasureOptions,
+    hint: &PlateHint,
+) -> (Result<ViewMeasurement, MeasureError>, ViewDiagnostics) {
+    let mut diag = ViewDiagnostics::default();
+    let r = measure_into(img, name, azimuth_deg, opts, Some(hint), &mut diag);
     (r, diag)
 }
 
@@ -201,6 +219,7 @@ fn measure_into(
     name: &str,
     azimuth_deg: f64,
     opts: &MeasureOptions,
+    hint: Option<&PlateHint>,
     diag: &mut ViewDiagnostics,
 ) -> Result<ViewMeasurement, MeasureError> {
     let (iw, ih) = img.dimensions();
@@ -223,13 +242,20 @@ fn measure_into(
     let mask = diag.mask.as_ref().expect("just set");
     let plate = find_plate(&v, &lv, t_init, opts.base_row, &first, &seg.background)?;
     diag.plate = Some(plate.clone());
-    let (mut plate, ellipse) = match opts.base_row {
-        Some(_) => (plate, None),
-        None => tilted_plate(&v, &lv, &seg.background, plate, opts)?,
+    let found = plate.clone();
+    let (mut plate, ellipse) = match (opts.base_row, hint) {
+        (Some(_), _) => (plate, None),
+        (None, Some(h)) => crate::borrowed_plate::confirm(&v, &lv, &seg.background, h, &plate)
+            .map_err(|e| {
+                MeasureError::NoPlate(format!("the other views' plate is not confirmed: {e}"))
+            })?,
+        (None, None) => tilted_plate(&v, &lv, &seg.background, plate, opts)?,
     };
     diag.plate = Some(plate.clone());
     diag.ellipse = ellipse.clone();
-    if opts.base_row.is_none() {
+    if let (None, Some(_)) = (opts.base_row, hint) {
+        crate::plate::check_face_rows(mask, &plate)?;
+    } else if opts.base_row.is_none() {
         if let Err(e) = crate::plate::check_face_rows(mask, &plate) {
             // the face's bottom edge may have been taken for the plate top: its top above it
             let retry = crate::plate::face_top_above(&v, &lv, &plate)
@@ -277,6 +303,9 @@ fn measure_into(
     let plate_px = plate.right - plate.left;
     let mm_per_px = opts.mm_per_px.unwrap_or(opts.plate_diameter_mm / plate_px);
     let mut warnings = Vec::new();
+    if let Some(h) = hint {
+        warnings.push(crate::borrowed_plate::lent_warning(h));
+    }
     if plate.edges_from_heap {
         warnings.push(
             "the plate's edges are not visible: the heap's toe above the given base row was used"
@@ -328,6 +357,16 @@ fn measure_into(
         warnings,
         camera: None,
         uncertainty: Some(uncertainty),
+        face: Some(FaceFound {
+            slab_bottom: plate.slab_bottom,
+            height_px: match (hint, &ellipse) {
+                (Some(h), _) => h.face_px,
+                // seen from above: from the near rim, as first found, under the middle
+                (None, Some(_)) => found.slab_bottom - found.base_row,
+                (None, None) => plate.slab_bottom - plate.base_row,
+            },
+            ellipse: ellipse.clone(),
+        }),
     };
     let thickness_mm = (plate.slab_bottom - plate.base_row).max(1.0) * mm_per_px;
     crate::camera_effect::apply(&mut m, ellipse.as_ref(), thickness_mm, ih as f64, opts);
@@ -379,34 +418,54 @@ fn measure_into(
 pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) -> HeapMeasurement {
     let n = views.len().max(1);
     let first_dims = views.first().map(|v| v.1.dimensions());
-    let mut results: Vec<Result<ViewMeasurement, ViewFailure>> = views
-        .par_iter()
-        .enumerate()
-        .map(|(k, (name, img))| {
-            let az = k as f64 * 180.0 / n as f64;
-            measure_view(img, name, az, opts)
-                .map(|mut m| {
-                    if let Some((w0, h0)) = first_dims {
-                        let (w, h) = img.dimensions();
-                        if (w, h) != (w0, h0) {
-                            m.warnings.push(format!(
-                                "this view is {w}×{h} px but the first view is {w0}×{h0} px"
-                            ));
+    let (mut results, plate_not_found): (Vec<Result<ViewMeasurement, ViewFailure>>, Vec<bool>) =
+        views
+            .par_iter()
+            .enumerate()
+            .map(|(k, (name, img))| {
+                let az = k as f64 * 180.0 / n as f64;
+                let r = measure_view(img, name, az, opts);
+                let plate_not_found = matches!(r, Err(MeasureError::NoPlate(_)));
+                let r = r
+                    .map(|mut m| {
+                        if let Some((w0, h0)) = first_dims {
+                            let (w, h) = img.dimensions();
+                            if (w, h) != (w0, h0) {
+                                m.warnings.push(format!(
+                                    "this view is {w}×{h} px but the first view is {w0}×{h0} px"
+                                ));
+                            }
                         }
-                    }
-                    m
-                })
-                .map_err(|e| ViewFailure {
-                    image: name.clone(),
-                    error: e.to_string(),
-                })
-        })
-        .collect();
+                        m
+                    })
+                    .map_err(|e| ViewFailure {
+                        image: name.clone(),
+                        error: e.to_string(),
+                    });
+                (r, plate_not_found)
+            })
+            .unzip();
     let comparable: Vec<bool> = views
         .iter()
         .map(|(_, img)| Some(img.dimensions()) == first_dims)
         .collect();
-    crate::consensus::refuse_disagreeing(&mut results, &comparable);
+    // the views refused for their plate, and those whose plate was not found: measured again
+    // with the plate of the others
+    let mut refused: Vec<usize> = crate::consensus::refuse_disagreeing(&mut results, &comparable)
+        .into_iter()
+        .map(|r| r.0)
+        .chain((0..views.len()).filter(|&k| plate_not_found[k] && comparable[k]))
+        .collect();
+    refused.sort_unstable();
+    crate::borrowed_plate::retry_refused(&mut results, &comparable, &refused, |k, hint| {
+        let az = k as f64 * 180.0 / n as f64;
+        let (name, img) = &views[k];
+        Some(
+            measure_view_with_plate(img, name, az, opts, hint)
+                .0
+                .map_err(|e| e.to_string()),
+        )
+    });
     let mut out = HeapMeasurement {
         views: Vec::new(),
         failures: Vec::new(),

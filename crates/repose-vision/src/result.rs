@@ -74,6 +74,22 @@ pub struct ViewMeasurement {
     /// standard errors and R² of the flank fits, 95 % interval of the regression angle
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub uncertainty: Option<crate::flank_uncertainty::ViewUncertainty>,
+    /// the plate's front face as found (for comparing the views of one camera; not in the JSON)
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub face: Option<FaceFound>,
+}
+
+/// The plate's front face as the pipeline found it in one view: what the other views of the
+/// same camera can lend a view whose plate top is hidden ([`crate::borrowed_plate`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FaceFound {
+    /// row of the face's bottom edge under the heap's middle, px
+    pub slab_bottom: f64,
+    /// the face's height there (from its top edge to its bottom edge), px
+    pub height_px: f64,
+    /// the plate top's ellipse, for a camera above the plate top
+    pub ellipse: Option<crate::tilt::PlateEllipse>,
 }
 
 /// The camera of a view as far as it moves the angles: found from the plate's top face (seen as

@@ -37,5 +37,6 @@ pub fn view(k: usize, reg: f64, tri: f64) -> ViewMeasurement {
         warnings: vec![],
         camera: None,
         uncertainty: None,
+        face: None,
     }
 }

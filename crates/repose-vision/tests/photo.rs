@@ -192,6 +192,83 @@ fn a_tilted_camera_is_detected_reported_and_corrected() {
     }
 }
 
+/// The left end of the plate's front face in view 0 as light as the backdrop (in a photo: a
+/// shaded end of the face, or grains and their shadows over it), seen from 8° above the plate
+/// top: view 0 alone finds a plate too narrow and is refused by the others; they lend it their
+/// plate, which its right end and the face's bottom edge confirm, and every view is measured
+/// within the targets, view 0 with a warning saying so.
+#[test]
+fn a_view_whose_plate_end_is_hidden_is_measured_with_the_other_views_plate() {
+    use repose_vision::measure_views;
+    let spheres = heap();
+    let o = PhotoOptions {
+        elevation_deg: 8.0,
+        ..options("coke-front", 5.0, 8)
+    };
+    let (_, views) = photo::render_photos(&spheres, &o).unwrap();
+    let mut images: Vec<(String, DynamicImage)> = views
+        .iter()
+        .map(|v| (v.name.clone(), v.photo.image.clone()))
+        .collect();
+    let opts = MeasureOptions::default();
+    let before = measure_view(&images[0].1, &images[0].0, 0.0, &opts).expect("view 0 as rendered");
+    let face = before.face.clone().expect("the face found");
+    // backdrop-coloured paint over the face's left end, 30 px into the plate
+    let mut rgb = images[0].1.to_rgb8();
+    let (x0, x1) = (before.plate_left - 6.0, before.plate_left + 30.0);
+    let (y0, y1) = (
+        before.base_row + 1.0,
+        before.base_row + face.height_px + 4.0,
+    );
+    let backdrop = *rgb.get_pixel((x0 - 10.0) as u32, y0 as u32);
+    for y in y0 as u32..y1 as u32 {
+        for x in x0 as u32..x1 as u32 {
+            rgb.put_pixel(x, y, backdrop);
+        }
+    }
+    images[0].1 = DynamicImage::ImageRgb8(rgb);
+    let alone = measure_view(&images[0].1, &images[0].0, 0.0, &opts);
+    if let Ok(a) = &alone {
+        assert!(
+            a.plate_right - a.plate_left < before.plate_right - before.plate_left - 20.0,
+            "view 0 still finds the whole plate: the test shows nothing"
+        );
+    }
+    let m = measure_views(&images, &opts);
+    assert!(m.failures.is_empty(), "{:?}", m.failures);
+    let lent = |v: &ViewMeasurement| v.warnings.iter().any(|w| w.contains("hides the plate top"));
+    assert!(lent(&m.views[0]), "{:?}", m.views[0].warnings);
+    eprintln!(
+        "views measured with the others' plate: {:?}",
+        (0..m.views.len())
+            .filter(|&k| lent(&m.views[k]))
+            .collect::<Vec<_>>()
+    );
+    assert!((m.views[0].plate_left - before.plate_left).abs() < 2.0);
+    let cam = m.views[0]
+        .camera
+        .as_ref()
+        .expect("the lent ellipse's camera");
+    assert!(
+        (cam.elevation_deg - 8.0).abs() < 1.0 && cam.corrected,
+        "{cam:?}"
+    );
+    // the lent plate gives view 0 the angles its own plate gave before the paint
+    let (v0, b0) = (&m.views[0], &before);
+    assert!(
+        (v0.regression_deg.mean - b0.regression_deg.mean).abs() < 0.15
+            && (v0.triangle_deg - b0.triangle_deg).abs() < 0.15,
+        "view 0 with the lent plate: {:.3}°, {:.3}°; with its own before the paint: {:.3}°, {:.3}°",
+        v0.regression_deg.mean,
+        v0.triangle_deg,
+        b0.regression_deg.mean,
+        b0.triangle_deg
+    );
+    // (the tilt correction leaves this smooth cone's regression about 0.5° low in every view,
+    // lent plate or not: a_tilted_camera_is_detected_reported_and_corrected)
+    assert_close("plate end hidden, tilted 8°", &spheres, &m.views, 1.5, 0.6);
+}
+
 /// Clean silhouettes (dark on light, as backlit; and light on dark) stay within 0.1° of the
 /// exact angles in every view.
 #[test]
