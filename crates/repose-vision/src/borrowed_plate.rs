@@ -32,8 +32,9 @@ pub struct PlateHint {
     pub views: usize,
 }
 
-/// Fewest agreeing views a plate is lent from.
-pub const MIN_VIEWS: usize = 3;
+/// Fewest agreeing views a plate is lent from: two that agree with each other (the consensus
+/// checked that), as each view that borrows it must confirm it too.
+pub const MIN_VIEWS: usize = 2;
 
 /// How far (px) this view's plate ends and face bottom may be from the lent plate's: 2 px, or
 /// 0.5 % of the plate's width for large images.
@@ -78,6 +79,29 @@ pub fn hint_from(views: &[&ViewMeasurement]) -> Option<PlateHint> {
         ellipse,
         views: seen.len(),
     })
+}
+
+/// The lent plate as if this view had found it, for a view whose own search found none: its
+/// apex the highest column of the heap mask (`first`: each column's first mask row) over the
+/// plate.
+pub fn as_found(h: &PlateHint, first: &[usize]) -> Plate {
+    let (x0, x1) = (
+        h.left.max(0.0) as usize,
+        (h.right as usize).min(first.len()),
+    );
+    let (apex_col, apex_row) = (x0..x1)
+        .map(|x| (x, first[x]))
+        .min_by_key(|&(x, y)| (y, x))
+        .unwrap_or((first.len() / 2, 0));
+    Plate {
+        base_row: h.base_row,
+        left: h.left,
+        right: h.right,
+        slab_bottom: h.slab_bottom,
+        apex_col,
+        apex_row,
+        edges_from_heap: false,
+    }
 }
 
 /// The rows of the lent plate's front face in which its ends are looked for: for a camera above
@@ -294,8 +318,9 @@ mod tests {
         // two ellipses of four: not most
         let w = [&v[0], &v[1], &v[3], &v[3]];
         assert!(hint_from(&w).unwrap().ellipse.is_none());
-        // fewer than three views lend nothing; nor do views without a recorded face
-        assert!(hint_from(&[&v[0], &v[1]]).is_none());
+        // two agreeing views lend their plate, one does not; nor do views without a face
+        assert_eq!(hint_from(&[&v[0], &v[1]]).map(|h| h.views), Some(2));
+        assert!(hint_from(&[&v[0]]).is_none());
         let bare = [
             view(0, 35.0, 38.0),
             view(1, 35.0, 38.0),
@@ -348,5 +373,24 @@ mod tests {
             panic!("measured again without a plate to lend")
         });
         assert!(none.is_empty());
+    }
+
+    #[test]
+    fn a_view_that_found_no_plate_takes_the_lent_one_with_its_own_apex() {
+        let v = [seen(0, 500.0, 570.0, None), seen(1, 500.0, 570.0, None)];
+        let h = hint_from(&v.iter().collect::<Vec<_>>()).unwrap();
+        // the heap mask's first rows: highest at column 700 over the plate, higher still at
+        // column 50, outside the plate (a stray grain in the air is not the apex)
+        let mut first = vec![900usize; 1400];
+        first[50] = 10;
+        first[650..750].iter_mut().for_each(|y| *y = 300);
+        first[700] = 200;
+        let p = as_found(&h, &first);
+        assert_eq!((p.apex_col, p.apex_row), (700, 200));
+        assert_eq!(
+            (p.base_row, p.left, p.right, p.slab_bottom),
+            (500.0, 100.0, 1300.0, 570.0)
+        );
+        assert!(!p.edges_from_heap);
     }
 }

@@ -240,7 +240,15 @@ fn measure_into(
     let first = mask_tops(&seg.mask);
     diag.mask = Some(seg.mask);
     let mask = diag.mask.as_ref().expect("just set");
-    let plate = find_plate(&v, &lv, t_init, opts.base_row, &first, &seg.background)?;
+    let plate = match (
+        find_plate(&v, &lv, t_init, opts.base_row, &first, &seg.background),
+        hint,
+    ) {
+        (Ok(p), _) => p,
+        // not found here at all: the lent plate, if this view confirms it (below)
+        (Err(_), Some(h)) if opts.base_row.is_none() => crate::borrowed_plate::as_found(h, &first),
+        (Err(e), _) => return Err(e),
+    };
     diag.plate = Some(plate.clone());
     let found = plate.clone();
     let (mut plate, ellipse) = match (opts.base_row, hint) {
