@@ -112,6 +112,84 @@ fn tilted_photos_report_the_camera_and_debug_masks_are_written() {
     assert!(stderr.contains("the angles are as seen"), "{stderr}");
 }
 
+/// Photos by a camera 8° above the plate top, the left end of view 0's plate face painted over
+/// in the backdrop's colour (as a shaded end or grains over it hide it in a photo): view 0 alone
+/// would be refused for its narrow plate; `repose measure` measures it again from its file with
+/// the other views' plate, which its right end and face bottom confirm, says so on stderr and in
+/// the JSON, writes its overlay, and fails no view.
+#[test]
+fn a_view_with_a_hidden_plate_end_is_measured_with_the_other_views_plate() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dump = tmp.path().join("heap.dump");
+    write_cone_dump(&dump);
+    let views = tmp.path().join("views");
+    let out = repose()
+        .args([
+            "render",
+            s(&dump),
+            "--style",
+            "photo",
+            "--preset",
+            "coke-front",
+        ])
+        .args([
+            "--elevation-deg",
+            "8",
+            "--px-per-mm",
+            "5",
+            "--views",
+            "8",
+            "--out",
+        ])
+        .arg(&views)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let path = views.join("view_00.png");
+    let img = repose_vision::load_image(&path).unwrap();
+    let m = repose_vision::measure_view(&img, "view_00.png", 0.0, &Default::default()).unwrap();
+    let face = m.face.expect("the face found");
+    let mut rgb = img.to_rgb8();
+    let (x0, x1) = (m.plate_left - 6.0, m.plate_left + 30.0);
+    let (y0, y1) = (m.base_row + 1.0, m.base_row + face.height_px + 4.0);
+    let backdrop = *rgb.get_pixel((x0 - 10.0) as u32, y0 as u32);
+    for y in y0 as u32..y1 as u32 {
+        for x in x0 as u32..x1 as u32 {
+            rgb.put_pixel(x, y, backdrop);
+        }
+    }
+    rgb.save(&path).unwrap();
+    let overlays = tmp.path().join("overlays");
+    let out = repose()
+        .args(["measure", s(&views), "--json", "--overlay", s(&overlays)])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["failures"].as_array().unwrap().len(), 0, "{stderr}");
+    assert_eq!(j["views"].as_array().unwrap().len(), 8);
+    let lent = |w: &Value| w.as_str().unwrap().contains("hides the plate top");
+    let w0 = j["views"][0]["warnings"].as_array().unwrap();
+    assert!(w0.iter().any(lent), "{w0:?}");
+    let left = j["views"][0]["plate_left"].as_f64().unwrap();
+    assert!(
+        (left - m.plate_left).abs() < 2.0,
+        "plate left {left} against {}",
+        m.plate_left
+    );
+    assert!(
+        stderr.contains("view_00.png: the heap's toe hides the plate top"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("error:"), "{stderr}");
+    assert!(overlays.join("view_00_overlay.png").exists());
+}
+
 /// A folder with one good view and one without a plate: the bad one is named with its reason,
 /// its overlay is written anyway (the photo with what was found drawn on it), and so is its mask.
 #[test]
