@@ -33,18 +33,12 @@ fn write_cone_dump(path: &Path) -> usize {
     spheres.len()
 }
 
-/// Photos by a camera 8° above the plate top: the elevation is found in every view, given in
-/// the JSON and as a warning; `--debug-masks` writes one binary mask per view, heap white.
-#[test]
-fn tilted_photos_report_the_camera_and_debug_masks_are_written() {
-    let tmp = tempfile::tempdir().unwrap();
-    let dump = tmp.path().join("heap.dump");
-    write_cone_dump(&dump);
-    let views = tmp.path().join("views");
-    let out = repose()
+/// `n` coke-front photos of `dump` at 5 px/mm by a camera 8° above the plate top, into `out`.
+fn render_tilted(dump: &Path, out: &Path, n: usize) {
+    let r = repose()
         .args([
             "render",
-            s(&dump),
+            s(dump),
             "--style",
             "photo",
             "--preset",
@@ -56,17 +50,24 @@ fn tilted_photos_report_the_camera_and_debug_masks_are_written() {
             "--px-per-mm",
             "5",
             "--views",
-            "2",
-            "--out",
+            &n.to_string(),
         ])
-        .arg(&views)
+        .arg("--out")
+        .arg(out)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+}
+
+/// Photos by a camera 8° above the plate top: the elevation is found in every view, given in
+/// the JSON and as a warning; `--debug-masks` writes one binary mask per view, heap white.
+#[test]
+fn tilted_photos_report_the_camera_and_debug_masks_are_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dump = tmp.path().join("heap.dump");
+    write_cone_dump(&dump);
+    let views = tmp.path().join("views");
+    render_tilted(&dump, &views, 2);
     let masks = tmp.path().join("masks");
     let out = repose()
         .args(["measure", s(&views), "--json", "--debug-masks", s(&masks)])
@@ -123,32 +124,7 @@ fn a_view_with_a_hidden_plate_end_is_measured_with_the_other_views_plate() {
     let dump = tmp.path().join("heap.dump");
     write_cone_dump(&dump);
     let views = tmp.path().join("views");
-    let out = repose()
-        .args([
-            "render",
-            s(&dump),
-            "--style",
-            "photo",
-            "--preset",
-            "coke-front",
-        ])
-        .args([
-            "--elevation-deg",
-            "8",
-            "--px-per-mm",
-            "5",
-            "--views",
-            "8",
-            "--out",
-        ])
-        .arg(&views)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    render_tilted(&dump, &views, 8);
     let path = views.join("view_00.png");
     let img = repose_vision::load_image(&path).unwrap();
     let m = repose_vision::measure_view(&img, "view_00.png", 0.0, &Default::default()).unwrap();
