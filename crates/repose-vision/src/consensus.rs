@@ -4,7 +4,8 @@
 //! misread — grains over the rim, the top face of a plate seen from above covered by the heap's
 //! toe — and its angles with it (the scale, the triangle's base and the base line all come from
 //! the plate). So is the camera's elevation above the plate top. Such a view is refused, saying
-//! why, rather than averaged in.
+//! why, rather than averaged in; [`crate::borrowed_plate`] then measures it again with the
+//! other views' plate if what it shows of the plate confirms that one.
 use crate::binarize::median;
 use crate::result::{ViewFailure, ViewMeasurement};
 
@@ -35,8 +36,10 @@ pub const ELEVATION_TOLERANCE_DEG: f64 = 1.5;
 /// with the others', each with the reason, in view order. First the camera: if the plate's top
 /// face shows as an ellipse in at least a third of the views, the camera is above the plate top
 /// and a view where it was not found (or at another elevation) is refused; if in fewer, those
-/// few are the odd ones. Then the plate's width and top row, against the median of the rest:
-/// refused only when a majority agrees (otherwise no view can be told to be the odd one).
+/// few are the odd ones. Then the plate's width and top row, against the median of the rest
+/// when a majority agrees with it; when none does, against the widest plate that at least two
+/// views (and a third of them) agree on, top row included, since grains and shadows over its
+/// ends only narrow a plate; otherwise no view can be told to be the odd one.
 pub fn disagreeing_plates(views: &[PlateSeen]) -> Vec<(usize, String)> {
     let n = views.len();
     if n < 3 {
@@ -87,13 +90,45 @@ pub fn disagreeing_plates(views: &[PlateSeen]) -> Vec<(usize, String)> {
     let rest: Vec<usize> = (0..n).filter(|i| !out.iter().any(|o| o.0 == *i)).collect();
     if rest.len() >= 3 {
         let width = |v: &PlateSeen| v.right - v.left;
-        let w0 = median(&mut rest.iter().map(|&i| width(&views[i])).collect::<Vec<_>>());
-        let r0 = median(&mut rest.iter().map(|&i| views[i].base_row).collect::<Vec<_>>());
-        let off = |v: &PlateSeen| {
-            (width(v) / w0 - 1.0).abs() > TOLERANCE || (v.base_row - r0).abs() > TOLERANCE * w0
+        // the reference: the median plate, if most views agree with it; if not, the widest
+        // plate that at least two views and a third of them agree on (grains and shadows over
+        // its ends only make a plate look narrower)
+        let reference = |of: &[usize]| {
+            (
+                median(&mut of.iter().map(|&i| width(&views[i])).collect::<Vec<_>>()),
+                median(&mut of.iter().map(|&i| views[i].base_row).collect::<Vec<_>>()),
+            )
         };
-        let odd: Vec<usize> = rest.iter().copied().filter(|&i| off(&views[i])).collect();
-        if 2 * odd.len() < rest.len() {
+        let odd_of = |(w0, r0): (f64, f64)| -> Vec<usize> {
+            rest.iter()
+                .copied()
+                .filter(|&i| {
+                    let v = &views[i];
+                    (width(v) / w0 - 1.0).abs() > TOLERANCE
+                        || (v.base_row - r0).abs() > TOLERANCE * w0
+                })
+                .collect()
+        };
+        let (mut w0, mut r0) = reference(&rest);
+        let mut odd = odd_of((w0, r0));
+        if 2 * odd.len() >= rest.len() {
+            let w_max = rest.iter().map(|&i| width(&views[i])).fold(0.0, f64::max);
+            let widest: Vec<usize> = rest
+                .iter()
+                .copied()
+                .filter(|&i| (width(&views[i]) / w_max - 1.0).abs() <= TOLERANCE)
+                .collect();
+            odd = Vec::new();
+            if widest.len() >= 2 && 3 * widest.len() >= rest.len() {
+                (w0, r0) = reference(&widest);
+                odd = odd_of((w0, r0));
+                // the widest plates must agree among themselves, top rows too
+                if odd.iter().any(|i| widest.contains(i)) {
+                    odd.clear();
+                }
+            }
+        }
+        {
             for i in odd {
                 let v = &views[i];
                 out.push((
@@ -190,7 +225,7 @@ mod tests {
     }
 
     #[test]
-    fn the_odd_plate_out_is_named_and_a_split_vote_names_none() {
+    fn the_odd_plate_out_is_named_and_a_split_vote_names_the_narrower_plates() {
         let views = [
             view(100.0, 1300.0, 546.0),
             view(100.2, 1300.1, 545.8),
@@ -201,9 +236,22 @@ mod tests {
         let odd = disagreeing_plates(&views);
         assert_eq!(odd.iter().map(|o| o.0).collect::<Vec<_>>(), vec![2, 4]);
         assert!(odd[0].1.contains("1117.0 px wide"), "{}", odd[0].1);
-        // two against two: nobody can tell
-        let even = [views[0], views[2], views[4], views[2]];
-        assert!(disagreeing_plates(&even).is_empty());
+        // two against two: the narrower plates are the misread ones (grains and shadows over
+        // the ends only narrow a plate), if the wider ones agree among themselves
+        let even = [views[0], views[2], views[1], views[2]];
+        let odd = disagreeing_plates(&even);
+        assert_eq!(odd.iter().map(|o| o.0).collect::<Vec<_>>(), vec![1, 3]);
+        // two against two on the top row alone: nobody can tell
+        let rows = [
+            views[0],
+            views[1],
+            view(100.0, 1300.0, 600.0),
+            view(100.1, 1300.0, 600.2),
+        ];
+        assert!(disagreeing_plates(&rows).is_empty());
+        // the widest two disagree on their top: nobody can tell either
+        let split = [views[0], views[2], view(100.0, 1300.0, 600.0), views[2]];
+        assert!(disagreeing_plates(&split).is_empty());
         // equal plates: nothing
         assert!(disagreeing_plates(&[views[0], views[1], views[3]]).is_empty());
     }
