@@ -473,6 +473,9 @@ struct Outcome {
     write_error: Option<String>,
     /// the view failed because its plate was not found (the other views' may be lent to it)
     plate_not_found: bool,
+    /// an image made in memory (a view rendered from a dump), kept to measure it again with the
+    /// other views' plate; files are read again instead
+    kept: Option<DynamicImage>,
 }
 
 /// Where the pictures of one view go.
@@ -494,6 +497,7 @@ fn process(
     hint: Option<&PlateHint>,
 ) -> Outcome {
     let name = src.name;
+    let in_memory = matches!(src.image, ViewImage::Ready(_));
     let img = match src.image.load() {
         Ok(img) => img,
         Err(e) => {
@@ -503,6 +507,7 @@ fn process(
                 result: Err(e),
                 write_error: None,
                 plate_not_found: false,
+                kept: None,
             }
         }
     };
@@ -531,6 +536,7 @@ fn process(
         result,
         write_error: (!errors.is_empty()).then(|| errors.join("; ")),
         plate_not_found,
+        kept: in_memory.then_some(img),
     }
 }
 
@@ -643,7 +649,8 @@ pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
             .map(|f| dir.join(f.replace("_overlay.png", "_mask.png")))
             .collect()
     });
-    // image files can be read again, for a view measured again with the other views' plate
+    // image files can be read again, for a view measured again with the other views' plate (an
+    // image in memory is kept for it)
     let files: Vec<Option<PathBuf>> = sources
         .iter()
         .map(|s| match &s.image {
@@ -672,10 +679,12 @@ pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
     let plate_not_found: Vec<usize> = (0..outcomes.len())
         .filter(|&k| outcomes[k].plate_not_found && comparable[k])
         .collect();
+    let mut kept: Vec<Option<DynamicImage>> = Vec::new();
     let mut view_messages: Vec<Vec<String>> = Vec::new();
     let mut ordered = Vec::new();
     let mut write_errors = 0;
-    for o in outcomes {
+    for mut o in outcomes {
+        kept.push(o.kept.take());
         let (messages, result, failed_write) = view_outcome(o, usual, args.boundary);
         view_messages.push(messages);
         ordered.push(result);
@@ -700,7 +709,11 @@ pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
         |k, h| {
             let src = ViewSource {
                 name: names[k].clone(),
-                image: ViewImage::File(files[k].clone()?),
+                image: match (&files[k], kept[k].take()) {
+                    (Some(p), _) => ViewImage::File(p.clone()),
+                    (None, Some(img)) => ViewImage::Ready(img),
+                    (None, None) => return None,
+                },
             };
             let o = process(src, azimuth(k), &opts, &pictures(k), Some(h));
             let result = o.result.clone().map_err(|e| e.to_string());

@@ -13,6 +13,18 @@ use fault_kit::*;
 
 /// A cone of 5 mm grains in rings on the 120 mm plate as a dump (about 40° flanks): a heap that
 /// renders and measures like a simulated one, made in no time.
+/// The rows of `repose measure`'s table, one per view (the notes under it may name views too).
+fn view_rows(table: &str) -> usize {
+    table
+        .lines()
+        .filter(|l| {
+            l.split_whitespace()
+                .nth(1)
+                .is_some_and(|w| w.contains("view_0"))
+        })
+        .count()
+}
+
 fn cone_dump(dir: &Path) -> PathBuf {
     let (r, radius, height): (f64, f64, f64) = (0.0025, 0.045, 0.038);
     let mut atoms = Vec::new();
@@ -508,13 +520,13 @@ fn a_dump_count_that_disagrees_with_its_lines_is_refused() {
         "{}",
         stderr(&o)
     );
-    // The true count is read: every view is rendered (some may not measure: the cone is ideal).
+    // The true count is read: every view is rendered and measured (the terraced cone hides its
+    // plate top from 6 of the 8 views, which take the other views' plate).
     let o = run(&["measure", s(&cone)]);
     assert_ne!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert_eq!(
-        String::from_utf8_lossy(&o.stdout).matches("view_0").count(),
-        8
-    );
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(view_rows(&table), 8, "{table}");
+    assert!(!table.contains("not measured"), "{table}");
 }
 
 // 6. Without sweep.toml, a sweep of another case does not take the old points for its own.
@@ -576,6 +588,17 @@ fn a_sweep_of_another_case_never_takes_old_points() {
 // 7. Messages that say what is wrong, as a user would want them.
 #[test]
 fn messages_say_what_is_wrong() {
+    // the table's rows, one per view (the notes under it may name views too)
+    let view_rows = |table: &str| {
+        table
+            .lines()
+            .filter(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .is_some_and(|w| w.starts_with("view_0"))
+            })
+            .count()
+    };
     let dir = tempfile::tempdir().unwrap();
     let d = |n: &str| dir.path().join(n);
     let cone = cone_dump(dir.path());
@@ -647,7 +670,16 @@ fn messages_say_what_is_wrong() {
     std::fs::write(runf.join("run.json"), "{}").unwrap();
     let o = run(&["measure", s(&runf)]);
     let table = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(table.matches("view_0").count(), 8, "{table}");
+    // one row per view (the notes under the table may name views too)
+    let rows = table
+        .lines()
+        .filter(|l| {
+            l.split_whitespace()
+                .nth(1)
+                .is_some_and(|w| w.starts_with("view_0"))
+        })
+        .count();
+    assert_eq!(rows, 8, "{table}");
     assert!(!table.contains("angle_history"), "{table}");
     assert!(stderr(&o).contains("is a run folder: measuring its views"));
     // Broken links and FIFOs in a photo folder are warned about.
@@ -664,10 +696,8 @@ fn messages_say_what_is_wrong() {
         e.contains("view_08.png: a broken symbolic link") && e.contains("view_09.png: a FIFO"),
         "{e}"
     );
-    assert_eq!(
-        String::from_utf8_lossy(&o.stdout).matches("view_0").count(),
-        8
-    );
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(view_rows(&table), 8, "{table}");
     // Absurd scales are refused.
     let e = err(&["measure", "--mm-per-px", "1e300", s(&runf)], 2);
     assert!(e.contains("'1e300' is not a plausible scale"), "{e}");
