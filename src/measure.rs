@@ -486,8 +486,8 @@ struct Pictures<'a> {
 }
 
 /// Measures one view and, if asked, writes its overlay (also for a view that could not be
-/// measured: what was found, and why it stopped) and its mask; the image is dropped
-/// afterwards.
+/// measured: what was found, and why it stopped) and its mask; an image file is dropped
+/// afterwards (read again if needed), an image made in memory is kept in the outcome.
 /// `hint`: measure with the plate lent by the other views (see `repose_vision::borrowed_plate`).
 fn process(
     src: ViewSource,
@@ -675,11 +675,9 @@ pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
         .iter()
         .map(|o| o.size.is_some() && o.size == usual)
         .collect();
-    // each view's messages, in view order
-    let plate_not_found: Vec<usize> = (0..outcomes.len())
-        .filter(|&k| outcomes[k].plate_not_found && comparable[k])
-        .collect();
+    let plate_not_found: Vec<bool> = outcomes.iter().map(|o| o.plate_not_found).collect();
     let mut kept: Vec<Option<DynamicImage>> = Vec::new();
+    // each view's messages, in view order
     let mut view_messages: Vec<Vec<String>> = Vec::new();
     let mut ordered = Vec::new();
     let mut write_errors = 0;
@@ -690,55 +688,48 @@ pub(crate) fn measure_all(inputs: &[Input], args: &Args) -> Result<Report> {
         ordered.push(result);
         write_errors += failed_write as usize;
     }
-    let refused = repose_vision::consensus::refuse_disagreeing(&mut ordered, &comparable);
     // the views refused for their plate, and those whose plate was not found: measured again
     // with the plate of the others
-    let mut refused: Vec<(usize, String, String)> = refused;
-    for &k in &plate_not_found {
-        if let Err(f) = &ordered[k] {
-            refused.push((k, names[k].clone(), f.error.clone()));
-        }
-    }
-    refused.sort_by_key(|r| r.0);
-    let refused_at: Vec<usize> = refused.iter().map(|r| r.0).collect();
-    let mut again: HashMap<usize, Outcome> = HashMap::new();
-    let retried = repose_vision::borrowed_plate::retry_refused(
-        &mut ordered,
+    let refused = repose_vision::consensus::refuse_disagreeing(&mut ordered, &comparable);
+    let retry = repose_vision::borrowed_plate::views_to_retry(
+        refused.into_iter().map(|r| r.0),
+        &plate_not_found,
         &comparable,
-        &refused_at,
-        |k, h| {
-            let src = ViewSource {
-                name: names[k].clone(),
-                image: match (&files[k], kept[k].take()) {
-                    (Some(p), _) => ViewImage::File(p.clone()),
-                    (None, Some(img)) => ViewImage::Ready(img),
-                    (None, None) => return None,
-                },
-            };
-            let o = process(src, azimuth(k), &opts, &pictures(k), Some(h));
-            let result = o.result.clone().map_err(|e| e.to_string());
-            again.insert(k, o);
-            Some(result)
-        },
     );
-    for (k, _, reason) in &refused {
-        match again.remove(k) {
-            Some(o) if ordered[*k].is_ok() => {
+    let mut again: HashMap<usize, Outcome> = HashMap::new();
+    repose_vision::borrowed_plate::retry_refused(&mut ordered, &comparable, &retry, |k, h| {
+        let src = ViewSource {
+            name: names[k].clone(),
+            image: match (&files[k], kept[k].take()) {
+                (Some(p), _) => ViewImage::File(p.clone()),
+                (None, Some(img)) => ViewImage::Ready(img),
+                (None, None) => return None,
+            },
+        };
+        let o = process(src, azimuth(k), &opts, &pictures(k), Some(h));
+        let result = o.result.clone().map_err(|e| e.to_string());
+        again.insert(k, o);
+        Some(result)
+    });
+    for &k in &retry {
+        match (again.remove(&k), &ordered[k]) {
+            (Some(o), Ok(_)) => {
                 let (messages, result, failed_write) = view_outcome(o, usual, args.boundary);
-                view_messages[*k] = messages;
-                ordered[*k] = result;
+                view_messages[k] = messages;
+                ordered[k] = result;
                 write_errors += failed_write as usize;
             }
-            _ => {
-                let reason = match &ordered[*k] {
-                    Err(f) if retried.contains(k) => f.error.clone(),
-                    _ => reason.clone(),
-                };
+            (_, Err(f)) => {
                 // the first measurement's warnings and error give way to the final reason
-                let own = format!("error: {}: ", names[*k]);
-                view_messages[*k].retain(|m| !m.starts_with("warning: ") && !m.starts_with(&own));
-                view_messages[*k].push(format!("error: {}: {reason}", names[*k]));
+                let own = format!("error: {}: ", names[k]);
+                let line = format!("{own}{}", f.error);
+                if !view_messages[k].contains(&line) {
+                    view_messages[k]
+                        .retain(|m| !m.starts_with("warning: ") && !m.starts_with(&own));
+                    view_messages[k].push(line);
+                }
             }
+            (None, Ok(_)) => {}
         }
     }
     let mut messages: Vec<String> = view_messages.into_iter().flatten().collect();

@@ -33,6 +33,18 @@ fn write_cone_dump(path: &Path) -> usize {
     spheres.len()
 }
 
+/// `repose measure VIEWS --json ARGS`, which must succeed: its JSON and its stderr.
+fn measure_json(views: &Path, args: &[&str]) -> (Value, String) {
+    let out = repose()
+        .args(["measure", s(views), "--json"])
+        .args(args)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    (serde_json::from_slice(&out.stdout).unwrap(), stderr)
+}
+
 /// `n` coke-front photos of `dump` at 5 px/mm by a camera 8° above the plate top, into `out`.
 fn render_tilted(dump: &Path, out: &Path, n: usize) {
     let r = repose()
@@ -69,13 +81,7 @@ fn tilted_photos_report_the_camera_and_debug_masks_are_written() {
     let views = tmp.path().join("views");
     render_tilted(&dump, &views, 2);
     let masks = tmp.path().join("masks");
-    let out = repose()
-        .args(["measure", s(&views), "--json", "--debug-masks", s(&masks)])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{stderr}");
-    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (j, stderr) = measure_json(&views, &["--debug-masks", s(&masks)]);
     let v = j["views"].as_array().unwrap();
     assert_eq!(v.len(), 2);
     for view in v {
@@ -140,13 +146,7 @@ fn a_view_with_a_hidden_plate_end_is_measured_with_the_other_views_plate() {
     }
     rgb.save(&path).unwrap();
     let overlays = tmp.path().join("overlays");
-    let out = repose()
-        .args(["measure", s(&views), "--json", "--overlay", s(&overlays)])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{stderr}");
-    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (j, stderr) = measure_json(&views, &["--overlay", s(&overlays)]);
     assert_eq!(j["failures"].as_array().unwrap().len(), 0, "{stderr}");
     assert_eq!(j["views"].as_array().unwrap().len(), 8);
     let lent = |w: &Value| w.as_str().unwrap().contains("hides the plate top");

@@ -235,6 +235,23 @@ pub fn lent_warning(hint: &PlateHint) -> String {
     )
 }
 
+/// The views to measure again with the lent plate, in view order: those the consensus refused
+/// (`refused`) and those of the usual size (`comparable`) in which no plate was found
+/// (`plate_not_found`).
+pub fn views_to_retry(
+    refused: impl IntoIterator<Item = usize>,
+    plate_not_found: &[bool],
+    comparable: &[bool],
+) -> Vec<usize> {
+    let mut k: Vec<usize> = refused
+        .into_iter()
+        .chain((0..plate_not_found.len()).filter(|&k| plate_not_found[k] && comparable[k]))
+        .collect();
+    k.sort_unstable();
+    k.dedup();
+    k
+}
+
 /// Measures the views `refused` (indices into `results`, refused by [`crate::consensus`]) again
 /// with the plate of the views that were kept, by `measure(k, hint)` (None: the view's image is
 /// no longer at hand). A view that confirms the plate replaces its refusal; one that does not
@@ -392,5 +409,12 @@ mod tests {
             (500.0, 100.0, 1300.0, 570.0)
         );
         assert!(!p.edges_from_heap);
+    }
+
+    #[test]
+    fn the_refused_and_the_plateless_views_of_the_usual_size_are_retried_once_each() {
+        let no_plate = [false, true, false, true, true];
+        let usual = [true, true, true, true, false];
+        assert_eq!(views_to_retry([3, 0, 3], &no_plate, &usual), [0, 1, 3]);
     }
 }

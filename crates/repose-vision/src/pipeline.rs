@@ -459,13 +459,13 @@ pub fn measure_views(views: &[(String, DynamicImage)], opts: &MeasureOptions) ->
         .collect();
     // the views refused for their plate, and those whose plate was not found: measured again
     // with the plate of the others
-    let mut refused: Vec<usize> = crate::consensus::refuse_disagreeing(&mut results, &comparable)
-        .into_iter()
-        .map(|r| r.0)
-        .chain((0..views.len()).filter(|&k| plate_not_found[k] && comparable[k]))
-        .collect();
-    refused.sort_unstable();
-    crate::borrowed_plate::retry_refused(&mut results, &comparable, &refused, |k, hint| {
+    let refused = crate::consensus::refuse_disagreeing(&mut results, &comparable);
+    let retry = crate::borrowed_plate::views_to_retry(
+        refused.into_iter().map(|r| r.0),
+        &plate_not_found,
+        &comparable,
+    );
+    crate::borrowed_plate::retry_refused(&mut results, &comparable, &retry, |k, hint| {
         let az = k as f64 * 180.0 / n as f64;
         let (name, img) = &views[k];
         Some(

@@ -46,6 +46,14 @@ fn options(name: &str, px_per_mm: f64, views: usize) -> PhotoOptions {
     }
 }
 
+/// `views` front-lit coke photos at 5 px/mm by a camera `elevation_deg` above the plate top.
+fn tilted(elevation_deg: f64, views: usize) -> PhotoOptions {
+    PhotoOptions {
+        elevation_deg,
+        ..options("coke-front", 5.0, views)
+    }
+}
+
 /// Measures every photo of `o`; panics naming the view that fails.
 fn measure_photos(
     spheres: &[Sphere],
@@ -141,10 +149,7 @@ fn a_phone_photo_is_corrected_for_its_close_tilted_camera() {
 #[test]
 fn a_tilted_camera_is_detected_reported_and_corrected() {
     let spheres = heap();
-    let o = PhotoOptions {
-        elevation_deg: 8.0,
-        ..options("coke-front", 5.0, 2)
-    };
+    let o = tilted(8.0, 2);
     let got = measure_photos(&spheres, &o, &MeasureOptions::default());
     assert_close("tilted 8°", &spheres, &got, 1.5, 0.5);
     let seen = measure_photos(
@@ -201,10 +206,7 @@ fn a_tilted_camera_is_detected_reported_and_corrected() {
 fn a_view_whose_plate_end_is_hidden_is_measured_with_the_other_views_plate() {
     use repose_vision::measure_views;
     let spheres = heap();
-    let o = PhotoOptions {
-        elevation_deg: 8.0,
-        ..options("coke-front", 5.0, 8)
-    };
+    let o = tilted(8.0, 8);
     let (_, views) = photo::render_photos(&spheres, &o).unwrap();
     let mut images: Vec<(String, DynamicImage)> = views
         .iter()
