@@ -4,7 +4,9 @@
 # 10 px/mm, a camera 8° above the plate top, and the phone-like perspective JPEG) by repose's own
 # photo renderer AND by POV-Ray (`--style pov --povray`), every view measured by
 # `repose measure`, and compared with the angles of the same heap's orthographic silhouettes
-# (`repose measure HEAP.dump`, SPEC.md §5).
+# (`repose measure HEAP.dump`, SPEC.md §5) and with those of the same camera's silhouettes
+# (`repose render --style camera-silhouette`: the camera's geometry alone, no light or noise),
+# which separates what a tilted or close camera does from what the image processing does.
 #
 #   benches/photo_matrix.sh              # everything (about 2 h on 2 cores; POV-Ray is most of it)
 #   RENDERERS=photo benches/photo_matrix.sh   # repose's renderer only
@@ -73,78 +75,126 @@ setup_args() {  # setup name -> render args and measure args
         echo "$t0 $t1 $t2" > "$dir/times"
       fi
     done
+    # the same camera's silhouettes (`--style camera-silhouette`: no light, texture or noise):
+    # what the camera's geometry alone does to the angles, apart from the image processing
+    dir=$WORK/$h/camera-$name-$ppm
+    if [ -n "${REMEASURE:-}" ] || [ ! -f "$dir/measure.json" ]; then
+      rm -rf "$dir"; mkdir -p "$dir"
+      "$R" render "$WORK/heap-$h" --style camera-silhouette $rargs --px-per-mm "$ppm" --out "$dir/views" > "$dir/render.log"
+      "$R" measure "$dir/views" --json $margs --overlay "$dir/overlays" > "$dir/measure.json" 2> "$dir/measure.log" || true
+    fi
   done
 done
 
 python3 - "$WORK" "$RES" "$HEAPS" "$SETUPS" "$RENDERERS" <<'PY'
 import json, sys, os, statistics
 work, res, heaps, setups, renderers = sys.argv[1], sys.argv[2], sys.argv[3].split(), sys.argv[4].split(), sys.argv[5].split()
+nan = float("nan")
+
+def per_view(m):
+    """view index -> (regression, triangle) of the measured views"""
+    out = {}
+    for v in m["views"]:
+        k = int(os.path.basename(v["image"]).split("_")[1].split(".")[0])
+        out[k] = (v["regression_deg"]["mean"], v["triangle_deg"])
+    return out
+
+def compare(m, ref):
+    """mean differences and worst single-view differences of m against the per-view angles ref"""
+    pv, sm = per_view(m), m["summary"]
+    dreg = [pv[k][0] - ref[k][0] for k in pv if k in ref]
+    dtri = [pv[k][1] - ref[k][1] for k in pv if k in ref]
+    mean = lambda d: sum(d) / len(d) if d else nan
+    return dict(d_reg=mean(dreg), d_tri=mean(dtri),
+                worst_view_reg=max((abs(x) for x in dreg), default=nan),
+                worst_view_tri=max((abs(x) for x in dtri), default=nan))
+
+def load(path):
+    try:
+        return json.load(open(path)), None
+    except Exception as e:
+        return None, str(e)
+
 rows = []
 for h in heaps:
     truth = json.load(open(f"{work}/truth-{h}.json"))
-    tv = truth["views"]
+    tpv = per_view(truth)
     treg, ttri = truth["summary"]["regression_deg"]["mean"], truth["summary"]["triangle_deg"]["mean"]
     for s in setups:
         name, ppm = s.split(":")
-        for r in renderers:
+        cam, _ = load(f"{work}/{h}/camera-{name}-{ppm}/measure.json")
+        cpv = per_view(cam) if cam and cam["summary"] else None
+        for r in renderers + ["camera"]:
             d = f"{work}/{h}/{r}-{name}-{ppm}"
             if not os.path.exists(f"{d}/measure.json"):
                 continue  # not run (yet): left out of the table, not counted as failed
-            try:
-                m = json.load(open(f"{d}/measure.json"))
-            except Exception as e:
-                rows.append(dict(heap=h, setup=name, px_per_mm=ppm, renderer=r, views=0, failed=8, error=str(e)))
+            m, err = load(f"{d}/measure.json")
+            if m is None:
+                rows.append(dict(heap=h, setup=name, px_per_mm=ppm, renderer=r, views=0, failed=8, error=err))
                 continue
             views = m["views"]
-            n = len(views) + len(m["failures"])
-            dreg = [v["regression_deg"]["mean"] - tv[i]["regression_deg"]["mean"] for i, v in
-                    ((int(os.path.basename(v["image"]).split("_")[1].split(".")[0]), v) for v in views)]
-            dtri = [v["triangle_deg"] - tv[i]["triangle_deg"] for i, v in
-                    ((int(os.path.basename(v["image"]).split("_")[1].split(".")[0]), v) for v in views)]
             sm = m["summary"]
             elev = [v["camera"]["elevation_deg"] for v in views if v.get("camera")]
-            rows.append(dict(heap=h, setup=name, px_per_mm=ppm, renderer=r, views=n, failed=len(m["failures"]),
-                truth_reg=treg, truth_tri=ttri,
-                reg=sm["regression_deg"]["mean"] if sm else float("nan"),
-                tri=sm["triangle_deg"]["mean"] if sm else float("nan"),
-                d_reg=(sm["regression_deg"]["mean"] - treg) if sm else float("nan"),
-                d_tri=(sm["triangle_deg"]["mean"] - ttri) if sm else float("nan"),
-                worst_view_reg=max((abs(x) for x in dreg), default=float("nan")),
-                worst_view_tri=max((abs(x) for x in dtri), default=float("nan")),
-                elevation=statistics.mean(elev) if elev else 0.0))
+            row = dict(heap=h, setup=name, px_per_mm=ppm, renderer=r, views=len(views) + len(m["failures"]),
+                       failed=len(m["failures"]), truth_reg=treg, truth_tri=ttri,
+                       reg=sm["regression_deg"]["mean"] if sm else nan,
+                       tri=sm["triangle_deg"]["mean"] if sm else nan,
+                       elevation=statistics.mean(elev) if elev else 0.0)
+            # against the orthographic silhouettes (the issue's criterion): the mean angles' differences
+            c = compare(m, tpv)
+            row.update(c)
+            if sm:
+                row["d_reg"], row["d_tri"] = sm["regression_deg"]["mean"] - treg, sm["triangle_deg"]["mean"] - ttri
+            # against the same camera's silhouettes: the image processing alone
+            if r != "camera" and cpv:
+                c = compare(m, cpv)
+                row.update({f"{k}_cam": v for k, v in c.items()})
+            rows.append(row)
 keys = ["heap", "setup", "px_per_mm", "renderer", "views", "failed", "truth_reg", "reg", "d_reg", "worst_view_reg",
-        "truth_tri", "tri", "d_tri", "worst_view_tri", "elevation"]
+        "truth_tri", "tri", "d_tri", "worst_view_tri", "elevation",
+        "d_reg_cam", "worst_view_reg_cam", "d_tri_cam", "worst_view_tri_cam"]
 with open(f"{res}/matrix.csv", "w") as f:
     f.write(",".join(keys) + "\n")
     for r in rows:
         f.write(",".join(f"{r.get(k):.3f}" if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys) + "\n")
-ok = lambda r: r.get("failed", 1) == 0 and abs(r["d_reg"]) <= 0.5 and abs(r["d_tri"]) <= 0.5 and r["worst_view_reg"] <= 1.5 and r["worst_view_tri"] <= 1.5
+within = lambda r, sfx="": (r.get("failed", 1) == 0 and abs(r.get("d_reg" + sfx, nan)) <= 0.5 and abs(r.get("d_tri" + sfx, nan)) <= 0.5
+                            and r.get("worst_view_reg" + sfx, nan) <= 1.5 and r.get("worst_view_tri" + sfx, nan) <= 1.5)
+ok = lambda r: within(r)
+ok_cam = lambda r: within(r, "_cam")
+rname = {"photo": "repose", "pov": "POV-Ray", "camera": "camera silhouettes"}
 with open(f"{res}/matrix.md", "w") as f:
-    f.write("| heap (μs, μr) | set-up | px/mm | renderer | failed | regression: truth → measured (Δ, worst view) | triangle: truth → measured (Δ, worst view) | elevation found | ok |\n")
-    f.write("|---|---|---|---|---|---|---|---|---|\n")
+    f.write("| heap (μs, μr) | set-up | px/mm | renderer | failed | regression: truth → measured (Δ, worst view) | triangle: truth → measured (Δ, worst view) | elevation found | ok | vs the camera's silhouettes: regression (Δ, worst view), triangle (Δ, worst view) |\n")
+    f.write("|---|---|---|---|---|---|---|---|---|---|\n")
     pairs = {"a": "0.3, 0.1", "b": "0.6, 0.3", "c": "0.9, 0.6"}
     for r in rows:
         if "reg" not in r:
-            f.write(f"| {r['heap']} | {r['setup']} | {r['px_per_mm']} | {r['renderer']} | {r['failed']} | — | — | — | NO |\n"); continue
-        f.write(f"| {r['heap']} ({pairs.get(r['heap'], '')}) | {r['setup']} | {r['px_per_mm']} | {'repose' if r['renderer']=='photo' else 'POV-Ray'} | {r['failed']}/{r['views']} "
+            f.write(f"| {r['heap']} | {r['setup']} | {r['px_per_mm']} | {rname[r['renderer']]} | {r['failed']} | — | — | — | NO | — |\n"); continue
+        cam = (f"{r['d_reg_cam']:+.2f}°, {r['worst_view_reg_cam']:.2f}°; {r['d_tri_cam']:+.2f}°, {r['worst_view_tri_cam']:.2f}°"
+               if "d_reg_cam" in r else "—")
+        f.write(f"| {r['heap']} ({pairs.get(r['heap'], '')}) | {r['setup']} | {r['px_per_mm']} | {rname[r['renderer']]} | {r['failed']}/{r['views']} "
                 f"| {r['truth_reg']:.2f}° → {r['reg']:.2f}° ({r['d_reg']:+.2f}°, {r['worst_view_reg']:.2f}°) "
                 f"| {r['truth_tri']:.2f}° → {r['tri']:.2f}° ({r['d_tri']:+.2f}°, {r['worst_view_tri']:.2f}°) "
-                f"| {r['elevation']:.1f}° | {'yes' if ok(r) else 'NO'} |\n")
+                f"| {r['elevation']:.1f}° | {'yes' if ok(r) else 'NO'} | {cam} |\n")
     # issue 12's acceptance matrix: the presets and the phone, at 5 and 10 px/mm; tilted-8deg is an extra
     accept = {"coke-front", "backlit", "sand-dark", "phone"}
     for label, sel in (("acceptance set-ups (coke-front, backlit, sand-dark, phone)", lambda r: r["setup"] in accept),
                        ("extra set-up tilted-8deg", lambda r: r["setup"] not in accept)):
         part = [r for r in rows if sel(r)]
-        good = [r for r in part if "reg" in r]
-        if not good:
+        if not [r for r in part if "reg" in r]:
             continue
-        for rend in sorted({r["renderer"] for r in part}):
+        for rend in [x for x in renderers + ["camera"] if any(r["renderer"] == x for r in part)]:
             pr = [r for r in part if r["renderer"] == rend]
             gr = [r for r in pr if "reg" in r]
-            f.write(f"\n{label}, {'repose' if rend == 'photo' else 'POV-Ray'}: {sum(ok(r) for r in pr)} of {len(pr)} cells pass "
+            f.write(f"\n{label}, {rname[rend]}: {sum(ok(r) for r in pr)} of {len(pr)} cells pass against the orthographic silhouettes "
                     f"(0 failed views, both means within 0.5°, every view within 1.5°); "
                     f"failed views: {sum(r.get('failed', 0) for r in pr)} of {sum(r.get('views', 0) for r in pr)}; "
                     f"largest |Δ mean|: regression {max(abs(r['d_reg']) for r in gr):.2f}°, triangle {max(abs(r['d_tri']) for r in gr):.2f}°; "
-                    f"largest single-view error: regression {max(r['worst_view_reg'] for r in gr):.2f}°, triangle {max(r['worst_view_tri'] for r in gr):.2f}°.\n")
+                    f"largest single-view error: regression {max(r['worst_view_reg'] for r in gr):.2f}°, triangle {max(r['worst_view_tri'] for r in gr):.2f}°")
+            cr = [r for r in gr if "d_reg_cam" in r]
+            if cr:
+                f.write(f". Against the same camera's silhouettes: {sum(ok_cam(r) for r in pr)} of {len(pr)} cells pass; "
+                        f"largest |Δ mean|: regression {max(abs(r['d_reg_cam']) for r in cr):.2f}°, triangle {max(abs(r['d_tri_cam']) for r in cr):.2f}°; "
+                        f"largest single-view difference: regression {max(r['worst_view_reg_cam'] for r in cr):.2f}°, triangle {max(r['worst_view_tri_cam'] for r in cr):.2f}°")
+            f.write(".\n")
 print(open(f"{res}/matrix.md").read())
 PY

@@ -5,7 +5,7 @@
 use anyhow::{bail, Context, Result};
 use image::DynamicImage;
 use repose_vision::photo::{self, camera::Projection, PhotoOptions, PhotoView};
-use repose_vision::render::{try_render_images, Layout, RenderOptions, Sphere};
+use repose_vision::render::{try_render_images, view_name, Layout, RenderOptions, Sphere};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -37,6 +37,9 @@ pub enum Style {
     Photo,
     /// POV-Ray scene files of the photo set-up (rendered as well with --povray)
     Pov,
+    /// the photo set-up's camera (--preset, --elevation-deg, --camera-distance-mm) drawn flat:
+    /// grains black, plate grey, no light or noise; what the camera's geometry alone shows
+    CameraSilhouette,
 }
 
 #[derive(clap::Args)]
@@ -68,10 +71,10 @@ pub struct Args {
     /// Picture style
     #[arg(long, value_enum, default_value_t = Style::Silhouette)]
     pub style: Style,
-    /// Photo set-up (photo and pov styles): coke-front, backlit, sand-dark or phone
+    /// Photo set-up (photo, pov and camera-silhouette styles): coke-front, backlit, sand-dark or phone
     #[arg(long, default_value = "coke-front", value_name = "NAME")]
     pub preset: String,
-    /// Camera elevation above the plate top, degrees (photo and pov styles; default: the
+    /// Camera elevation above the plate top, degrees (photo, pov and camera-silhouette styles; default: the
     /// preset's)
     #[arg(long, value_name = "DEG")]
     pub elevation_deg: Option<f64>,
@@ -255,6 +258,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         Style::Silhouette => {}
         Style::Photo => return run_photo(&args, &dump, &spheres),
         Style::Pov => return crate::povray::run(&args, &dump, &spheres),
+        Style::CameraSilhouette => return run_camera_silhouette(&args, &dump, &spheres),
     }
     let (lay, views) =
         try_render_images(&spheres, &opts).with_context(|| format!("{}", dump.display()))?;
@@ -298,6 +302,34 @@ fn run_photo(args: &Args, dump: &Path, spheres: &[Sphere]) -> Result<ExitCode> {
         o.elevation_deg,
         args.out.display(),
         t0.elapsed().as_secs_f64()
+    );
+    println!("measure them with: repose measure {}", args.out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `repose render --style camera-silhouette`: the photo camera's views, drawn flat.
+fn run_camera_silhouette(args: &Args, dump: &Path, spheres: &[Sphere]) -> Result<ExitCode> {
+    let o = photo_options(args)?;
+    let (lay, views) = photo::outline::camera_silhouettes(spheres, &o)
+        .with_context(|| format!("{}", dump.display()))?;
+    let views: Vec<(String, DynamicImage)> = views
+        .into_iter()
+        .enumerate()
+        .map(|(k, img)| (view_name(k), DynamicImage::ImageLuma8(img)))
+        .collect();
+    write_views(&args.out, &views)?;
+    println!(
+        "rendered {} spheres of {} as {} silhouettes of {}×{} px through the '{}' camera at {} px/mm ({}, elevation {}°) in {}",
+        spheres.len(),
+        dump.display(),
+        views.len(),
+        lay.width,
+        lay.height,
+        args.preset,
+        o.px_per_mm,
+        describe_projection(o.projection),
+        o.elevation_deg,
+        args.out.display(),
     );
     println!("measure them with: repose measure {}", args.out.display());
     Ok(ExitCode::SUCCESS)

@@ -1,6 +1,6 @@
-//! `repose render --style photo|pov` and `repose measure` on photographs: a tilted camera found
-//! and reported in the table and the JSON, `--debug-masks`, and overlays of views that could
-//! not be measured.
+//! `repose render --style photo|pov|camera-silhouette` and `repose measure` on photographs: a
+//! tilted camera found and reported in the table and the JSON, the camera's own silhouettes,
+//! `--debug-masks`, and overlays of views that could not be measured.
 use assert_cmd::Command;
 use image::GenericImageView;
 use repose_vision::render::cone_of_spheres;
@@ -45,25 +45,36 @@ fn measure_json(views: &Path, args: &[&str]) -> (Value, String) {
     (serde_json::from_slice(&out.stdout).unwrap(), stderr)
 }
 
+/// The `render` arguments of `n` coke-front views of `style` at 5 px/mm by a camera 8° above
+/// the plate top.
+fn tilted_args(style: &str, n: usize) -> Vec<String> {
+    let n = n.to_string();
+    [
+        "--style",
+        style,
+        "--preset",
+        "coke-front",
+        "--elevation-deg",
+        "8",
+        "--px-per-mm",
+        "5",
+        "--views",
+        &n,
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
 /// `n` coke-front photos of `dump` at 5 px/mm by a camera 8° above the plate top, into `out`.
 fn render_tilted(dump: &Path, out: &Path, n: usize) {
+    render(dump, out, &tilted_args("photo", n));
+}
+
+/// `repose render DUMP ARGS --out OUT`, which must succeed.
+fn render<S: AsRef<std::ffi::OsStr>>(dump: &Path, out: &Path, args: &[S]) {
     let r = repose()
-        .args([
-            "render",
-            s(dump),
-            "--style",
-            "photo",
-            "--preset",
-            "coke-front",
-        ])
-        .args([
-            "--elevation-deg",
-            "8",
-            "--px-per-mm",
-            "5",
-            "--views",
-            &n.to_string(),
-        ])
+        .args(["render", s(dump)])
+        .args(args)
         .arg("--out")
         .arg(out)
         .output()
@@ -117,6 +128,78 @@ fn tilted_photos_report_the_camera_and_debug_masks_are_written() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(stderr.contains("the angles are as seen"), "{stderr}");
+}
+
+/// Regression (mean of the flanks) and triangle angle of each view of a `--json` result.
+fn view_angles(j: &Value) -> Vec<(f64, f64)> {
+    j["views"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| {
+            (
+                v["regression_deg"]["mean"].as_f64().unwrap(),
+                v["triangle_deg"].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// Each view's (regression, triangle) of `got` within the tolerances of `want`'s.
+fn assert_views_agree(what: &str, got: &[(f64, f64)], want: &[(f64, f64)], reg: f64, tri: f64) {
+    for (k, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (g.0 - w.0).abs() < reg && (g.1 - w.1).abs() < tri,
+            "{what}, view {k}: regression {:.3} vs {:.3}, triangle {:.3} vs {:.3}",
+            g.0,
+            w.0,
+            g.1,
+            w.1
+        );
+    }
+}
+
+/// `--style camera-silhouette` draws what a photo set-up's camera sees by geometry alone. A
+/// level orthographic camera's silhouettes (the photo renderer's ray tracer) measure as the
+/// silhouette renderer's views of the same dump (`repose measure HEAP.dump`), view by view; the
+/// photos of a camera 8° above the plate top measure as that camera's silhouettes, so what the
+/// photos differ by from the level views is the camera's, not the image processing's.
+#[test]
+fn camera_silhouettes_separate_the_camera_from_the_image_processing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dump = tmp.path().join("heap.dump");
+    write_cone_dump(&dump);
+    let (truth, _) = measure_json(&dump, &[]);
+    let level = tmp.path().join("level");
+    render(
+        &dump,
+        &level,
+        &[
+            "--style",
+            "camera-silhouette",
+            "--orthographic",
+            "--elevation-deg",
+            "0",
+            "--px-per-mm",
+            "5",
+        ],
+    );
+    let img = image::open(level.join("view_00.png")).unwrap();
+    assert!(img.as_luma8().is_some(), "a grey image");
+    let (lv, _) = measure_json(&level, &[]);
+    let (t, l) = (view_angles(&truth), view_angles(&lv));
+    assert_eq!(l.len(), 8);
+    assert_views_agree("level camera silhouettes", &l, &t, 0.3, 0.15);
+    // 8° above the plate top: photos and the same camera's silhouettes, 3 views
+    let (photos, sil) = (tmp.path().join("photos"), tmp.path().join("sil"));
+    render_tilted(&dump, &photos, 3);
+    render(&dump, &sil, &tilted_args("camera-silhouette", 3));
+    let (pj, _) = measure_json(&photos, &[]);
+    let (sj, stderr) = measure_json(&sil, &[]);
+    assert!(stderr.contains("grains of the far side"), "{stderr}");
+    let (p, c) = (view_angles(&pj), view_angles(&sj));
+    assert_eq!((p.len(), c.len()), (3, 3));
+    assert_views_agree("photos 8° above", &p, &c, 0.5, 0.5);
 }
 
 /// Photos by a camera 8° above the plate top, the left end of view 0's plate face painted over

@@ -23,6 +23,10 @@ use crate::tilt::{ellipse_from_edges, fit_arc, PlateEllipse, ARC_SPAN, BOTTOM_SP
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+/// From this elevation (degrees) on, a view's warning says that the far side's grains also move
+/// a single view's regression.
+pub const FAR_SIDE_NOTE_DEG: f64 = 3.0;
+
 /// The camera of a view, as far as the angles care.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ViewCamera {
@@ -330,16 +334,29 @@ pub fn apply(
     } else {
         format!("the camera is close to the heap{distance}")
     };
+    // What no model undoes: from above, the outline of a flank is made partly by grains behind
+    // the middle plane. `benches/photo_matrix.sh` measures each camera's own silhouettes
+    // (`repose render --style camera-silhouette`) against the level orthographic ones: at 6–8°
+    // a view's regression moves by about its fit's own standard error (rms 0.4–1.6 of it), up to
+    // 1.8° at 7.5° on the roughest heap, while the means over 8 views stay within 0.5°.
+    let far_side = if elevation_deg >= FAR_SIDE_NOTE_DEG {
+        " (the correction is for the heap's shape; grains of the far side that show over the \
+         flanks from above also move a single view's regression, by about its fit's own \
+         uncertainty, up to 1.8° at 7.5° in repose's tests: rely on the mean over the views)"
+    } else {
+        ""
+    };
     m.warnings.push(if corrected {
         format!(
             "{seen}: the angles are corrected for it, regression by {:+.2}°, triangle by {:+.2}° \
-             (as seen: {:.2}°, {:.2}°); a camera level with the plate top needs no correction",
+             (as seen: {:.2}°, {:.2}°){far_side}; a camera level with the plate top needs no \
+             correction",
             -reg_fx, -tri_fx, m.regression_deg.mean, m.triangle_deg
         )
     } else {
         format!(
             "{seen}: the angles are as seen; the camera moves them by about {reg_fx:+.2}° \
-             (regression) and {tri_fx:+.2}° (triangle)"
+             (regression) and {tri_fx:+.2}° (triangle){far_side}"
         )
     });
     if corrected {

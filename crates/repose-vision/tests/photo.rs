@@ -144,8 +144,9 @@ fn a_phone_photo_is_corrected_for_its_close_tilted_camera() {
 }
 
 /// A camera 8° above the plate top: the elevation is found from the plate's elliptical top
-/// face, reported with its effect in the warnings, and corrected; without correction the angles
-/// as seen are lower by the reported effect.
+/// face, reported with its effect in the warnings (and with what no correction undoes: the far
+/// side's grains over the flanks), and corrected; without correction the angles as seen are
+/// lower by the reported effect.
 #[test]
 fn a_tilted_camera_is_detected_reported_and_corrected() {
     let spheres = heap();
@@ -171,7 +172,9 @@ fn a_tilted_camera_is_detected_reported_and_corrected() {
         assert!(
             c.warnings
                 .iter()
-                .any(|w| w.contains("looks down on the plate top by") && w.contains("corrected")),
+                .any(|w| w.contains("looks down on the plate top by")
+                    && w.contains("corrected")
+                    && w.contains("grains of the far side")),
             "{:?}",
             c.warnings
         );

@@ -12,6 +12,7 @@
 //! lens would. Everything is seeded and computed per pixel: the same image with any number of
 //! threads.
 pub mod camera;
+pub mod outline;
 pub mod post;
 pub mod preset;
 pub mod scene;
