@@ -38,7 +38,7 @@ pub enum Style {
     /// POV-Ray scene files of the photo set-up (rendered as well with --povray)
     Pov,
     /// the photo set-up's camera (--preset, --elevation-deg, --camera-distance-mm) drawn flat:
-    /// grains black, plate grey, no light or noise; what the camera's geometry alone shows
+    /// grains dark, plate light grey, no light, noise or JPEG; what its geometry alone shows
     CameraSilhouette,
 }
 
@@ -71,11 +71,12 @@ pub struct Args {
     /// Picture style
     #[arg(long, value_enum, default_value_t = Style::Silhouette)]
     pub style: Style,
-    /// Photo set-up (photo, pov and camera-silhouette styles): coke-front, backlit, sand-dark or phone
+    /// Photo set-up (photo, pov and camera-silhouette styles): coke-front, backlit, sand-dark or
+    /// phone
     #[arg(long, default_value = "coke-front", value_name = "NAME")]
     pub preset: String,
-    /// Camera elevation above the plate top, degrees (photo, pov and camera-silhouette styles; default: the
-    /// preset's)
+    /// Camera elevation above the plate top, degrees (photo, pov and camera-silhouette styles;
+    /// default: the preset's)
     #[arg(long, value_name = "DEG")]
     pub elevation_deg: Option<f64>,
     /// A pinhole camera at this distance from the heap, mm (default: the preset's camera)
