@@ -10,7 +10,8 @@
 //! down (`camera`); the sensor adds vignetting, noise and JPEG (`post`). Pixels whose
 //! neighbours see another surface are supersampled, so silhouettes are anti-aliased like a
 //! lens would. Everything is seeded and computed per pixel: the same image with any number of
-//! threads.
+//! threads. `outline` draws the same camera's views flat (no light, texture or noise): what its
+//! geometry alone shows, to tell a tilted camera's effect from the image processing's.
 pub mod camera;
 pub mod outline;
 pub mod post;
