@@ -308,14 +308,15 @@ fn base_in_band(
         let b = b.max(a + 1).min(p.len());
         p[a.min(b - 1)..b].iter().sum::<f64>() / (b - a.min(b - 1)) as f64
     };
+    // a textured heap ends where the rows turn smooth (or, past a smooth band of the bottom
+    // grains' lower halves, at the face's edge below)
+    let textured = |e: f64, thr: f64| {
+        let e = past_grain_bottoms(&prof, &rough, e, thr, delta).map_or(e, |s| s.pos);
+        let step = (mean(&prof, e + 2.0, e + 8.0) - mean(&prof, e - 8.0, e - 2.0)).abs();
+        (e + y0 as f64, (0.25 * step).max(4.0 * lv.noise).max(2.0))
+    };
     let (coarse, tol) = match texture_edge(&rough, floor) {
-        // a textured heap ends where the rows turn smooth (or, past a smooth band of the bottom
-        // grains' lower halves, at the face's edge below)
-        Some((e, thr)) => {
-            let e = past_grain_bottoms(&prof, &rough, e, thr, delta).map_or(e, |s| s.pos);
-            let step = (mean(&prof, e + 2.0, e + 8.0) - mean(&prof, e - 8.0, e - 2.0)).abs();
-            (e + y0 as f64, (0.25 * step).max(4.0 * lv.noise).max(2.0))
-        }
+        Some((e, thr)) => textured(e, thr),
         None => {
             let mut from = 10;
             let step = loop {
@@ -332,21 +333,47 @@ fn base_in_band(
                     mean(&rough, step.pos + 2.0, step.pos + 8.0),
                 );
                 if after <= floor.max(0.6 * before) {
-                    break step;
+                    break Ok(step);
+                }
+                // a flat (untextured) heap seen from above: its bottom grains stand on the
+                // plate's top face, and the rows of their outlines are rough; the heap ends
+                // where the rows turn smooth for good, within a grain bottom's height, as a
+                // textured heap does
+                if mean(&rough, 0.0, 6.0) <= floor {
+                    if let Some(e) = smooth_from(&rough, step.pos.ceil() as usize, floor)
+                        .filter(|&e| e - step.pos <= GRAIN_BOTTOM_BAND as f64)
+                    {
+                        break Err(e);
+                    }
                 }
                 from = (step.pos.ceil() as usize + 2).max(from + 1);
             };
-            // a step into the smooth lower halves of the bottom grains: the face is below them
-            let smooth = floor.max(0.6 * mean(&rough, step.pos - 8.0, step.pos - 2.0));
-            let step = past_grain_bottoms(&prof, &rough, step.pos, smooth, delta).unwrap_or(step);
-            (
-                step.pos + y0 as f64,
-                (0.25 * (step.after - step.before).abs()).max(2.0),
-            )
+            match step {
+                Ok(step) => {
+                    // a step into the smooth lower halves of the bottom grains: the face is
+                    // below them
+                    let smooth = floor.max(0.6 * mean(&rough, step.pos - 8.0, step.pos - 2.0));
+                    let step =
+                        past_grain_bottoms(&prof, &rough, step.pos, smooth, delta).unwrap_or(step);
+                    (
+                        step.pos + y0 as f64,
+                        (0.25 * (step.after - step.before).abs()).max(2.0),
+                    )
+                }
+                Err(e) => textured(e, floor),
+            }
         }
     };
     let once = base_by_columns(v, x0, x1, coarse, tol).unwrap_or(coarse);
     Ok(base_by_columns(v, x0, x1, once, tol).unwrap_or(once))
+}
+
+/// The first index at or after `from` from which `rough` stays at or below `floor` for
+/// `BASE_PERSIST` rows.
+fn smooth_from(rough: &[f64], from: usize, floor: f64) -> Option<f64> {
+    (from..rough.len().saturating_sub(BASE_PERSIST))
+        .find(|&i| rough[i..i + BASE_PERSIST].iter().all(|&r| r <= floor))
+        .map(|i| i as f64)
 }
 
 /// Where a textured heap's rows (roughness well above the smooth rows') give way to smooth rows

@@ -200,6 +200,61 @@ fn a_tilted_camera_is_detected_reported_and_corrected() {
     }
 }
 
+/// `got`'s regression (mean of the flanks) and triangle angle within `reg` and `tri` of `want`'s.
+fn assert_same_angles(
+    what: &str,
+    got: &ViewMeasurement,
+    want: &ViewMeasurement,
+    reg: f64,
+    tri: f64,
+) {
+    assert!(
+        (got.regression_deg.mean - want.regression_deg.mean).abs() < reg
+            && (got.triangle_deg - want.triangle_deg).abs() < tri,
+        "{what}: {:.3}° / {:.3}° against {:.3}° / {:.3}°",
+        got.regression_deg.mean,
+        got.triangle_deg,
+        want.regression_deg.mean,
+        want.triangle_deg
+    );
+}
+
+/// A flat black heap (no texture at all inside its outline, as a matte heap can look) seen by a
+/// camera 8° above the plate top: its bottom grains stand on the plate's visible top face, so
+/// the rows under the heap are rough with their outlines. Every view is found and measured as
+/// the same camera's shaded silhouettes are.
+#[test]
+fn a_flat_black_heap_seen_from_above_is_measured() {
+    let spheres = heap();
+    let o = tilted(8.0, 3);
+    let (_, views) = photo::outline::camera_silhouettes(&spheres, &o).unwrap();
+    let m = MeasureOptions::default();
+    for (k, shaded) in views.iter().enumerate() {
+        let mut flat = shaded.clone();
+        flat.pixels_mut()
+            .filter(|p| p[0] <= photo::outline::GRAIN_GREY)
+            .for_each(|p| p[0] = 0);
+        let a = azimuth_deg(k, o.views);
+        let name = format!("view_{k:02}.png");
+        let want = measure_view(
+            &image::DynamicImage::ImageLuma8(shaded.clone()),
+            &name,
+            a,
+            &m,
+        )
+        .unwrap_or_else(|e| panic!("shaded {name}: {e}"));
+        let got = measure_view(&image::DynamicImage::ImageLuma8(flat), &name, a, &m)
+            .unwrap_or_else(|e| panic!("flat {name}: {e}"));
+        assert_same_angles(
+            &format!("{name}, flat against shaded"),
+            &got,
+            &want,
+            0.3,
+            0.2,
+        );
+    }
+}
+
 /// The left end of the plate's front face in view 0 as light as the backdrop (in a photo: a
 /// shaded end of the face, or grains and their shadows over it), seen from 8° above the plate
 /// top: view 0 alone finds a plate too narrow and is refused by the others; they lend it their
@@ -260,14 +315,12 @@ fn a_view_whose_plate_end_is_hidden_is_measured_with_the_other_views_plate() {
     );
     // the lent plate gives view 0 the angles its own plate gave before the paint
     let (v0, b0) = (&m.views[0], &before);
-    assert!(
-        (v0.regression_deg.mean - b0.regression_deg.mean).abs() < 0.15
-            && (v0.triangle_deg - b0.triangle_deg).abs() < 0.15,
-        "view 0 with the lent plate: {:.3}°, {:.3}°; with its own before the paint: {:.3}°, {:.3}°",
-        v0.regression_deg.mean,
-        v0.triangle_deg,
-        b0.regression_deg.mean,
-        b0.triangle_deg
+    assert_same_angles(
+        "view 0 with the lent plate, against its own before the paint",
+        v0,
+        b0,
+        0.15,
+        0.15,
     );
     // (the tilt correction leaves this smooth cone's regression about 0.5° low in every view,
     // lent plate or not: a_tilted_camera_is_detected_reported_and_corrected)
