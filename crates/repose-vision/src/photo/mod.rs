@@ -312,12 +312,9 @@ pub fn radiance_view(
     (0..h)
         .into_par_iter()
         .flat_map_iter(|y| {
-            let (cam, first, fine_look) = (&cam, &first, &fine_look);
+            let (cam, first, fine_look, class) = (&cam, &first, &fine_look, &class);
             (0..w).map(move |x| {
-                let c = class(x, y);
-                let edge = (y.saturating_sub(1)..(y + 2).min(h))
-                    .any(|yy| (x.saturating_sub(1)..(x + 2).min(w)).any(|xx| class(xx, yy) != c));
-                if !edge {
+                if !on_edge(class, x, y, w, h) {
                     return first[y * w + x].0;
                 }
                 let mut rng = px_rng(x, y, 1);
@@ -336,6 +333,22 @@ pub fn radiance_view(
             })
         })
         .collect()
+}
+
+/// Whether pixel (x, y) of a `w`×`h` image has a neighbour (of its 3×3 block) whose centre ray
+/// hits another kind of surface (`class`, e.g. `Surface::class`): the pixels to
+/// supersample. Grains are one class, so only outlines against the plate, the stage or the
+/// background count, not the texture inside the heap.
+pub fn on_edge(
+    class: &impl Fn(usize, usize) -> u8,
+    x: usize,
+    y: usize,
+    w: usize,
+    h: usize,
+) -> bool {
+    let c = class(x, y);
+    (y.saturating_sub(1)..(y + 2).min(h))
+        .any(|yy| (x.saturating_sub(1)..(x + 2).min(w)).any(|xx| class(xx, yy) != c))
 }
 
 /// File name of view k: `view_00.png`, or `.jpg` when the sensor saves JPEG.

@@ -4,7 +4,8 @@
 //! but drawn flat: grains dark (shaded by how squarely they face the camera, so that the heap
 //! has the texture of grains, as in a photo), the plate's top face and its front face two light
 //! greys, everything else (pedestal, table, wall) white; no light, shadow, noise or
-//! compression. Edges are supersampled on a regular grid, so the outlines are exact up to
+//! compression. Outlines (a grain against the plate, the stage or the background; see
+//! [`super::on_edge`]) are supersampled on a regular grid, so the outlines are exact up to
 //! anti-aliasing.
 //!
 //! A camera above the plate top sees the far rim of the heap over its near flank: its outline is
@@ -13,7 +14,9 @@
 //! the same camera and comparing tells what the image processing does. The two differences add
 //! up to the difference between a photo and the orthographic silhouettes.
 use super::scene::Surface;
-use super::{build_scene, layout, validate, view_camera, PhotoError, PhotoLayout, PhotoOptions};
+use super::{
+    build_scene, layout, on_edge, validate, view_camera, PhotoError, PhotoLayout, PhotoOptions,
+};
 use crate::render::Sphere;
 use glam::DVec3;
 use image::GrayImage;
@@ -56,33 +59,31 @@ pub fn camera_silhouettes(
     let views = (0..o.views)
         .map(|k| {
             let cam = view_camera(k, o, &lay);
+            // (grey, surface class) of a ray
             let at = |x: f64, y: f64| {
                 let (p, d) = cam.ray(x, y);
                 let hit = scene.intersect(p, d, cam.forward, 1e9);
-                grey(hit.surface, hit.n, d)
+                (grey(hit.surface, hit.n, d), hit.surface.class())
             };
-            let centre: Vec<u8> = (0..h * w)
+            let centre: Vec<(u8, u8)> = (0..h * w)
                 .into_par_iter()
                 .map(|i| at((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
                 .collect();
+            let class = |x: usize, y: usize| centre[y * w + x].1;
             let n = EDGE_SAMPLES;
             let px: Vec<u8> = (0..h * w)
                 .into_par_iter()
                 .map(|i| {
                     let (x, y) = (i % w, i / w);
-                    let g = centre[i];
-                    let edge = (y.saturating_sub(1)..(y + 2).min(h)).any(|yy| {
-                        (x.saturating_sub(1)..(x + 2).min(w)).any(|xx| centre[yy * w + xx] != g)
-                    });
-                    if !edge {
-                        return g;
+                    if !on_edge(&class, x, y, w, h) {
+                        return centre[i].0;
                     }
                     let mut sum = 0u32;
                     for j in 0..n {
                         for i in 0..n {
                             let sx = x as f64 + (i as f64 + 0.5) / n as f64;
                             let sy = y as f64 + (j as f64 + 0.5) / n as f64;
-                            sum += at(sx, sy) as u32;
+                            sum += at(sx, sy).0 as u32;
                         }
                     }
                     ((sum as f64 / (n * n) as f64).round()) as u8
