@@ -578,7 +578,24 @@ fn finish(run: &RunDir, s: &Scenario, output: &mut OutputState, threads: usize) 
         json.particle_steps_per_s,
         json.peak_rss_mb.unwrap_or(0.0)
     );
+    if repose_dem::profile::enabled() {
+        print_profile(s, output);
+    }
     crate::stdout::line(run.path(run_dir::RUN_JSON).display())
+}
+
+/// `REPOSE_DEM_PROFILE=1`: the wall time of each phase of the steps (this process's part of the
+/// run), the neighbour rebuilds and the measuring, on stderr.
+fn print_profile(s: &Scenario, output: &OutputState) {
+    eprintln!(
+        "profile: {} neighbour rebuilds in {} steps; measuring {:.2} s",
+        s.sim.rebuild_count(),
+        s.sim.step_count,
+        output.measure_wall_s
+    );
+    for (name, secs) in repose_dem::profile::report() {
+        eprintln!("profile: {name:<16} {secs:9.3} s");
+    }
 }
 
 /// The final angles on stderr: "measured: regression …° ± …°, … over N views (stopped by WHY)".

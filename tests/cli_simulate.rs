@@ -479,3 +479,50 @@ fn a_blow_up_stops_with_the_step_and_particle_and_keeps_no_result() {
     );
     assert!(!out.join("run.json").exists());
 }
+
+#[test]
+fn the_profile_names_the_rebuilds_and_the_time_of_each_phase_when_asked_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = case_file(dir.path());
+    let run = |out: &Path, profile: bool| {
+        let mut c = Command::new(cargo_bin("repose"));
+        c.args(["simulate", "--config", s(&case), "--out", s(out)]);
+        c.args(["--set", "measure.interval_s=0", "--set", "rest.stop_on=ke"]);
+        if profile {
+            c.env("REPOSE_DEM_PROFILE", "1");
+        } else {
+            c.env_remove("REPOSE_DEM_PROFILE");
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    assert!(!run(&a, false).contains("profile:"));
+    let err = run(&b, true);
+    let j = run_json(&b);
+    let head = err
+        .lines()
+        .find(|l| l.contains("neighbour rebuilds in"))
+        .unwrap_or_else(|| panic!("no rebuild count in:\n{err}"));
+    let words: Vec<&str> = head.split_whitespace().collect();
+    let rebuilds: u64 = words[1].parse().unwrap();
+    let steps: u64 = words[5].parse().unwrap();
+    assert_eq!(steps, j["steps"].as_u64().unwrap(), "{head}");
+    assert!(rebuilds >= 1 && rebuilds <= steps, "{head}");
+    let phase = |name: &str| -> f64 {
+        let l = err
+            .lines()
+            .find(|l| l.starts_with("profile: ") && l.contains(name))
+            .unwrap_or_else(|| panic!("no {name} line in:\n{err}"));
+        l.split_whitespace().rev().nth(1).unwrap().parse().unwrap()
+    };
+    let (team, list) = (phase("steps (team)"), phase("neighbour list"));
+    let wall = j["wall_s"].as_f64().unwrap();
+    assert!(team > 0.0 && list > 0.0 && team + list <= wall, "{err}");
+    // the heap does not depend on timing the phases
+    assert_eq!(
+        std::fs::read(a.join("heap.dump")).unwrap(),
+        std::fs::read(b.join("heap.dump")).unwrap()
+    );
+}
