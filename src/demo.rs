@@ -271,6 +271,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         set: args.set.clone(),
         out: Some(out.clone()),
         resume: None,
+        from_packing: None,
         force: false,
         overwrite: false,
         threads: args.threads,

@@ -85,7 +85,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 }
 
 /// Reads the packing: the file itself, or `settled.dump` / `packing.dump` in a folder.
-fn load_packing(path: &Path) -> anyhow::Result<Packing> {
+pub(crate) fn load_packing(path: &Path) -> anyhow::Result<Packing> {
     let file = if path.is_dir() {
         let names = ["settled.dump", "packing.dump"];
         match names.iter().map(|n| path.join(n)).find(|p| p.is_file()) {

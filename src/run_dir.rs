@@ -34,6 +34,10 @@ pub const VIEWS: &str = crate::sim_measure::VIEWS_DIR;
 pub const OVERLAYS: &str = crate::sim_measure::OVERLAYS_DIR;
 /// The measurement of the views.
 pub const MEASUREMENT_JSON: &str = crate::sim_measure::MEASUREMENT_JSON;
+/// The settled bed, before the lift (a packing for `--from-packing`).
+pub const SETTLED_DUMP: &str = "settled.dump";
+/// The bed a `--from-packing` run started from (a copy).
+pub const PACKING_DUMP: &str = "packing.dump";
 /// The angle-versus-time picture.
 pub const ANGLE_HISTORY_PNG: &str = "angle_history.png";
 /// The HTML report (`repose simulate --report`, written after the run is published).
@@ -48,6 +52,8 @@ pub const LOCK: &str = ".lock";
 /// The results of a run, in publishing order (run.json, then the checkpoint, come last).
 const RESULTS: &[&str] = &[
     CASE_TOML,
+    PACKING_DUMP,
+    SETTLED_DUMP,
     HEAP_DUMP,
     VTK,
     VIEWS,

@@ -94,6 +94,8 @@ pub struct RunSummary {
     pub grains_above_rim: usize,
     /// A problem with the fill, if any.
     pub fill_warning: Option<String>,
+    /// The settled bed the run started from (`--from-packing`, no fill or settle), in its folder.
+    pub from_packing: Option<String>,
     /// The settle phase reached rest (rather than `settle.max_s`).
     pub settled: bool,
     /// The run to rest reached rest (rather than its time limit).

@@ -27,6 +27,7 @@ use anyhow::{bail, Context, Result};
 use progress::Progress;
 use repose_dem::case::Case;
 use repose_dem::checkpoint;
+use repose_dem::liggghts::Packing;
 use repose_dem::scenario::{Control, Outcome, Phase, Scenario};
 use repose_dem::vtk::{Snapshot, VtkSeries};
 use repose_vision::Method;
@@ -60,6 +61,11 @@ pub struct Args {
     /// Continue the interrupted run in this output folder from its last checkpoint
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
+    /// Start from this settled bed instead of filling and settling: a dump file, or a folder
+    /// holding `settled.dump` (an earlier run's) or `packing.dump`; the cylinder is lifted at
+    /// once (or at `lift.speed`). The bed is copied into the run as packing.dump
+    #[arg(long, value_name = "DUMP_OR_RUN_DIR", conflicts_with = "resume")]
+    pub from_packing: Option<PathBuf>,
     /// Accept a time step above 0.5 T_R
     #[arg(long, conflicts_with = "resume")]
     pub force: bool,
@@ -168,6 +174,16 @@ fn start(args: &Args, threads: usize) -> Result<ExitCode> {
     );
     let case = Case::load(config, &args.set, args.force)?;
     args.engine.check()?;
+    if args.from_packing.is_some() && args.engine.engine == Engine::Liggghts {
+        bail!(
+            "--from-packing runs repose's engine; for LIGGGHTS from a packing use `repose \
+             export-liggghts --from-packing`"
+        );
+    }
+    let packing = match &args.from_packing {
+        Some(p) => Some(crate::export_liggghts::load_packing(p)?),
+        None => None,
+    };
     if args.engine.engine == Engine::Liggghts {
         // the deck is exported before anything is written, so a case LIGGGHTS cannot run is
         // refused naming the setting
@@ -181,14 +197,30 @@ fn start(args: &Args, threads: usize) -> Result<ExitCode> {
     let run = RunDir::new(out);
     let _lock = run.lock()?;
     prepare_out_dir(&run, args.overwrite)?;
-    begin(&run, case, threads)
+    begin(&run, case, packing, threads)
 }
 
-/// Starts the run of `case` in `run` (locked, work folder empty).
-fn begin(run: &RunDir, case: Case, threads: usize) -> Result<ExitCode> {
+/// Starts the run of `case` in `run` (locked, work folder empty): filled and settled, or from
+/// `packing`.
+fn begin(run: &RunDir, case: Case, packing: Option<Packing>, threads: usize) -> Result<ExitCode> {
     run.write_work_file(run_dir::CASE_TOML, case.to_toml().as_bytes())?;
     let t0 = Instant::now();
-    let scenario = Scenario::new(case)?;
+    let scenario = match &packing {
+        None => Scenario::new(case)?,
+        Some(p) => {
+            let s = repose_dem::liggghts::scenario_from_packing(case, &p.dump)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", p.source.display()))?;
+            let bytes = std::fs::read(&p.source)
+                .with_context(|| format!("{}: cannot read the packing", p.source.display()))?;
+            run.write_work_file(run_dir::PACKING_DUMP, &bytes)?;
+            eprintln!(
+                "repose simulate: the bed of {} ({} grains), no fill or settle",
+                p.source.display(),
+                s.particles_initial
+            );
+            s
+        }
+    };
     let output = OutputState {
         vtk: VtkSeries::new("heap"),
         next_vtk_s: 0.0,
@@ -292,8 +324,24 @@ fn resume(dir: &Path, threads: usize) -> Result<ExitCode> {
                 dir.display(),
                 path.display()
             );
+            // a run from a packing keeps its copy of the bed across the restart
+            let copy = run.work_path(run_dir::PACKING_DUMP);
+            let kept = run.path(".packing-restart.dump");
+            if copy.is_file() {
+                std::fs::rename(&copy, &kept)
+                    .with_context(|| format!("{}: cannot keep the packing", copy.display()))?;
+            }
+            let packing = match kept.is_file() {
+                true => Some(crate::export_liggghts::load_packing(&kept)?),
+                false => None,
+            };
             run.clear_work()?;
-            begin(&run, case, threads)
+            let code = begin(&run, case, packing, threads)?;
+            if kept.is_file() {
+                std::fs::remove_file(&kept)
+                    .with_context(|| format!("{}: cannot remove", kept.display()))?;
+            }
+            Ok(code)
         }
         RunState::Finished => {
             if run.remove_leftovers()? {
@@ -331,6 +379,10 @@ fn drive(run: &RunDir, mut state: State, threads: usize) -> Result<ExitCode> {
             if !warned_fill {
                 if let Some(fill) = &s.fill {
                     warned_fill = true;
+                    if let Err(e) = write_settled(&work, s) {
+                        failure = Some(e);
+                        return Control::Stop;
+                    }
                     progress.println(&format!(
                         "settled: fill height {:.1} mm (top grain {:.1} mm), {}",
                         fill.fill_height_m * 1e3,
@@ -387,6 +439,15 @@ fn drive(run: &RunDir, mut state: State, threads: usize) -> Result<ExitCode> {
     }
     finish(run, scenario, output, threads)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The settled bed (every grain, before the lift) as `settled.dump` in the work folder: the
+/// packing for later runs from the same bed (`--from-packing`, `repose export-liggghts
+/// --from-packing`).
+fn write_settled(work: &Path, s: &Scenario) -> Result<()> {
+    let atoms = repose_dem::dump::atoms_of(&s.sim.particles, |_| true);
+    repose_dem::dump::write_atoms(&work.join(run_dir::SETTLED_DUMP), s.sim.step_count, &atoms)?;
+    Ok(())
 }
 
 /// The observer's output duties after a chunk: ParaView snapshot, heap measurement (and the
@@ -625,6 +686,11 @@ fn stopped_by(s: &Scenario, output: &OutputState) -> &'static str {
     }
 }
 
+/// Whether the run started from a packing (`--from-packing`): it has no settle phase.
+fn from_packing(s: &Scenario) -> bool {
+    s.phases.first().is_some_and(|p| p.phase != Phase::Settle)
+}
+
 /// The run summary written to run.json.
 fn run_json(
     s: &Scenario,
@@ -679,7 +745,8 @@ fn run_json(
         poured_column_top_mm: fill.column_top_m * 1e3,
         grains_above_rim: fill.above_rim,
         fill_warning: fill.warning(),
-        settled: s.phases.first().is_some_and(|p| p.reached_rest),
+        from_packing: from_packing(s).then(|| run_dir::PACKING_DUMP.to_string()),
+        settled: !from_packing(s) && s.phases.first().is_some_and(|p| p.reached_rest),
         at_rest: s.phases.last().is_some_and(|p| p.reached_rest),
         phases,
         stop_on: s.case.rest.stop_on,

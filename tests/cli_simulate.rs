@@ -526,3 +526,84 @@ fn the_profile_names_the_rebuilds_and_the_time_of_each_phase_when_asked_for() {
         std::fs::read(b.join("heap.dump")).unwrap()
     );
 }
+
+#[test]
+fn a_run_writes_its_settled_bed_and_another_run_starts_from_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = case_file(dir.path());
+    let quick = ["--set", "measure.interval_s=0", "--set", "rest.stop_on=ke"];
+    let (a, b, c) = (
+        dir.path().join("a"),
+        dir.path().join("b"),
+        dir.path().join("c"),
+    );
+    let mut args = vec!["--config", s(&case), "--out", s(&a)];
+    args.extend(quick);
+    let o = simulate(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ja = run_json(&a);
+    assert!(ja["from_packing"].is_null());
+    let bed = std::fs::read_to_string(a.join("settled.dump")).unwrap();
+    let grains: u64 = bed.lines().nth(3).unwrap().trim().parse().unwrap();
+    assert_eq!(grains, ja["particles_initial"].as_u64().unwrap());
+    // from the first run's folder, on 1 and on 2 threads
+    for (out, threads) in [(&b, "1"), (&c, "2")] {
+        let mut args = vec!["--config", s(&case), "--out", s(out), "--threads", threads];
+        args.extend(["--from-packing", s(&a)]);
+        args.extend(quick);
+        let o = simulate(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("no fill or settle"));
+    }
+    let jb = run_json(&b);
+    assert_eq!(jb["from_packing"], "packing.dump");
+    assert_eq!(
+        std::fs::read_to_string(b.join("packing.dump")).unwrap(),
+        bed
+    );
+    assert!(!b.join("settled.dump").exists());
+    assert_eq!(jb["particles_initial"].as_u64().unwrap(), grains);
+    let phases: Vec<&str> = jb["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["phase"].as_str().unwrap())
+        .collect();
+    assert!(!phases.contains(&"settle"), "{phases:?}");
+    assert!(jb["steps"].as_u64().unwrap() < ja["steps"].as_u64().unwrap());
+    assert!(jb["regression_deg"]["mean"].as_f64().unwrap().is_finite());
+    assert_eq!(
+        std::fs::read(b.join("heap.dump")).unwrap(),
+        std::fs::read(c.join("heap.dump")).unwrap(),
+        "the same bed gives the same heap on any thread count"
+    );
+    // bad packings are named; LIGGGHTS is pointed to export-liggghts
+    let missing = dir.path().join("no-such.dump");
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    for (from, says) in [
+        (s(&missing), "no-such.dump".to_string()),
+        (s(&empty), "settled.dump".to_string()),
+    ] {
+        let x = dir.path().join("x");
+        let o = simulate(&["--config", s(&case), "--out", s(&x), "--from-packing", from]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(&says), "{err}");
+        assert!(!x.join("run.json").exists());
+    }
+    let o = simulate(&[
+        "--config",
+        s(&case),
+        "--out",
+        s(&dir.path().join("y")),
+        "--from-packing",
+        s(&a),
+        "--engine",
+        "liggghts",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("export-liggghts"),
+        "{err}"
+    );
+}

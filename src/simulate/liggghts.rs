@@ -396,6 +396,7 @@ fn summary(
         poured_column_top_mm: fill.column_top_m * 1e3,
         grains_above_rim: fill.above_rim,
         fill_warning: fill.warning(),
+        from_packing: None,
         settled: phases.first().is_some_and(|p| p.reached_rest),
         at_rest,
         phases,
