@@ -1,5 +1,5 @@
 //! A heap the project did not make: LIGGGHTS 3.8's 1–13 mm heap of the polydisperse cross-check
-//! (`benches/results/crosscheck-psd/liggghts_heap.dump.gz`, 14,315 grains on the plate), its
+//! (`benches/results/crosscheck-psd/seed-1/liggghts_heap.dump.gz`, 14,315 grains on the plate), its
 //! clean silhouettes drawn at 32 views and 10 px/mm, measured by the pipeline and graded view by
 //! view against the exact silhouettes of its spheres (`repose_testkit::silhouette`). Big grains
 //! on a heap's top make bumps and dips as deep as the plate is thick: the plate must never be
@@ -15,7 +15,7 @@ const PLATE_M: f64 = 0.120;
 
 fn liggghts_heap() -> Vec<Sphere> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../benches/results/crosscheck-psd/liggghts_heap.dump.gz");
+        .join("../../benches/results/crosscheck-psd/seed-1/liggghts_heap.dump.gz");
     dump_spheres(&path)
         .into_iter()
         // the grains on the plate (SPEC §4: the heap is what stays on it)
