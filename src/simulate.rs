@@ -577,6 +577,17 @@ fn finish(run: &RunDir, s: &Scenario, output: &mut OutputState, threads: usize) 
         std::fs::rename(&out_vtk, &work_vtk)
             .with_context(|| format!("{}: cannot take the series back", out_vtk.display()))?;
     }
+    // The same for the bed: written once (at the end of the settle, or copied at the start), it
+    // is not made again from the state.
+    let bed = match from_packing(s) {
+        true => run_dir::PACKING_DUMP,
+        false => run_dir::SETTLED_DUMP,
+    };
+    let (work_bed, out_bed) = (run.work_path(bed), run.path(bed));
+    if !work_bed.exists() && out_bed.is_file() {
+        std::fs::rename(&out_bed, &work_bed)
+            .with_context(|| format!("{}: cannot take the bed back", out_bed.display()))?;
+    }
     // The last snapshot, unless one was taken at this very time (angle stop, resumed finish).
     let last_vtk = output.vtk.entries.last().map(|e| e.0);
     if s.case.output.vtk_interval_s > 0.0 && last_vtk != Some(s.sim.time) {

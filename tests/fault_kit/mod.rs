@@ -106,8 +106,8 @@ pub fn names(dir: &Path) -> Vec<String> {
     n
 }
 
-/// Asserts that `run` holds a complete run and nothing else: every result, no work folder,
-/// no temporary or half-swapped file, no lock.
+/// Asserts that `run` holds a complete run and nothing else: every result (the settled bed
+/// included), no work folder, no temporary or half-swapped file, no lock.
 pub fn assert_intact(run: &Path) {
     let with_vtk = run.join("vtk").exists();
     let mut expected = vec![
@@ -123,6 +123,12 @@ pub fn assert_intact(run: &Path) {
     if with_vtk {
         expected.push("vtk");
     }
+    // the settled bed, or the copy of the bed a --from-packing run started from
+    expected.push(if run.join("packing.dump").exists() {
+        "packing.dump"
+    } else {
+        "settled.dump"
+    });
     expected.sort();
     assert_eq!(names(run), expected, "{}", run.display());
     let views: Vec<String> = names(&run.join("views"));
