@@ -9,6 +9,13 @@
 #   repose_heap.dump                       repose's heap
 #   heap.dump or liggghts_heap.dump        LIGGGHTS' heap (the ranks of crosscheck.json)
 #   liggghts_np1_heap.dump                 optional: LIGGGHTS on one rank from the same bed
+#   repose_perturbed_heap.dump             optional: repose from the same bed with the time step
+#                                          changed by a millionth (`repose simulate --from-packing
+#                                          BED --set numerics.dt_fraction=0.15000015`, run to the
+#                                          same end time)
+# The optional heaps say how far one bed's heap moves within one code when nothing but the
+# round-off changes (the domain decomposition; the time step's last digits): the noise floor of
+# a one-bed comparison. They are not in the means.
 # and measures every heap again with today's pipeline (`repose measure HEAP --json`: 8 views,
 # 10 px/mm, the 120 mm plate), so that beds cross-checked by older builds are read alike.
 #
@@ -81,6 +88,10 @@ for d in "${BEDS[@]}"; do
     if [ -n "$np1" ]; then
         printf '%s\tliggghts-1-rank\t%s\t%s\n' "$d" "$np1" "$(measure "$np1" "b$k-np1")" >>"$LIST"
     fi
+    pert="$(find_heap "$d" repose_perturbed_heap.dump)"
+    if [ -n "$pert" ]; then
+        printf '%s\trepose-perturbed\t%s\t%s\n' "$d" "$pert" "$(measure "$pert" "b$k-pert")" >>"$LIST"
+    fi
 done
 
 python3 - "$LIST" "$OUT/beds.json" <<'EOF'
@@ -129,16 +140,16 @@ for k in ("regression_deg", "triangle_deg"):
     diff[k.replace("_deg", "_se_deg")] = st.stdev(d) / math.sqrt(len(d)) if len(d) > 1 else None
 diff["on_plate_rel"] = rp["on_plate"] / lg["on_plate"] - 1
 summary = {"heaps": rows, "repose": rp, "liggghts": lg, "repose_minus_liggghts": diff}
-same_bed = [x for x in rows if x["code"] == "liggghts-1-rank"]
-if same_bed:
-    pairs = []
-    for x in same_bed:
-        two = next(y for y in rows if y["code"] == "liggghts" and y["bed"] == x["bed"])
-        pairs.append({"bed": x["bed"],
-                      "regression_deg_1_minus_2_ranks": x["regression_deg"] - two["regression_deg"],
-                      "triangle_deg_1_minus_2_ranks": x["triangle_deg"] - two["triangle_deg"],
-                      "on_plate_1_minus_2_ranks": x["on_plate"] - two["on_plate"]})
-    summary["liggghts_1_vs_2_ranks_same_bed"] = pairs
+# the same bed, the same code, only the round-off changed
+noise = []
+for alt, base in (("liggghts-1-rank", "liggghts"), ("repose-perturbed", "repose")):
+    for x in (r for r in rows if r["code"] == alt):
+        y = next(r for r in rows if r["code"] == base and r["bed"] == x["bed"])
+        noise.append({"bed": x["bed"], "pair": f"{alt} - {base}",
+                      "regression_deg": x["regression_deg"] - y["regression_deg"],
+                      "triangle_deg": x["triangle_deg"] - y["triangle_deg"],
+                      "on_plate": x["on_plate"] - y["on_plate"]})
+summary["same_bed_same_code"] = noise
 json.dump(summary, open(sys.argv[2], "w"), indent=1)
 
 print(f"{'bed':<40} {'code':<16} {'on plate':>8} {'regression':>16} {'triangle':>14} {'height':>7}")
@@ -155,8 +166,7 @@ for name, a in (("repose", rp), ("LIGGGHTS", lg)):
 print(f"repose − LIGGGHTS: regression {diff['regression_deg']:+.2f} (se {f(diff['regression_se_deg'])}), "
       f"triangle {diff['triangle_deg']:+.2f} (se {f(diff['triangle_se_deg'])}), "
       f"on plate {100 * diff['on_plate_rel']:+.2f} %")
-for p in summary.get("liggghts_1_vs_2_ranks_same_bed", []):
-    print(f"LIGGGHTS 1 rank − 2 ranks, same bed ({p['bed']}): regression "
-          f"{p['regression_deg_1_minus_2_ranks']:+.2f}, triangle {p['triangle_deg_1_minus_2_ranks']:+.2f}, "
-          f"on plate {p['on_plate_1_minus_2_ranks']:+d}")
+for p in noise:
+    print(f"same bed, same code ({p['pair']}, {p['bed']}): regression {p['regression_deg']:+.2f}, "
+          f"triangle {p['triangle_deg']:+.2f}, on plate {p['on_plate']:+d}")
 EOF
