@@ -370,15 +370,17 @@ fn drive(run: &RunDir, mut state: State, threads: usize) -> Result<ExitCode> {
     let work = run.work();
     let mut progress = Progress::new(&state.scenario);
     let mut failure: Option<anyhow::Error> = None;
-    let mut warned_fill = state.scenario.fill.is_some();
+    // the settle's end is reported (and its bed written) once; a run resumed after it, or from a
+    // packing, has done so
+    let mut settle_noted = state.scenario.fill.is_some();
     let State { scenario, output } = &mut state;
     let outcome = {
         let output = &mut *output;
         scenario.advance(|s| {
             output.particle_steps += (s.sim.particles.len() as u64 * s.chunk_steps()) as f64;
-            if !warned_fill {
+            if !settle_noted {
                 if let Some(fill) = &s.fill {
-                    warned_fill = true;
+                    settle_noted = true;
                     if let Err(e) = write_settled(&work, s) {
                         failure = Some(e);
                         return Control::Stop;

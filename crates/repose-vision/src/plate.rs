@@ -333,23 +333,23 @@ fn base_in_band(
                     mean(&rough, step.pos + 2.0, step.pos + 8.0),
                 );
                 if after <= floor.max(0.6 * before) {
-                    break Ok(step);
+                    break Edge::Step(step);
                 }
                 // a flat (untextured) heap seen from above: its bottom grains stand on the
                 // plate's top face, and the rows of their outlines are rough; the heap ends
                 // where the rows turn smooth for good, within a grain bottom's height, as a
                 // textured heap does
                 if mean(&rough, 0.0, 6.0) <= floor {
-                    if let Some(e) = smooth_from(&rough, step.pos.ceil() as usize, floor)
+                    if let Some(e) = smooth_from(&rough, step.pos.ceil() as usize, |r| r <= floor)
                         .filter(|&e| e - step.pos <= GRAIN_BOTTOM_BAND as f64)
                     {
-                        break Err(e);
+                        break Edge::Texture(e);
                     }
                 }
                 from = (step.pos.ceil() as usize + 2).max(from + 1);
             };
             match step {
-                Ok(step) => {
+                Edge::Step(step) => {
                     // a step into the smooth lower halves of the bottom grains: the face is
                     // below them
                     let smooth = floor.max(0.6 * mean(&rough, step.pos - 8.0, step.pos - 2.0));
@@ -360,7 +360,7 @@ fn base_in_band(
                         (0.25 * (step.after - step.before).abs()).max(2.0),
                     )
                 }
-                Err(e) => textured(e, floor),
+                Edge::Texture(e) => textured(e, floor),
             }
         }
     };
@@ -368,11 +368,18 @@ fn base_in_band(
     Ok(base_by_columns(v, x0, x1, once, tol).unwrap_or(once))
 }
 
-/// The first index at or after `from` from which `rough` stays at or below `floor` for
-/// `BASE_PERSIST` rows.
-fn smooth_from(rough: &[f64], from: usize, floor: f64) -> Option<f64> {
+/// Where the heap ends in `base_in_band`'s smooth-heap search: a grey step to the plate, or a
+/// texture edge (the row where a flat heap's rough bottom rows turn smooth).
+enum Edge {
+    Step(Step),
+    Texture(f64),
+}
+
+/// The first index at or after `from` from which `rough` stays `smooth` for `BASE_PERSIST`
+/// rows.
+fn smooth_from(rough: &[f64], from: usize, smooth: impl Fn(f64) -> bool) -> Option<f64> {
     (from..rough.len().saturating_sub(BASE_PERSIST))
-        .find(|&i| rough[i..i + BASE_PERSIST].iter().all(|&r| r <= floor))
+        .find(|&i| rough[i..i + BASE_PERSIST].iter().all(|&r| smooth(r)))
         .map(|i| i as f64)
 }
 
@@ -393,9 +400,7 @@ fn texture_edge(rough: &[f64], floor: f64) -> Option<(f64, f64)> {
         return None;
     }
     let thr = smooth + 0.3 * (heap - smooth);
-    (4..rough.len().saturating_sub(BASE_PERSIST))
-        .find(|&i| rough[i..i + BASE_PERSIST].iter().all(|&r| r < thr))
-        .map(|i| (i as f64, thr))
+    smooth_from(rough, 4, |r| r < thr).map(|i| (i, thr))
 }
 
 /// The top of the plate's front face when its bottom edge (face → pedestal or backdrop) was taken
