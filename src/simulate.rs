@@ -670,6 +670,11 @@ fn print_profile(s: &Scenario, output: &OutputState) {
     for (name, secs) in repose_dem::profile::report() {
         eprintln!("profile: {name:<16} {secs:9.3} s");
     }
+    let causes: Vec<String> = repose_dem::profile::causes()
+        .iter()
+        .map(|(name, n)| format!("{name} {n}"))
+        .collect();
+    eprintln!("profile: rebuilds by cause: {}", causes.join(", "));
 }
 
 /// The final angles on stderr: "measured: regression …° ± …°, … over N views (stopped by WHY)".

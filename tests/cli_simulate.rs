@@ -517,6 +517,30 @@ fn the_profile_names_the_rebuilds_and_the_time_of_each_phase_when_asked_for() {
             .unwrap_or_else(|| panic!("no {name} line in:\n{err}"));
         l.split_whitespace().rev().nth(1).unwrap().parse().unwrap()
     };
+    // the causes: the classic rule only ever rebuilds because a grain moved half a skin (the
+    // rest are the builds at the start and after the lift)
+    let causes = err
+        .lines()
+        .find_map(|l| l.strip_prefix("profile: rebuilds by cause: "))
+        .unwrap_or_else(|| panic!("no causes in:\n{err}"));
+    let count = |name: &str| -> u64 {
+        let at = causes
+            .find(name)
+            .unwrap_or_else(|| panic!("no {name} in {causes}"));
+        let rest = &causes[at + name.len()..];
+        rest.split([',', ' '])
+            .find(|w| !w.is_empty())
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let moved = count("a grain moved the limit");
+    assert!(moved >= 1 && moved < rebuilds, "{causes}");
+    assert_eq!(
+        (count("relative motion"), count("too many movers")),
+        (0, 0),
+        "{causes}"
+    );
     let (team, list) = (phase("steps (team)"), phase("neighbour list"));
     let wall = j["wall_s"].as_f64().unwrap();
     assert!(team > 0.0 && list > 0.0 && team + list <= wall, "{err}");

@@ -1,8 +1,8 @@
 //! Fixed-work step runner for profiling and the LIGGGHTS comparison.
 //!
 //! `cargo run --release -p repose-dem --example steps -- [--n N] [--settle S] [--save F]
-//! [--load F] [--dump F] [--steps K] [--collapse] [--skin M] [--precision double|mixed]
-//! [--save-particles F]`
+//! [--load F] [--dump F] [--steps K] [--collapse] [--skin M] [--budget M]
+//! [--precision double|mixed] [--save-particles F]`
 //!
 //! Builds the same settled 4 mm packing as `benches/step.rs` (or loads one saved with `--save`,
 //! bincode of the whole `Sim`; `--dump` writes it as a LIGGGHTS `dump custom` file), then runs K steps with the cylinder kept (default) or removed
@@ -80,6 +80,10 @@ fn run() {
         sim.params.skin = skin;
         sim.resync().expect("resync");
     }
+    if let Some(b) = arg::<f64>(&args, "--budget") {
+        // the relative rebuild rule with this budget, m (`SimParams::rebuild_budget`)
+        sim.params.rebuild_budget = b;
+    }
     if let Some(p) = arg::<String>(&args, "--precision") {
         sim.params.precision = match p.as_str() {
             "double" => repose_dem::kernel::Precision::Double,
@@ -113,15 +117,19 @@ fn run() {
         for (name, s) in repose_dem::profile::report() {
             println!("phase {name:<16} {s:9.4} s {:6.1} %", 100.0 * s / total);
         }
+        for (name, k) in repose_dem::profile::causes() {
+            println!("cause {name:<24} {k} rebuilds");
+        }
     }
     println!(
-        "steps {steps} particles {n} wall_s {wall_s:.4} p_steps_per_s {:.4e} rebuilds {} pairs {} contacts {} threads {} kernel {} precision {:?}",
+        "steps {steps} particles {n} wall_s {wall_s:.4} p_steps_per_s {:.4e} rebuilds {} pairs {} contacts {} threads {} kernel {} precision {:?} budget {}",
         steps as f64 * n as f64 / wall_s,
         sim.rebuild_count() - r0,
         sim.pair_count(),
         sim.contact_count(),
         rayon::current_num_threads(),
         repose_dem::kernel::selected().name(),
-        sim.params.precision
+        sim.params.precision,
+        sim.params.rebuild_budget
     );
 }

@@ -244,6 +244,14 @@ pub struct Numerics {
     /// Verlet skin of the neighbour list, as a fraction of the smallest grain diameter (the
     /// small grains dominate the pair count of a wide size distribution). Default 0.1. Range (0, 1].
     pub skin: f64,
+    /// Rebuild budget, as a fraction of the smallest grain diameter: grains moving together with
+    /// their neighbours (a falling stream, a sliding layer) may go (skin + budget)/2 from where the
+    /// neighbour list was built, instead of skin/2, before it is rebuilt; a grain moving against
+    /// its neighbours still triggers a rebuild at skin/2 of relative motion. Fewer rebuilds, the
+    /// same contacts (the rule is exact: see `repose_dem::rebuild_rule`); the heap differs from
+    /// the classic rule's in the round-off only. Default 0 (the classic rule, as LIGGGHTS'
+    /// `neigh_modify check yes`). Range [0, 4].
+    pub rebuild_budget: f64,
     /// Blow-up bound: a grain faster than this stops the run with an error, m/s. Default 10.
     /// Range > 0.
     pub max_speed: f64,
@@ -274,6 +282,7 @@ impl Default for Numerics {
             dt_fraction: crate::timestep::DEFAULT_DT_FRACTION,
             force: false,
             skin: 0.1,
+            rebuild_budget: 0.0,
             max_speed: 10.0,
             remove_below_z: -0.05,
             check_interval_s: 0.01,

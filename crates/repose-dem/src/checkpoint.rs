@@ -20,7 +20,7 @@ pub const PREV_FILE_NAME: &str = "checkpoint.prev.bin";
 /// The first 7 bytes of every repose checkpoint; the 8th is the format version.
 const MAGIC: &[u8; 7] = b"REPOSE\x00";
 /// The format this code writes and reads: 3 = length and CRC-32 in the header.
-pub const FORMAT_VERSION: u8 = 3;
+pub const FORMAT_VERSION: u8 = 4;
 /// Header: magic (7), version (1), payload length (8, little endian), CRC-32 (4).
 const HEADER_LEN: usize = 20;
 

@@ -22,6 +22,7 @@ pub mod particles;
 pub mod profile;
 pub mod psd;
 pub mod real;
+pub mod rebuild_rule;
 pub mod rest;
 pub mod rolling;
 pub mod scenario;

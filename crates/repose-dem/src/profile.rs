@@ -26,9 +26,11 @@ pub enum Phase {
     Scratch,
     /// Waiting at barriers and for boundary slots, summed over the members (inside `Steps`).
     Sync,
+    /// The relative rebuild rule's checks of the movers, at the barriers (inside `Steps`).
+    MoverCheck,
 }
 
-const PHASES: [Phase; 7] = [
+const PHASES: [Phase; 8] = [
     Phase::Steps,
     Phase::Removal,
     Phase::Sort,
@@ -36,6 +38,7 @@ const PHASES: [Phase; 7] = [
     Phase::HistoryMerge,
     Phase::Scratch,
     Phase::Sync,
+    Phase::MoverCheck,
 ];
 
 impl Phase {
@@ -49,11 +52,12 @@ impl Phase {
             Phase::HistoryMerge => "history merge",
             Phase::Scratch => "rebuild scratch",
             Phase::Sync => "waits (members)",
+            Phase::MoverCheck => "mover checks",
         }
     }
 }
 
-static NANOS: [AtomicU64; 7] = [const { AtomicU64::new(0) }; 7];
+static NANOS: [AtomicU64; 8] = [const { AtomicU64::new(0) }; 8];
 
 /// Whether `REPOSE_DEM_PROFILE` is set (to anything but "0"); read once.
 pub fn enabled() -> bool {
@@ -99,9 +103,51 @@ pub fn report() -> Vec<(&'static str, f64)> {
         .collect()
 }
 
+/// Why a neighbour list was rebuilt (see [`crate::rebuild_rule`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cause {
+    /// A grain moved more than skin/2 (the classic rule) or (skin + budget)/2 (the relative one).
+    Moved,
+    /// A mover's displacement differs from a neighbour's by the skin (relative rule).
+    Relative,
+    /// Too many movers to check (relative rule).
+    ManyMovers,
+}
+
+const CAUSES: [Cause; 3] = [Cause::Moved, Cause::Relative, Cause::ManyMovers];
+
+impl Cause {
+    /// Short name for tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Cause::Moved => "a grain moved the limit",
+            Cause::Relative => "relative motion",
+            Cause::ManyMovers => "too many movers",
+        }
+    }
+}
+
+static COUNTS: [AtomicU64; 3] = [const { AtomicU64::new(0) }; 3];
+
+/// Count a rebuild of `cause` (when [`enabled`]).
+#[inline]
+pub fn count(cause: Cause) {
+    if enabled() {
+        COUNTS[cause as usize].fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// (cause name, rebuilds) of every cause so far.
+pub fn causes() -> Vec<(&'static str, u64)> {
+    CAUSES
+        .iter()
+        .map(|&c| (c.name(), COUNTS[c as usize].load(Ordering::Relaxed)))
+        .collect()
+}
+
 /// Zero all counters.
 pub fn reset() {
-    for n in &NANOS {
+    for n in NANOS.iter().chain(&COUNTS) {
         n.store(0, Ordering::Relaxed);
     }
 }

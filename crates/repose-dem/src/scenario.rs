@@ -274,6 +274,7 @@ pub fn sim_params(case: &Case) -> SimParams {
         remove_below_z: Some(case.numerics.remove_below_z),
         synchronized_verlet: case.numerics.synchronized_verlet,
         precision: case.numerics.precision,
+        rebuild_budget: case.numerics.rebuild_budget * case.particles.size.d_min(),
     }
 }
 

@@ -6,6 +6,8 @@
 //! whose order depends on scheduling. A stretch of steps between two neighbour rebuilds runs as
 //! one job of a persistent thread team (one barrier per step); rebuilds use rayon.
 
+use std::sync::OnceLock;
+
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
@@ -18,6 +20,7 @@ use crate::material::{ContactModel, MaterialTable, PairCoeff};
 use crate::multigrid::MultiGrid;
 use crate::particles::Particles;
 use crate::profile::{self, Phase};
+use crate::rebuild_rule::{CheckCells, RebuildRule};
 use crate::step::{End, Job, Outcome, Plan, Stepper, WallHist};
 use crate::team::Team;
 use crate::wall::Wall;
@@ -50,6 +53,11 @@ pub struct SimParams {
     /// state and sums in `f64`; see [`crate::kernel`]).
     #[serde(default)]
     pub precision: Precision,
+    /// Rebuild budget B, m: grains moving with their neighbours may go (skin + B)/2 from their
+    /// reference positions between two rebuilds instead of skin/2 (see [`crate::rebuild_rule`]).
+    /// 0 (default): the classic rule, LIGGGHTS' `neigh_modify check yes`.
+    #[serde(default)]
+    pub rebuild_budget: f64,
 }
 
 impl SimParams {
@@ -64,6 +72,15 @@ impl SimParams {
             remove_below_z: Some(-0.05),
             synchronized_verlet: false,
             precision: Precision::Double,
+            rebuild_budget: 0.0,
+        }
+    }
+
+    /// The neighbour-list rebuild rule of these parameters.
+    pub fn rebuild_rule(&self) -> RebuildRule {
+        RebuildRule {
+            skin: self.skin,
+            budget: self.rebuild_budget,
         }
     }
 
@@ -76,6 +93,12 @@ impl SimParams {
         }
         if !(self.skin.is_finite() && self.skin > 0.0) {
             return Err(format!("skin must be > 0, got {}", self.skin));
+        }
+        if !(self.rebuild_budget.is_finite() && self.rebuild_budget >= 0.0) {
+            return Err(format!(
+                "rebuild_budget must be ≥ 0, got {}",
+                self.rebuild_budget
+            ));
         }
         if !(self.max_speed.is_finite() && self.max_speed > 0.0) {
             return Err(format!("max_speed must be > 0, got {}", self.max_speed));
@@ -107,6 +130,8 @@ struct Scratch {
     team: Option<Team>,
     /// Team size forced by tests.
     members: Option<usize>,
+    /// The relative rebuild rule's cells over `x_ref`, made when first needed after a rebuild.
+    check: OnceLock<CheckCells>,
 }
 
 impl Clone for Scratch {
@@ -118,6 +143,7 @@ impl Clone for Scratch {
             slots: Vec::new(),
             team: None,
             members: self.members,
+            check: OnceLock::new(),
         }
     }
 }
@@ -334,6 +360,7 @@ impl Sim {
             .collect();
         self.scratch.walls.invalidate();
         self.scratch.plan = None;
+        self.scratch.check = OnceLock::new();
     }
 
     /// Make the team, its partition and the wall candidate lists current.
@@ -364,8 +391,13 @@ impl Sim {
             self.scratch.plan = Some(plan);
         }
         let half_skin = 0.5 * self.params.skin;
+        let max_move = self.params.rebuild_rule().max_move();
         let n = self.particles.len();
-        if !self.scratch.walls.is_current(&self.walls, n, half_skin) {
+        if !self
+            .scratch
+            .walls
+            .is_current(&self.walls, n, half_skin, max_move)
+        {
             let wh = &self.wall_hist;
             let stride = self.walls.len().max(1);
             self.scratch.walls.build(
@@ -374,6 +406,7 @@ impl Sim {
                 &self.particles.radius,
                 |p, k| wh.touching[p * stride + k],
                 half_skin,
+                max_move,
             );
         }
     }
@@ -439,7 +472,8 @@ impl Sim {
             slots: Ptr::new(&mut sc.slots),
             gravity: self.params.gravity,
             max_speed: self.params.max_speed,
-            half_skin: 0.5 * self.params.skin,
+            rule: self.params.rebuild_rule(),
+            check: &sc.check,
         };
         let t_steps = profile::time(Phase::Steps);
         let out = stepper.run(sc.team.as_ref().expect("a team"), job);
@@ -865,41 +899,137 @@ mod tests {
         panic!("never removed (crossed at {crossed_at:?})");
     }
 
+    /// The moving, polydisperse bed of the team-size test: 700 grains of 3.6–6 mm in flight over
+    /// a disc that rises through them, epsd rolling (a rolling history).
+    fn flying_bed(budget: f64) -> Sim {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut p = Particles::default();
+        for k in 0..700u64 {
+            let c = DVec3::new((k % 9) as f64, (k / 9 % 9) as f64, (k / 81) as f64);
+            let x = c * 0.0052 + DVec3::new(-0.02, -0.02, 0.003);
+            let v = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 0.4 - DVec3::splat(0.2);
+            p.push(
+                k,
+                0,
+                rng.gen_range(0.0018..0.003),
+                2120.0,
+                x,
+                v,
+                DVec3::ZERO,
+            );
+        }
+        let mut params = SimParams::new(2e-6, 2e-4);
+        params.contact.rolling = crate::material::RollingModel::Epsd;
+        params.rebuild_budget = budget;
+        let mut sim = Sim::new(p, vec![disc(0.1)], coke(0.3), params).unwrap();
+        sim.set_wall_velocity(0, DVec3::new(0.0, 0.0, 0.05));
+        sim
+    }
+
     #[test]
     fn any_team_size_gives_the_same_bits() {
-        // a polydisperse, moving bed with boundary pairs between up to 5 members, epsd (rolling
-        // history) and a wall moving through it
-        let run = |members: usize| {
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-            let mut p = Particles::default();
-            for k in 0..700u64 {
-                let c = DVec3::new((k % 9) as f64, (k / 9 % 9) as f64, (k / 81) as f64);
-                let x = c * 0.0052 + DVec3::new(-0.02, -0.02, 0.003);
-                let v = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 0.4 - DVec3::splat(0.2);
-                p.push(
-                    k,
-                    0,
-                    rng.gen_range(0.0018..0.003),
-                    2120.0,
-                    x,
-                    v,
-                    DVec3::ZERO,
+        // boundary pairs between up to 5 members, a wall moving through the bed; under the
+        // classic rule and the relative one, whose decisions must not depend on the team either
+        for budget in [0.0, 1e-3] {
+            let run = |members: usize| {
+                let mut sim = flying_bed(budget);
+                sim.scratch.members = Some(members);
+                sim.scratch.team = None;
+                sim.run(400).unwrap();
+                assert!(sim.rebuild_count() > 3);
+                assert_eq!(sim.scratch.team.as_ref().map(Team::size), Some(members));
+                bincode::serialize(&sim).unwrap()
+            };
+            let one = run(1);
+            for m in [2, 3, 5] {
+                assert!(
+                    run(m) == one,
+                    "budget {budget}: {m} members differ from one"
                 );
             }
-            let mut params = SimParams::new(2e-6, 2e-4);
-            params.contact.rolling = crate::material::RollingModel::Epsd;
-            let mut sim = Sim::new(p, vec![disc(0.1)], coke(0.3), params).unwrap();
-            sim.scratch.members = Some(members);
-            sim.scratch.team = None;
-            sim.set_wall_velocity(0, DVec3::new(0.0, 0.0, 0.05));
-            sim.run(400).unwrap();
-            assert!(sim.rebuild_count() > 3);
-            assert_eq!(sim.scratch.team.as_ref().map(Team::size), Some(members));
-            bincode::serialize(&sim).unwrap()
-        };
-        let one = run(1);
-        for m in [2, 3, 5] {
-            assert!(run(m) == one, "{m} members differ from one");
         }
+    }
+
+    /// A lattice of 343 grains at rest (4 mm, 2 mm gaps, no gravity) and 30 grains of 4 mm
+    /// falling at 2 m/s: `through` of them into the lattice's gaps (they hit its grains), the
+    /// others 40 mm beside it, each alone.
+    fn fallers(budget: f64, through: u64) -> Sim {
+        let mut p = Particles::default();
+        for k in 0..343u64 {
+            let c = DVec3::new((k % 7) as f64, (k / 7 % 7) as f64, (k / 49) as f64);
+            p.push(k, 0, 0.002, 2120.0, c * 0.006, DVec3::ZERO, DVec3::ZERO);
+        }
+        for k in 0..30u64 {
+            let (i, j) = ((k % 6) as f64, (k / 6) as f64);
+            let x = if k < through {
+                DVec3::new(0.003 + 0.006 * i, 0.0035 + 0.006 * j, 0.04)
+            } else {
+                DVec3::new(0.08 + 0.012 * i, 0.012 * j, 0.04)
+            };
+            p.push(
+                1000 + k,
+                0,
+                0.002,
+                2120.0,
+                x,
+                DVec3::new(0.0, 0.0, -2.0),
+                DVec3::ZERO,
+            );
+        }
+        let mut params = SimParams::new(2e-6, 2e-4);
+        params.gravity = DVec3::ZERO;
+        params.rebuild_budget = budget;
+        Sim::new(p, Vec::new(), coke(0.3), params).unwrap()
+    }
+
+    #[test]
+    fn the_relative_rule_never_misses_a_contact_and_resumes_bit_identically() {
+        // 10 grains fall into the lattice: every step, each touching pair must be in the list
+        // (brute force over all pairs); and straight through against stopping halfway, saving,
+        // loading and going on (the rule's cells are not saved: they are made again)
+        let mut straight = fallers(1e-3, 10);
+        let mut half = fallers(1e-3, 10);
+        half.run(9000).unwrap();
+        let mut resumed: Sim = bincode::deserialize(&bincode::serialize(&half).unwrap()).unwrap();
+        resumed.run(9000).unwrap();
+        let mut touched = 0;
+        for _ in 0..18_000 {
+            straight.run(1).unwrap();
+            let p = &straight.particles;
+            for i in 0..p.len() {
+                for j in i + 1..p.len() {
+                    if (p.x[i] - p.x[j]).length() < p.radius[i] + p.radius[j] {
+                        touched += 1;
+                        let key = [i as u32, j as u32];
+                        assert!(
+                            straight.pairs.binary_search(&key).is_ok(),
+                            "step {}: touching pair {i},{j} not in the list",
+                            straight.step_count
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            touched > 1000,
+            "the fallers hardly hit the lattice: {touched}"
+        );
+        assert!(bincode::serialize(&resumed).unwrap() == bincode::serialize(&straight).unwrap());
+    }
+
+    #[test]
+    fn grains_falling_alone_need_fewer_rebuilds_under_the_relative_rule() {
+        let count = |budget: f64| {
+            let mut sim = fallers(budget, 0);
+            sim.run(2000).unwrap();
+            sim.rebuild_count()
+        };
+        let (classic, relative) = (count(0.0), count(1e-3));
+        // 8 mm of fall: classic every 0.1 mm, relative every 0.6 mm
+        assert!(classic > 70, "classic {classic}");
+        assert!(
+            relative > 5 && 4 * relative < classic,
+            "relative {relative}, classic {classic}"
+        );
     }
 }

@@ -21,7 +21,9 @@
 //! displacement and the blow-up checks and moves the walls. Boundary slots are waited for with a
 //! flag per member (set right after its boundary pairs, long before anyone needs them).
 
+use std::cell::UnsafeCell;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 use glam::DVec3;
 
@@ -29,7 +31,9 @@ use crate::integrator::{drift, half_kick};
 use crate::kernel::{Block, PairLoads, Ptr, View, BLOCK};
 use crate::law::{self, Coeffs, Contact};
 use crate::material::PairCoeff;
+use crate::profile::{self, Cause, Phase};
 use crate::real::V3;
+use crate::rebuild_rule::{mover_cap, CheckCells, RebuildRule};
 use crate::rolling::{rolling_inertia_of, RollingLaw, WithRolling};
 use crate::team::Team;
 use crate::wall::Wall;
@@ -137,7 +141,10 @@ pub(crate) struct Stepper<'a> {
     pub slots: Ptr<PairLoads>,
     pub gravity: DVec3,
     pub max_speed: f64,
-    pub half_skin: f64,
+    /// When to rebuild the neighbour list.
+    pub rule: RebuildRule,
+    /// The relative rule's cells over `x_ref` (made at the first mover after a rebuild).
+    pub check: &'a OnceLock<CheckCells>,
 }
 
 /// How a run of steps (a region) ended.
@@ -191,6 +198,34 @@ struct Boundary<'f> {
 struct Local {
     max_d2: std::cell::Cell<f64>,
     fail: std::cell::Cell<usize>,
+    /// Grains that moved more than skin/2 in this step's drift (relative rule only; at most the
+    /// cap are kept), and how many there were.
+    movers: UnsafeCell<Vec<u32>>,
+    n_movers: std::cell::Cell<usize>,
+}
+
+impl Local {
+    /// Start a drift: no displacement, no movers yet.
+    fn clear(&self) {
+        self.max_d2.set(0.0);
+        self.n_movers.set(0);
+        // SAFETY: only the owning member calls this, outside the barrier's serial section.
+        unsafe { (*self.movers.get()).clear() };
+    }
+
+    /// Note particle `p`'s squared displacement `d2` (a mover if above `mover2`, kept up to `cap`).
+    #[inline(always)]
+    fn note(&self, p: usize, d2: f64, mover2: f64, cap: usize) {
+        self.max_d2.set(self.max_d2.get().max(d2));
+        if d2 > mover2 {
+            let n = self.n_movers.get();
+            if n < cap {
+                // SAFETY: only the owning member writes, outside the barrier's serial section.
+                unsafe { (*self.movers.get()).push(p as u32) };
+            }
+            self.n_movers.set(n + 1);
+        }
+    }
 }
 
 // SAFETY: each `Local` is written only by its member, and read by the last member at the
@@ -245,6 +280,7 @@ impl Stepper<'_> {
         let me = &locals[t];
         let mut block = Block::boxed();
         let mut step = 0u64;
+        let (mover2, cap) = self.mover_limits();
         let decide = |drifted: bool, forced: bool| {
             // the last member to arrive: combine and decide (the others wait)
             let fail = locals
@@ -264,7 +300,16 @@ impl Stepper<'_> {
                 // SAFETY: every member waits at the barrier: nobody reads the walls now.
                 unsafe { self.move_walls() };
                 let d2 = locals.iter().map(|l| l.max_d2.get()).fold(0.0, f64::max);
-                if d2 > self.half_skin * self.half_skin {
+                let max_move = self.rule.max_move();
+                let cause = if d2 > max_move * max_move {
+                    Some(Cause::Moved)
+                } else if d2 > mover2 {
+                    self.movers_hold(locals, cap).err()
+                } else {
+                    None
+                };
+                if let Some(c) = cause {
+                    profile::count(c);
                     sh.end.set(Some(End::Rebuild));
                 } else if !self.walls_current() {
                     sh.end.set(Some(End::Walls));
@@ -276,12 +321,11 @@ impl Stepper<'_> {
         };
         me.fail.set(usize::MAX);
         if job.drift_first {
-            let mut d2 = 0.0f64;
+            me.clear();
             for p in a..b {
                 // SAFETY: p is this member's particle
-                d2 = d2.max(unsafe { self.kick_drift(p) });
+                me.note(p, unsafe { self.kick_drift(p) }, mover2, cap);
             }
-            me.max_d2.set(d2);
             team.barrier(|| decide(true, false));
             if sh.end.get().is_some_and(|e| e != End::Done) || job.forces == 0 {
                 return;
@@ -291,7 +335,7 @@ impl Stepper<'_> {
             // every evaluation but the run's last is followed by the next step's drift
             let drift = sh.forces.get() + 1 < job.forces;
             step += 1;
-            me.max_d2.set(0.0);
+            me.clear();
             // SAFETY: the plan gives disjoint particle and pair sets to the members, and the
             // barrier separates steps (see the module notes).
             unsafe {
@@ -321,6 +365,7 @@ impl Stepper<'_> {
         let plan = self.plan;
         let (a, b) = (plan.first[t], plan.first[t + 1]);
         let v = &self.view;
+        let (mover2, cap) = self.mover_limits();
         for p in a..b {
             self.force.set(p, self.gravity * v.mass[p]);
             self.torque.set(p, DVec3::ZERO);
@@ -395,19 +440,20 @@ impl Stepper<'_> {
             }
             let upto = if k1 < pb { v.pairs[k1][0] as usize } else { b };
             for p in done..upto {
-                self.finish(p, drift, kick, me, &mut fin, team);
+                self.finish(p, drift, kick, me, &mut fin, team, mover2, cap);
             }
             done = upto;
             k0 = k1;
         }
         for p in done..b {
-            self.finish(p, drift, kick, me, &mut fin, team);
+            self.finish(p, drift, kick, me, &mut fin, team, mover2, cap);
         }
     }
 
     /// Particle `p`'s boundary-pair loads, wall contacts, closing half kick and check, and with
     /// `drift` the next step's half kick and drift.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn finish(
         &self,
         p: usize,
@@ -416,6 +462,8 @@ impl Stepper<'_> {
         me: &Local,
         fin: &mut Boundary,
         team: &Team,
+        mover2: f64,
+        cap: usize,
     ) {
         let v = &self.view;
         let mut f = self.force.get(p);
@@ -470,8 +518,7 @@ impl Stepper<'_> {
             (vp, wp) = half_kick(vp, wp, f, t, hm, hi);
             let xn = drift(x, vp, v.dt);
             v.x.set(p, xn);
-            let d2 = (xn - self.x_ref[p]).length_squared();
-            me.max_d2.set(me.max_d2.get().max(d2));
+            me.note(p, (xn - self.x_ref[p]).length_squared(), mover2, cap);
         }
         v.v.set(p, vp);
         v.omega.set(p, wp);
@@ -491,6 +538,39 @@ impl Stepper<'_> {
         (x - self.x_ref[p]).length_squared()
     }
 
+    /// (squared displacement above which a grain is a mover, most movers checked). Under the
+    /// classic rule nobody is a mover: skin/2 is the rebuild limit itself.
+    fn mover_limits(&self) -> (f64, usize) {
+        if self.rule.budget > 0.0 {
+            let m = self.rule.mover_move();
+            (m * m, mover_cap(self.view.radius.len()))
+        } else {
+            (f64::INFINITY, 0)
+        }
+    }
+
+    /// Tests 2 and 3 of the relative rule ([`crate::rebuild_rule`]) on this step's movers; the
+    /// failing test's cause. Called at the barrier, where every position is final and nobody
+    /// writes.
+    fn movers_hold(&self, locals: &[Local], cap: usize) -> Result<(), Cause> {
+        let _t = profile::time(Phase::MoverCheck);
+        if locals.iter().map(|l| l.n_movers.get()).sum::<usize>() > cap {
+            return Err(Cause::ManyMovers);
+        }
+        let v = &self.view;
+        let cells = self
+            .check
+            .get_or_init(|| CheckCells::build(self.x_ref, v.radius, self.rule));
+        // SAFETY: at the barrier nobody writes the positions or the movers.
+        let d = |k: usize| unsafe { v.x.get(k) } - self.x_ref[k];
+        let movers = locals.iter().flat_map(|l| unsafe { &*l.movers.get() });
+        if cells.movers_hold(movers.map(|&i| i as usize), self.rule.skin, d) {
+            Ok(())
+        } else {
+            Err(Cause::Relative)
+        }
+    }
+
     /// Move the walls by one step of their velocity.
     ///
     /// # Safety
@@ -508,8 +588,12 @@ impl Stepper<'_> {
     fn walls_current(&self) -> bool {
         // SAFETY: called at the barrier, where nobody writes the walls.
         let walls = unsafe { std::slice::from_raw_parts(self.walls.as_ptr(), self.walls.len()) };
-        self.cand
-            .is_current(walls, self.view.radius.len(), self.half_skin)
+        self.cand.is_current(
+            walls,
+            self.view.radius.len(),
+            0.5 * self.rule.skin,
+            self.rule.max_move(),
+        )
     }
 
     /// Force and torque of wall `w` on particle `p` (velocity `vp`, spin `om`); history slot `h`.

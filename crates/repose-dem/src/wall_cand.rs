@@ -8,8 +8,9 @@
 //!
 //! Why that holds: a particle is a candidate when its distance to the wall surface, at its
 //! reference position `x_ref` (the positions of the last neighbour rebuild) and the wall's position
-//! when the lists were built, is below `r + skin/2 + skin/2` (plus a round-off margin). Between
-//! rebuilds a particle stays within skin/2 of `x_ref` (the rebuild rule), and the lists are
+//! when the lists were built, is below `r + m + skin/2` (plus a round-off margin). Between
+//! rebuilds a particle stays within m of `x_ref` (the rebuild rule: m = skin/2, or (skin + B)/2
+//! with a rebuild budget B, see [`crate::rebuild_rule`]), and the lists are
 //! rebuilt as soon as a wall has moved by more than skin/2 (a lifted cylinder) or changed in any
 //! other way, so a non-candidate is still farther than `r` from the wall. Particles whose wall
 //! history is touching when the lists are built are candidates too (so that the history is reset
@@ -104,6 +105,7 @@ pub struct WallCandidates {
     mask: Vec<u64>,
     shapes: Vec<WallShape>,
     half_skin: f64,
+    max_move: f64,
     valid: bool,
 }
 
@@ -113,13 +115,14 @@ impl WallCandidates {
         self.valid = false;
     }
 
-    /// Whether the lists still hold for `n` particles, `walls` and this skin: each wall only
-    /// translated, by at most skin/2, since they were built.
-    pub fn is_current(&self, walls: &[Wall], n: usize, half_skin: f64) -> bool {
+    /// Whether the lists still hold for `n` particles, `walls`, this skin and this largest particle
+    /// move: each wall only translated, by at most skin/2, since they were built.
+    pub fn is_current(&self, walls: &[Wall], n: usize, half_skin: f64, max_move: f64) -> bool {
         self.valid
             && self.mask.len() == n
             && self.shapes.len() == walls.len()
             && self.half_skin == half_skin
+            && self.max_move == max_move
             && self
                 .shapes
                 .iter()
@@ -127,8 +130,9 @@ impl WallCandidates {
                 .all(|(s, w)| displacement(s, &w.shape).is_some_and(|d| d <= half_skin))
     }
 
-    /// Build the lists from the reference positions `x_ref` (within skin/2 of the particles until
-    /// the next neighbour rebuild); `touching(p, k)`: particle p's history with wall k is touching.
+    /// Build the lists from the reference positions `x_ref` (within `max_move` of the particles
+    /// until the next neighbour rebuild: skin/2 under the classic rule, see
+    /// [`crate::rebuild_rule`]); `touching(p, k)`: particle p's history with wall k is touching.
     pub fn build(
         &mut self,
         walls: &[Wall],
@@ -136,13 +140,14 @@ impl WallCandidates {
         radius: &[f64],
         touching: impl Fn(usize, usize) -> bool,
         half_skin: f64,
+        max_move: f64,
     ) {
         self.mask.clear();
         self.mask
             .extend(x_ref.iter().zip(radius).enumerate().map(|(p, (&x, &r))| {
                 // round-off margin, far above the error of either distance computation
                 let tol = 1e-3 * half_skin + 1e-9 * (1.0 + x.abs().max_element());
-                let reach = r + 2.0 * half_skin + tol;
+                let reach = r + max_move + half_skin + tol;
                 let mut m = 0u64;
                 for (k, w) in walls.iter().enumerate().take(MAX_WALLS) {
                     let d = shell_distance(&w.shape, x);
@@ -155,6 +160,7 @@ impl WallCandidates {
             }));
         self.shapes = walls.iter().map(|w| w.shape.clone()).collect();
         self.half_skin = half_skin;
+        self.max_move = max_move;
         self.valid = true;
     }
 
@@ -165,6 +171,13 @@ impl WallCandidates {
         if TEST_ALL_WALLS.load(std::sync::atomic::Ordering::Relaxed) {
             return true;
         }
+        self.listed(p, k)
+    }
+
+    /// Whether particle `p` is on wall `k`'s list (what [`WallCandidates::may_touch`] answers
+    /// outside the tests that switch the lists off).
+    #[inline]
+    fn listed(&self, p: usize, k: usize) -> bool {
         k >= MAX_WALLS || (self.mask[p] >> k) & 1 != 0
     }
 }
@@ -232,8 +245,14 @@ mod tests {
 
     #[test]
     fn non_candidates_never_touch_after_allowed_motion() {
-        // particles move ≤ skin/2 from x_ref, walls translate ≤ skin/2: a particle left out is
-        // never in contact
+        // particles move ≤ skin/2 from x_ref (the classic rule) or ≤ (skin + B)/2 (a rebuild
+        // budget B = 1 mm), walls translate ≤ skin/2: a particle left out is never in contact
+        for max_move in [2e-4, 7e-4] {
+            non_candidates_never_touch(max_move);
+        }
+    }
+
+    fn non_candidates_never_touch(max_move: f64) {
         let mut r = ChaCha8Rng::seed_from_u64(2);
         let half_skin = 2e-4;
         let walls: Vec<Wall> = shapes()
@@ -249,8 +268,9 @@ mod tests {
         let x_ref: Vec<DVec3> = (0..n).map(|_| rand3(&mut r, 0.06)).collect();
         let radius: Vec<f64> = (0..n).map(|_| r.gen_range(0.5e-3..3e-3)).collect();
         let mut c = WallCandidates::default();
-        c.build(&walls, &x_ref, &radius, |_, _| false, half_skin);
-        assert!(c.is_current(&walls, n, half_skin));
+        c.build(&walls, &x_ref, &radius, |_, _| false, half_skin, max_move);
+        assert!(c.is_current(&walls, n, half_skin, max_move));
+        assert!(!c.is_current(&walls, n, half_skin, 2.0 * max_move));
         let mut skipped = 0;
         for trial in 0..20 {
             let mut moved = walls.clone();
@@ -263,11 +283,12 @@ mod tests {
                 };
                 w.shape.translate(d);
             }
-            assert!(c.is_current(&moved, n, half_skin));
+            assert!(c.is_current(&moved, n, half_skin, max_move));
             for p in 0..n {
-                let x = x_ref[p] + within(&mut r, half_skin);
+                let x = x_ref[p] + within(&mut r, max_move);
                 for (k, w) in moved.iter().enumerate() {
-                    if !c.may_touch(p, k) {
+                    // (`listed`: another test may switch `may_touch` to every wall meanwhile)
+                    if !c.listed(p, k) {
                         skipped += 1;
                         assert!(w.shape.contact(x, radius[p]).is_none(), "p {p} wall {k}");
                     }
@@ -331,27 +352,43 @@ mod tests {
         let x = vec![DVec3::new(0.0, 0.0, 0.02), DVec3::new(0.5, 0.5, 0.5)];
         let rad = vec![1e-3, 1e-3];
         let mut c = WallCandidates::default();
-        assert!(!c.is_current(&walls, 2, half_skin));
+        assert!(!c.is_current(&walls, 2, half_skin, half_skin));
         // the far particle is kept for wall 1 because its history says touching
-        c.build(&walls, &x, &rad, |p, k| p == 1 && k == 1, half_skin);
+        c.build(
+            &walls,
+            &x,
+            &rad,
+            |p, k| p == 1 && k == 1,
+            half_skin,
+            half_skin,
+        );
         assert!(c.may_touch(1, 1) && !c.may_touch(1, 0) && !c.may_touch(1, 2));
-        assert!(c.is_current(&walls, 2, half_skin));
-        assert!(!c.is_current(&walls, 3, half_skin), "particle count");
-        assert!(!c.is_current(&walls, 2, 2.0 * half_skin), "skin");
+        assert!(c.is_current(&walls, 2, half_skin, half_skin));
+        assert!(
+            !c.is_current(&walls, 3, half_skin, half_skin),
+            "particle count"
+        );
+        assert!(
+            !c.is_current(&walls, 2, 2.0 * half_skin, 2.0 * half_skin),
+            "skin"
+        );
         let mut w = walls.clone();
         w[2].shape.translate(DVec3::new(0.0, 0.0, 1.01 * half_skin));
-        assert!(!c.is_current(&w, 2, half_skin), "moved too far");
+        assert!(!c.is_current(&w, 2, half_skin, half_skin), "moved too far");
         let mut w = walls.clone();
         if let WallShape::Cylinder { radius, .. } = &mut w[2].shape {
             *radius += 1e-9;
         }
-        assert!(!c.is_current(&w, 2, half_skin), "resized");
-        assert!(!c.is_current(&walls[..2], 2, half_skin), "wall removed");
+        assert!(!c.is_current(&w, 2, half_skin, half_skin), "resized");
+        assert!(
+            !c.is_current(&walls[..2], 2, half_skin, half_skin),
+            "wall removed"
+        );
         c.invalidate();
-        assert!(!c.is_current(&walls, 2, half_skin));
+        assert!(!c.is_current(&walls, 2, half_skin, half_skin));
         // a non-finite position is always a candidate
         let x = vec![DVec3::new(f64::NAN, 0.0, 0.0)];
-        c.build(&walls, &x, &rad[..1], |_, _| false, half_skin);
+        c.build(&walls, &x, &rad[..1], |_, _| false, half_skin, half_skin);
         assert!((0..3).all(|k| c.may_touch(0, k)));
     }
 }

@@ -67,6 +67,11 @@ fn out_of_range_values_name_the_key_and_the_allowed_range() {
             "≥ geometry.cylinder_diameter",
         ),
         (
+            "[numerics]\nrebuild_budget = -0.5",
+            "numerics.rebuild_budget",
+            "[0, 4]",
+        ),
+        (
             "[numerics]\nremove_below_z = 0.1",
             "numerics.remove_below_z",
             "< 0",

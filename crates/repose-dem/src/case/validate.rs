@@ -189,6 +189,12 @@ impl Case {
             "must be in (0, 1] (fraction of the smallest diameter)",
         )?;
         v.check(
+            "numerics.rebuild_budget",
+            n.rebuild_budget,
+            (0.0..=4.0).contains(&n.rebuild_budget),
+            "must be in [0, 4] (fraction of the smallest diameter; 0: the classic rule)",
+        )?;
+        v.check(
             "numerics.max_speed",
             n.max_speed,
             n.max_speed > 0.0,
