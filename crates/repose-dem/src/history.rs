@@ -74,27 +74,37 @@ impl Histories {
     /// `perm[k]` (the particle–wall histories after a particle re-sort).
     pub fn permute_blocks(&self, perm: &[u32], stride: usize) -> Histories {
         let rs = self.roll_stride;
-        let gather = |p: &u32| *p as usize * stride;
         Histories {
-            touching: perm
-                .par_iter()
-                .flat_map_iter(|p| self.touching[gather(p)..gather(p) + stride].iter().copied())
-                .collect(),
-            xi: perm
-                .par_iter()
-                .flat_map_iter(|p| self.xi[gather(p)..gather(p) + stride].iter().copied())
-                .collect(),
-            roll: perm
-                .par_iter()
-                .flat_map_iter(|p| {
-                    self.roll[gather(p) * rs..(gather(p) + stride) * rs]
-                        .iter()
-                        .copied()
-                })
-                .collect(),
+            touching: gather_blocks(&self.touching, perm, stride),
+            xi: gather_blocks(&self.xi, perm, stride),
+            roll: gather_blocks(&self.roll, perm, stride * rs),
             roll_stride: rs,
         }
     }
+}
+
+/// Blocks of `w` entries of `src`, in the order of `perm`: block k of the result is block
+/// `perm[k]` of `src`. In parallel over chunks of a known size (a plain copy: the result does not
+/// depend on the thread count).
+pub(crate) fn gather_blocks<T: Copy + Default + Send + Sync>(
+    src: &[T],
+    perm: &[u32],
+    w: usize,
+) -> Vec<T> {
+    const CHUNK: usize = 2048;
+    if w == 0 {
+        return Vec::new();
+    }
+    let mut out = vec![T::default(); perm.len() * w];
+    out.par_chunks_mut(CHUNK * w)
+        .zip(perm.par_chunks(CHUNK))
+        .for_each(|(o, ps)| {
+            for (dst, &p) in o.chunks_exact_mut(w).zip(ps) {
+                let p = p as usize * w;
+                dst.copy_from_slice(&src[p..p + w]);
+            }
+        });
+    out
 }
 
 /// Index of the old pair a new pair continues, with the flip bit in the top bit; `NONE` if none.
@@ -127,60 +137,56 @@ pub fn carry(
     for a in 0..n_old {
         start[a + 1] += start[a];
     }
-    let source: Vec<u32> = pairs
-        .par_iter()
-        .with_min_len(1024)
-        .map(|&[i, j]| {
-            let (oi, oj) = (old_of[i as usize], old_of[j as usize]);
-            let (a, b, flip) = if oi < oj { (oi, oj, 0) } else { (oj, oi, FLIP) };
-            let run = start[a as usize] as usize..start[a as usize + 1] as usize;
-            for k in run {
-                let q = old_pairs[k][1];
-                if q >= b {
-                    return if q == b && old.touching[k] {
-                        k as u32 | flip
-                    } else {
-                        NONE
-                    };
-                }
+    // the old pair a new pair continues (its index, with the flip bit), if it was touching
+    let source = |&[i, j]: &[u32; 2]| -> u32 {
+        let (oi, oj) = (old_of[i as usize], old_of[j as usize]);
+        let (a, b, flip) = if oi < oj { (oi, oj, 0) } else { (oj, oi, FLIP) };
+        let run = start[a as usize] as usize..start[a as usize + 1] as usize;
+        for k in run {
+            let q = old_pairs[k][1];
+            if q >= b {
+                return if q == b && old.touching[k] {
+                    k as u32 | flip
+                } else {
+                    NONE
+                };
             }
-            NONE
-        })
-        .collect();
+        }
+        NONE
+    };
     let rs = old.roll_stride;
     debug_assert_eq!(rs, parity.len());
-    let orient = |s: u32| -> Option<(usize, bool)> {
-        (s != NONE).then_some(((s & !FLIP) as usize, s & FLIP != 0))
-    };
-    let touching = source.par_iter().map(|&s| s != NONE).collect();
-    let xi = source
-        .par_iter()
-        .map(|&s| match orient(s) {
-            Some((k, true)) => -old.xi[k],
-            Some((k, false)) => old.xi[k],
-            None => DVec3::ZERO,
-        })
-        .collect();
-    let roll = if rs == 0 {
-        Vec::new()
+    // the look-up and the three arrays in one parallel pass over chunks
+    const CHUNK: usize = 2048;
+    let n = pairs.len();
+    let mut touching = vec![false; n];
+    let mut xi = vec![DVec3::ZERO; n];
+    let mut roll = vec![0.0; n * rs];
+    let roll_chunks: Vec<&mut [f64]> = if rs == 0 {
+        (0..n.div_ceil(CHUNK)).map(|_| &mut [][..]).collect()
     } else {
-        source
-            .par_iter()
-            .flat_map_iter(|&s| {
-                (0..rs).map(move |c| match orient(s) {
-                    Some((k, flip)) => {
-                        let v = old.roll[k * rs + c];
-                        if flip {
-                            parity[c].flip(v)
-                        } else {
-                            v
-                        }
-                    }
-                    None => 0.0,
-                })
-            })
-            .collect()
+        roll.chunks_mut(CHUNK * rs).collect()
     };
+    touching
+        .par_chunks_mut(CHUNK)
+        .zip(xi.par_chunks_mut(CHUNK))
+        .zip(roll_chunks)
+        .zip(pairs.par_chunks(CHUNK))
+        .for_each(|(((t, x), r), new)| {
+            for (q, pair) in new.iter().enumerate() {
+                let s = source(pair);
+                if s == NONE {
+                    continue;
+                }
+                let (k, flip) = ((s & !FLIP) as usize, s & FLIP != 0);
+                t[q] = true;
+                x[q] = if flip { -old.xi[k] } else { old.xi[k] };
+                for c in 0..rs {
+                    let v = old.roll[k * rs + c];
+                    r[q * rs + c] = if flip { parity[c].flip(v) } else { v };
+                }
+            }
+        });
     Histories {
         touching,
         xi,

@@ -1,7 +1,6 @@
 //! Particle data as structure of arrays.
 
 use glam::DVec3;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// All particles, one `Vec` per quantity (structure of arrays). The order is changed by the
@@ -86,20 +85,40 @@ impl Particles {
 
     /// Reorder every array so that new index k holds old index `perm[k]`.
     pub fn permute(&mut self, perm: &[u32]) {
-        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[u32]) {
-            let out: Vec<T> = perm.par_iter().map(|&p| v[p as usize]).collect();
+        // the arrays two by two on the pool's threads, each a plain serial gather (one parallel
+        // gather per array paid a fork-join each)
+        fn apply<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
+            let out: Vec<T> = perm.iter().map(|&p| v[p as usize]).collect();
             *v = out;
         }
-        apply(&mut self.id, perm);
-        apply(&mut self.material, perm);
-        apply(&mut self.radius, perm);
-        apply(&mut self.mass, perm);
-        apply(&mut self.inertia, perm);
-        apply(&mut self.x, perm);
-        apply(&mut self.v, perm);
-        apply(&mut self.omega, perm);
-        apply(&mut self.force, perm);
-        apply(&mut self.torque, perm);
+        let Particles {
+            id,
+            material,
+            radius,
+            mass,
+            inertia,
+            x,
+            v,
+            omega,
+            force,
+            torque,
+        } = self;
+        rayon::scope(|s| {
+            s.spawn(|_| apply(x, perm));
+            s.spawn(|_| apply(v, perm));
+            s.spawn(|_| apply(omega, perm));
+            s.spawn(|_| {
+                apply(force, perm);
+                apply(torque, perm);
+            });
+            s.spawn(|_| {
+                apply(id, perm);
+                apply(material, perm);
+                apply(radius, perm);
+                apply(mass, perm);
+                apply(inertia, perm);
+            });
+        });
     }
 }
 

@@ -17,6 +17,7 @@
 //! exactly as the full test would), and so is any particle whose position is not finite.
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::wall::{Wall, WallShape};
 
@@ -138,13 +139,17 @@ impl WallCandidates {
         walls: &[Wall],
         x_ref: &[DVec3],
         radius: &[f64],
-        touching: impl Fn(usize, usize) -> bool,
+        touching: impl Fn(usize, usize) -> bool + Sync,
         half_skin: f64,
         max_move: f64,
     ) {
-        self.mask.clear();
-        self.mask
-            .extend(x_ref.iter().zip(radius).enumerate().map(|(p, (&x, &r))| {
+        // in parallel (an indexed collect: the same bits whatever the thread count)
+        self.mask = x_ref
+            .par_iter()
+            .zip(radius)
+            .enumerate()
+            .with_min_len(2048)
+            .map(|(p, (&x, &r))| {
                 // round-off margin, far above the error of either distance computation
                 let tol = 1e-3 * half_skin + 1e-9 * (1.0 + x.abs().max_element());
                 let reach = r + max_move + half_skin + tol;
@@ -157,7 +162,8 @@ impl WallCandidates {
                     }
                 }
                 m
-            }));
+            })
+            .collect();
         self.shapes = walls.iter().map(|w| w.shape.clone()).collect();
         self.half_skin = half_skin;
         self.max_move = max_move;
