@@ -411,13 +411,25 @@ impl MultiGrid {
         }
         let g = &self.grids[0].0;
         let r_max = r.iter().fold(0.0f64, |a, &b| a.max(b));
-        let sorted = x
-            .windows(2)
-            .all(|w| g.index(g.coords(w[0])) <= g.index(g.coords(w[1])));
-        if !(2.0 * r_max + skin <= self.cells[0] && sorted) {
+        if 2.0 * r_max + skin > self.cells[0] {
             return None;
         }
-        let starts = neighbor::cell_starts(x, g);
+        // each particle's cell once, in parallel; sorted, and counted into the cell starts
+        let cell: Vec<u32> = x
+            .par_iter()
+            .with_min_len(4096)
+            .map(|&p| g.index(g.coords(p)) as u32)
+            .collect();
+        if !cell.windows(2).all(|w| w[0] <= w[1]) {
+            return None;
+        }
+        let mut starts = vec![0u32; g.len() + 1];
+        for &c in &cell {
+            starts[c as usize + 1] += 1;
+        }
+        for c in 0..g.len() {
+            starts[c + 1] += starts[c];
+        }
         Some(neighbor::half_list(x, r, skin, g, &starts))
     }
 
