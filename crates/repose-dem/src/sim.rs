@@ -324,29 +324,10 @@ impl Sim {
         let t_sort = profile::time(Phase::Sort);
         // multi-level grid: one level (the single d_max + skin grid) unless the size ratio is ≥ 2
         let (x, r) = (&self.particles.x, &self.particles.radius);
-        let t0 = std::time::Instant::now();
         let grid = MultiGrid::fit(x, r, self.params.skin);
-        let t1 = std::time::Instant::now();
         let perm = grid.spatial_order(x, r, &self.particles.id);
-        let t2 = std::time::Instant::now();
         self.particles.permute(&perm);
-        let t3 = std::time::Instant::now();
         self.wall_hist = self.wall_hist.permute_blocks(&perm, stride);
-        let t4 = std::time::Instant::now();
-        static T: [std::sync::atomic::AtomicU64; 4] =
-            [const { std::sync::atomic::AtomicU64::new(0) }; 4];
-        for (k, d) in [t1 - t0, t2 - t1, t3 - t2, t4 - t3].iter().enumerate() {
-            T[k].fetch_add(d.as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
-        }
-        if self.rebuilds % 50 == 0 && std::env::var("TSORT").is_ok() {
-            eprintln!(
-                "fit {:.3} order {:.3} permute {:.3} blocks {:.3} s",
-                T[0].load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9,
-                T[1].load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9,
-                T[2].load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9,
-                T[3].load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
-            );
-        }
         // index before the rebuild of the particle now at k
         let old_of: Vec<u32> = match &kept {
             Some(kp) => perm.iter().map(|&q| kp[q as usize]).collect(),
