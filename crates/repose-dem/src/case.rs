@@ -246,10 +246,11 @@ pub struct Numerics {
     pub skin: f64,
     /// Rebuild budget, as a fraction of the smallest grain diameter: grains moving together with
     /// their neighbours (a falling stream, a sliding layer) may go (skin + budget)/2 from where the
-    /// neighbour list was built, instead of skin/2, before it is rebuilt; a grain moving against
-    /// its neighbours still triggers a rebuild at skin/2 of relative motion. Fewer rebuilds, the
-    /// same contacts (the rule is exact: see `repose_dem::rebuild_rule`); the heap differs from
-    /// the classic rule's in the round-off only. Default 0 (the classic rule, as LIGGGHTS'
+    /// neighbour list was built, instead of skin/2, before it is rebuilt; a grain that moved more
+    /// than skin/2 still triggers one as soon as its displacement differs from a neighbour's by
+    /// the skin. The same contacts (the rule is exact: see `repose_dem::rebuild_rule`), fewer
+    /// rebuilds where grains move together, hardly fewer in mass flow; the heap differs from the
+    /// classic rule's in the round-off only. Default 0 (the classic rule, as LIGGGHTS'
     /// `neigh_modify check yes`). Range [0, 4].
     pub rebuild_budget: f64,
     /// Blow-up bound: a grain faster than this stops the run with an error, m/s. Default 10.

@@ -48,7 +48,7 @@ pub fn mover_cap(n: usize) -> usize {
 }
 
 /// The rule's two lengths.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RebuildRule {
     /// Verlet skin, m.
     pub skin: f64,
@@ -68,6 +68,9 @@ impl RebuildRule {
     }
 }
 
+/// The memo of the movers' neighbours is dropped beyond this many entries per grain.
+const NEAR_PER_GRAIN: usize = 64;
+
 /// Bits per axis of a cell key.
 const BITS: u32 = 21;
 const MAX_CELL: i64 = (1 << BITS) - 1;
@@ -75,6 +78,8 @@ const MAX_CELL: i64 = (1 << BITS) - 1;
 /// The cells of the relative rule over the reference positions: grains sorted by cell.
 #[derive(Debug, Default)]
 pub struct CheckCells {
+    /// The rule the cells were made for.
+    pub rule: RebuildRule,
     size: f64,
     lo: DVec3,
     /// (cell key, grain index), sorted.
@@ -88,7 +93,7 @@ pub struct CheckCells {
 /// Grains in the 3×3×3 cells around a grain, for the movers met so far.
 #[derive(Debug, Default)]
 struct Near {
-    range: HashMap<u32, (u32, u32)>,
+    range: HashMap<u32, (usize, usize)>,
     flat: Vec<u32>,
 }
 
@@ -100,13 +105,15 @@ impl CheckCells {
     /// Cells of size 2 r_max + skin + budget over `x_ref`.
     pub fn build(x_ref: &[DVec3], radius: &[f64], rule: RebuildRule) -> CheckCells {
         let r_max = radius.iter().fold(0.0f64, |a, &r| a.max(r));
-        let size = 2.0 * r_max + rule.skin + rule.budget;
+        // a relative margin far above the round-off of the cell index (larger cells are safe)
+        let size = (2.0 * r_max + rule.skin + rule.budget) * (1.0 + 1e-9);
         let lo = x_ref
             .iter()
             .filter(|x| x.is_finite())
             .fold(DVec3::splat(f64::INFINITY), |a, &x| a.min(x));
         let lo = if lo.is_finite() { lo } else { DVec3::ZERO };
         let mut cc = CheckCells {
+            rule,
             size,
             lo,
             keys: Vec::with_capacity(x_ref.len()),
@@ -122,16 +129,10 @@ impl CheckCells {
         cc
     }
 
-    /// The (clamped) cell of a position; a non-finite one goes to cell 0.
+    /// The (clamped) cell of a position: saturating, so ±∞ go to the grid's ends; NaN to 0.
     fn cell_of(&self, x: DVec3) -> [i64; 3] {
         let q = (x - self.lo) / self.size;
-        let c = |v: f64| {
-            if v.is_finite() {
-                (v.floor() as i64).clamp(0, MAX_CELL)
-            } else {
-                0
-            }
-        };
+        let c = |v: f64| (v.floor() as i64).clamp(0, MAX_CELL);
         [c(q.x), c(q.y), c(q.z)]
     }
 
@@ -168,18 +169,22 @@ impl CheckCells {
     ) -> bool {
         let s2 = skin * skin;
         let mut near = self.near.lock().unwrap_or_else(|e| e.into_inner());
+        if near.flat.len() > NEAR_PER_GRAIN * self.cell.len().max(1) {
+            // wide blocks of small grains (a wide size range): start the memo afresh
+            *near = Near::default();
+        }
         let Near { range, flat } = &mut *near;
         for i in movers {
             let (a, b) = *range.entry(i as u32).or_insert_with(|| {
-                let a = flat.len() as u32;
+                let a = flat.len();
                 self.around(i, |j| {
                     flat.push(j as u32);
                     true
                 });
-                (a, flat.len() as u32)
+                (a, flat.len())
             });
             let di = d(i);
-            if flat[a as usize..b as usize]
+            if flat[a..b]
                 .iter()
                 .any(|&j| (di - d(j as usize)).length_squared() >= s2)
             {
@@ -243,8 +248,8 @@ mod tests {
         // all moved 0.6 mm down: beyond skin/2, within (skin + B)/2, no relative motion
         let d = vec![DVec3::new(0.0, 0.0, -6e-4); 10];
         assert!((0..10).all(|i| cc.mover_holds(i, RULE.skin, |k| d[k])));
-        // grain 5 moved 0.6 mm, the others stayed: relative 0.6 mm ≥ skin
         assert!(cc.movers_hold(0..10, RULE.skin, |k| d[k]));
+        // grain 5 moved 0.6 mm, the others stayed: relative 0.6 mm ≥ skin
         let mut d = vec![DVec3::ZERO; 10];
         d[5] = DVec3::new(0.0, 0.0, -6e-4);
         assert!(!cc.mover_holds(5, RULE.skin, |k| d[k]));
@@ -270,7 +275,7 @@ mod tests {
             !cc.movers_hold(0..5, RULE.skin, |k| d[k]),
             "grain 4's block holds grain 5"
         );
-        // far grains do not count: grain 9 is 5 cells from grain 0 (cells of 5.4 mm)
+        // far grains do not count: a grain at 40 mm is 7 cells from grain 0 (cells of 5.4 mm)
         let x2 = vec![x[0], DVec3::new(0.04, 0.0, 0.0)];
         let cc2 = CheckCells::build(&x2, &r[..2], RULE);
         let d2 = [DVec3::new(6e-4, 0.0, 0.0), DVec3::ZERO];
@@ -291,8 +296,9 @@ mod tests {
     }
 
     /// The cell argument at its limit: two grains of the largest size closing on each other by
-    /// (skin + B)/2 each, at every distance and grid offset near the cell size. Wherever the rule
-    /// lets them be (their cells not adjacent), they must still be apart.
+    /// (skin + B)/2 each, the lower one just below the top of its cell, at distances around the
+    /// cell size. Wherever the rule lets them be (their cells not adjacent), they must still be
+    /// apart; with cells of 2 r_max + skin (no B) this fails.
     #[test]
     fn grains_in_cells_that_are_not_adjacent_cannot_meet_within_the_budget() {
         let rule = RULE;
@@ -300,10 +306,11 @@ mod tests {
         let m = 0.999_999 * rule.max_move();
         let size = 2.0 * r + rule.skin + rule.budget;
         let (mut held, mut refused) = (0, 0);
-        for k in 0..400 {
-            let dist = 2.0 * r + rule.skin + (k as f64 / 400.0) * 1.5 * (size - 2.0 * r);
-            for o in 0..8 {
-                let z0 = o as f64 / 8.0 * size; // the grid starts at the third grain, z = 0
+        for below in [1e-7, 1e-6, 1e-5, 1e-4, 1e-3] {
+            // the grid starts at the third grain, z = 0; the lower grain at the top of cell 2
+            let z0 = 3.0 * size - below;
+            for k in 0..200 {
+                let dist = size * (0.95 + 0.1 * k as f64 / 200.0);
                 let x = [
                     DVec3::new(0.0, 0.0, z0),
                     DVec3::new(0.0, 0.0, z0 + dist),
@@ -318,13 +325,19 @@ mod tests {
                 if rule_holds(&cc, &d, rule) {
                     held += 1;
                     let gap = (x[1] + d[1] - x[0] - d[0]).length() - 2.0 * r;
-                    assert!(gap > 0.0, "distance {dist}, offset {z0}: gap {gap}");
+                    assert!(
+                        gap > 0.0,
+                        "distance {dist}, {below} below the edge: gap {gap}"
+                    );
                 } else {
                     refused += 1;
                 }
             }
         }
-        assert!(held > 40 && refused > 100, "held {held}, refused {refused}");
+        assert!(
+            held > 100 && refused > 100,
+            "held {held}, refused {refused}"
+        );
     }
 
     /// The safety claim: whenever the rule holds, no pair the list left out touches. Two groups

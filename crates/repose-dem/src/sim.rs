@@ -379,6 +379,10 @@ impl Sim {
         if self.scratch.gt_ratio.len() != self.coeffs.len() {
             self.rebuild_scratch();
         }
+        if (self.scratch.check.get()).is_some_and(|c| c.rule != self.params.rebuild_rule()) {
+            // the rule changed through the pub fields: its cells are made again
+            self.scratch.check = OnceLock::new();
+        }
         if self.scratch.plan.is_none() {
             // weight of a particle: its own finishing plus the pairs it is the i of
             let mut w = vec![2u32; self.particles.len()];
@@ -1018,6 +1022,18 @@ mod tests {
     }
 
     #[test]
+    fn a_budget_changed_between_runs_gets_new_cells() {
+        // the fallers are movers after 25 steps, within the budget for 150: the cells exist
+        let mut sim = fallers(1e-3, 0);
+        sim.run(60).unwrap();
+        assert_eq!(sim.scratch.check.get().map(|c| c.rule.budget), Some(1e-3));
+        sim.params.rebuild_budget = 2e-3;
+        sim.run(1).unwrap();
+        let budget = sim.scratch.check.get().map(|c| c.rule.budget);
+        assert!(budget.is_none() || budget == Some(2e-3), "{budget:?}");
+    }
+
+    #[test]
     fn grains_falling_alone_need_fewer_rebuilds_under_the_relative_rule() {
         let count = |budget: f64| {
             let mut sim = fallers(budget, 0);
@@ -1025,7 +1041,7 @@ mod tests {
             sim.rebuild_count()
         };
         let (classic, relative) = (count(0.0), count(1e-3));
-        // 8 mm of fall: classic every 0.1 mm, relative every 0.6 mm
+        // 8 mm of fall: classic every 0.1 mm, relative every 0.7 mm
         assert!(classic > 70, "classic {classic}");
         assert!(
             relative > 5 && 4 * relative < classic,
