@@ -423,13 +423,7 @@ impl MultiGrid {
         if !cell.windows(2).all(|w| w[0] <= w[1]) {
             return None;
         }
-        let mut starts = vec![0u32; g.len() + 1];
-        for &c in &cell {
-            starts[c as usize + 1] += 1;
-        }
-        for c in 0..g.len() {
-            starts[c + 1] += starts[c];
-        }
+        let starts = neighbor::starts_of_cells(cell.iter().map(|&c| c as usize), g.len());
         Some(neighbor::half_list(x, r, skin, g, &starts))
     }
 

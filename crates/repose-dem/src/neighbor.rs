@@ -117,11 +117,18 @@ pub fn spatial_order(x: &[DVec3], id: &[u64], grid: &Grid) -> Vec<u32> {
 
 /// Start offsets of each cell in a cell-sorted particle array (`len = cells + 1`).
 pub fn cell_starts(x: &[DVec3], grid: &Grid) -> Vec<u32> {
-    let mut start = vec![0u32; grid.len() + 1];
-    for p in x {
-        start[grid.index(grid.coords(*p)) + 1] += 1;
+    let cells = x.iter().map(|p| grid.index(grid.coords(*p)));
+    starts_of_cells(cells, grid.len())
+}
+
+/// Start offsets of each of `n_cells` cells (`len = n_cells + 1`) from the particles' cell
+/// indices, in the particles' (cell-sorted) order.
+pub fn starts_of_cells(cells: impl Iterator<Item = usize>, n_cells: usize) -> Vec<u32> {
+    let mut start = vec![0u32; n_cells + 1];
+    for c in cells {
+        start[c + 1] += 1;
     }
-    for c in 0..grid.len() {
+    for c in 0..n_cells {
         start[c + 1] += start[c];
     }
     start

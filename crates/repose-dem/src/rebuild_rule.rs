@@ -149,14 +149,7 @@ impl CheckCells {
     /// Test 2 for mover `i`: whether every grain in its own and the adjacent cells has a
     /// displacement differing from i's by less than `skin`. `d(k)` is grain k's displacement.
     pub fn mover_holds(&self, i: usize, skin: f64, d: impl Fn(usize) -> DVec3) -> bool {
-        let di = d(i);
-        let s2 = skin * skin;
-        let mut ok = true;
-        self.around(i, |j| {
-            ok = ok && (di - d(j)).length_squared() < s2;
-            ok
-        });
-        ok
+        self.movers_hold(std::iter::once(i), skin, d)
     }
 
     /// Test 2 for all `movers`, as [`CheckCells::mover_holds`], keeping each mover's neighbours
@@ -177,10 +170,7 @@ impl CheckCells {
         for i in movers {
             let (a, b) = *range.entry(i as u32).or_insert_with(|| {
                 let a = flat.len();
-                self.around(i, |j| {
-                    flat.push(j as u32);
-                    true
-                });
+                self.around(i, |j| flat.push(j as u32));
                 (a, flat.len())
             });
             let di = d(i);
@@ -194,9 +184,8 @@ impl CheckCells {
         true
     }
 
-    /// Call `f` with every grain in the 3×3×3 cells around grain `i`'s cell (i included), until
-    /// it returns false.
-    fn around(&self, i: usize, mut f: impl FnMut(usize) -> bool) {
+    /// Call `f` with every grain in the 3×3×3 cells around grain `i`'s cell (i included).
+    fn around(&self, i: usize, mut f: impl FnMut(usize)) {
         let [cx, cy, cz] = self.cell[i];
         for ax in -1..=1 {
             for ay in -1..=1 {
@@ -209,9 +198,10 @@ impl CheckCells {
                 let to = pack([x, y, (cz + 1).min(MAX_CELL)]);
                 let a = self.keys.partition_point(|&(key, _)| key < from);
                 for &(key, j) in &self.keys[a..] {
-                    if key > to || !f(j as usize) {
+                    if key > to {
                         break;
                     }
+                    f(j as usize);
                 }
             }
         }

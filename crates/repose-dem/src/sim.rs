@@ -33,7 +33,8 @@ pub struct SimParams {
     pub dt: f64,
     /// Gravity, m/s².
     pub gravity: DVec3,
-    /// Verlet skin, m: lists are rebuilt when a particle moved more than skin/2.
+    /// Verlet skin, m: lists are rebuilt when a particle moved more than skin/2 (the classic rule;
+    /// see `rebuild_budget` for the relative one).
     pub skin: f64,
     /// Contact-model options.
     pub contact: ContactModel,
@@ -501,7 +502,8 @@ impl Sim {
     }
 
     /// One velocity-Verlet step (SPEC §3): half kick and drift (walls move too), neighbour rebuild
-    /// if a particle moved more than skin/2 (grains below `remove_below_z` are removed then),
+    /// if the rebuild rule asks for one ([`crate::rebuild_rule`]; grains below `remove_below_z`
+    /// are removed then),
     /// forces, half kick, blow-up check.
     pub fn step(&mut self) -> Result<(), SimError> {
         self.run(1)

@@ -18,7 +18,8 @@
 //! next pair's i is larger), p's sum is complete: p is finished at once (wall contacts, closing
 //! half kick, blow-up check, and the next step's half kick and drift), while its data is in cache.
 //! The members then meet at one barrier per step, where the last to arrive reduces the largest
-//! displacement and the blow-up checks and moves the walls. Boundary slots are waited for with a
+//! displacement and the blow-up checks, applies the rebuild rule (with a budget: checks the
+//! movers, see [`crate::rebuild_rule`]) and moves the walls. Boundary slots are waited for with a
 //! flag per member (set right after its boundary pairs, long before anyone needs them).
 
 use std::cell::UnsafeCell;
