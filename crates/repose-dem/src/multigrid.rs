@@ -215,13 +215,14 @@ impl MultiGrid {
         let r_max = r.iter().fold(0.0f64, |a, &b| a.max(b));
         let r_min = r.iter().fold(f64::INFINITY, |a, &b| a.min(b));
         let cells = level_cells(2.0 * r_max + skin, 2.0 * r_min + skin);
-        let mut per: Vec<Vec<DVec3>> = vec![Vec::new(); cells.len()];
         if cells.len() == 1 {
-            per[0] = x.to_vec();
-        } else {
-            for (p, &ri) in x.iter().zip(r) {
-                per[level_for(&cells, ri, skin)].push(*p);
-            }
+            // one level: fitted on the positions themselves, without a copy
+            let grids = vec![LevelGrid::fit(x, cells[0])];
+            return MultiGrid { cells, grids, skin };
+        }
+        let mut per: Vec<Vec<DVec3>> = vec![Vec::new(); cells.len()];
+        for (p, &ri) in x.iter().zip(r) {
+            per[level_for(&cells, ri, skin)].push(*p);
         }
         let grids = per
             .par_iter()

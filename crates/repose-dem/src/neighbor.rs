@@ -154,9 +154,16 @@ pub fn half_list(x: &[DVec3], r: &[f64], skin: f64, grid: &Grid, starts: &[u32])
                 let ri = r[i] + skin;
                 let ci = grid.coords(xi);
                 // rows in increasing (z, y) are increasing, disjoint index ranges of the
-                // cell-sorted array, so each particle's partners come out in ascending order
-                for z in ci[2].saturating_sub(1)..=(ci[2] + 1).min(d[2] - 1) {
-                    for y in ci[1].saturating_sub(1)..=(ci[1] + 1).min(d[1] - 1) {
+                // cell-sorted array, so each particle's partners come out in ascending order;
+                // the rows before i's own, (z, y) < (ci_z, ci_y), hold only indices below i's
+                // cell, hence no partner j > i: they are not scanned
+                for z in ci[2]..=(ci[2] + 1).min(d[2] - 1) {
+                    let y0 = if z == ci[2] {
+                        ci[1]
+                    } else {
+                        ci[1].saturating_sub(1)
+                    };
+                    for y in y0..=(ci[1] + 1).min(d[1] - 1) {
                         let x0 = ci[0].saturating_sub(1);
                         let x1 = (ci[0] + 1).min(d[0] - 1);
                         // Cells x0..=x1 of one row are contiguous in the sorted array.

@@ -22,8 +22,7 @@ use crate::background::Background;
 use crate::binarize::{median, Levels};
 use crate::image_io::Luma;
 use image::{GrayImage, Luma as Px};
-use imageproc::distance_transform::Norm;
-use imageproc::morphology::{dilate_mut, erode_mut};
+use imageproc::morphology::{grayscale_dilate, grayscale_erode, Mask};
 use imageproc::region_labelling::{connected_components, Connectivity};
 
 /// The heap mask of one view and how it was made.
@@ -183,25 +182,57 @@ pub fn texture_length(v: &Luma, lv: &Levels, air: &GrayImage) -> Option<f64> {
     Some(k as f64 - 1.0 + (rho[k - 1] - 0.5) / (rho[k - 1] - rho[k]))
 }
 
-/// The air (255) from air-like pixels (255): connected to the top, left or right border.
+/// The air (255) from air-like pixels (255): connected (4-neighbours) to the top, left or right
+/// border. A flood from those border pixels: the same set as the labels of
+/// `connected_components` that touch those borders, without labelling every island.
 fn flood_from_border(airlike: &GrayImage) -> GrayImage {
     let (w, h) = (airlike.width() as usize, airlike.height() as usize);
-    let labels = connected_components(airlike, Connectivity::Four, Px([0u8]));
-    let lab = labels.as_raw();
-    let mut is_air = vec![false; lab.iter().copied().max().unwrap_or(0) as usize + 1];
-    let mut mark = |l: u32| is_air[l as usize] = l != 0;
+    let a = airlike.as_raw();
+    let mut air = vec![0u8; w * h];
+    let mut stack: Vec<usize> = Vec::new();
+    let seed = |p: usize, air: &mut [u8], stack: &mut Vec<usize>| {
+        if a[p] != 0 && air[p] == 0 {
+            air[p] = 255;
+            stack.push(p);
+        }
+    };
     for x in 0..w {
-        mark(lab[x]);
+        seed(x, &mut air, &mut stack);
     }
     for y in 0..h {
-        mark(lab[y * w]);
-        mark(lab[y * w + w - 1]);
+        seed(y * w, &mut air, &mut stack);
+        seed(y * w + w - 1, &mut air, &mut stack);
     }
-    let data = lab
-        .iter()
-        .map(|&l| if is_air[l as usize] { 255 } else { 0 })
-        .collect();
-    GrayImage::from_raw(w as u32, h as u32, data).expect("size")
+    while let Some(p) = stack.pop() {
+        let (x, y) = (p % w, p / w);
+        if x > 0 {
+            seed(p - 1, &mut air, &mut stack);
+        }
+        if x + 1 < w {
+            seed(p + 1, &mut air, &mut stack);
+        }
+        if y > 0 {
+            seed(p - w, &mut air, &mut stack);
+        }
+        if y + 1 < h {
+            seed(p + w, &mut air, &mut stack);
+        }
+    }
+    GrayImage::from_raw(w as u32, h as u32, air).expect("size")
+}
+
+/// Erosion of a 0/255 mask by the disc of `radius` px (x² + y² ≤ r²): 0 within that distance
+/// of a 0 pixel. The same pixels as `imageproc::morphology::erode_mut` with `Norm::L2` (whose
+/// distance transform gives ⌈√d²⌉ ≤ r, i.e. d² ≤ r²), as a running minimum over the disc's
+/// offsets instead of a distance transform in f64: a fifth of the time at r = 1.
+fn erode_disc(mask: &GrayImage, radius: u8) -> GrayImage {
+    grayscale_erode(mask, &Mask::disk(radius))
+}
+
+/// Dilation of a 0/255 mask by the disc of `radius` px: 255 within that distance of a 255
+/// pixel (`imageproc::morphology::dilate_mut` with `Norm::L2`, the same pixels).
+fn dilate_disc(mask: &GrayImage, radius: u8) -> GrayImage {
+    grayscale_dilate(mask, &Mask::disk(radius))
 }
 
 /// Drops the islands of `mask` (255) smaller than `min_frac` of the largest one.
@@ -250,11 +281,9 @@ pub fn segment(v: &Luma, lv: &Levels, fixed_threshold: Option<f64>) -> Segmentat
     let gap_radius = texture_px
         .map_or(1.0, |l| (0.5 * l).round())
         .clamp(1.0, 6.0) as u8;
-    let mut eroded = airlike.clone();
-    erode_mut(&mut eroded, Norm::L2, gap_radius);
-    let mut air = flood_from_border(&eroded);
-    dilate_mut(&mut air, Norm::L2, gap_radius);
-    let mut mask = air;
+    let eroded = erode_disc(&airlike, gap_radius);
+    let air = flood_from_border(&eroded);
+    let mut mask = dilate_disc(&air, gap_radius);
     for (m, &a) in mask.iter_mut().zip(airlike.iter()) {
         *m = if *m > 0 && a > 0 { 0 } else { 255 };
     }
@@ -265,5 +294,105 @@ pub fn segment(v: &Luma, lv: &Levels, fixed_threshold: Option<f64>) -> Segmentat
         air_below,
         gap_radius,
         texture_px,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use imageproc::distance_transform::Norm;
+    use imageproc::morphology::{dilate_mut, erode_mut};
+    use proptest::prelude::*;
+
+    /// The labelling the flood replaced: the 4-connected components of the air-like pixels
+    /// that touch the top, left or right border.
+    fn flood_by_labels(airlike: &GrayImage) -> GrayImage {
+        let (w, h) = (airlike.width() as usize, airlike.height() as usize);
+        let labels = connected_components(airlike, Connectivity::Four, Px([0u8]));
+        let lab = labels.as_raw();
+        let mut is_air = vec![false; lab.iter().copied().max().unwrap_or(0) as usize + 1];
+        let mut mark = |l: u32| is_air[l as usize] = l != 0;
+        for x in 0..w {
+            mark(lab[x]);
+        }
+        for y in 0..h {
+            mark(lab[y * w]);
+            mark(lab[y * w + w - 1]);
+        }
+        let data = lab
+            .iter()
+            .map(|&l| if is_air[l as usize] { 255 } else { 0 });
+        GrayImage::from_raw(w as u32, h as u32, data.collect()).unwrap()
+    }
+
+    /// A random 0/255 image: blobs (so that erosion and flood have structure) and speckle. At
+    /// least 2 px: imageproc 0.25.1's `connected_components` panics on a 1×1 foreground image
+    /// (its union-find has one slot fewer than labels), so the reference cannot run there.
+    fn mask_strategy() -> impl Strategy<Value = GrayImage> {
+        (2u32..40, 1u32..40, any::<u64>(), 0.05f64..0.95).prop_map(|(w, h, seed, fill)| {
+            let mut s = seed | 1;
+            let mut next = move || {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let blobs: Vec<(f64, f64, f64)> = (0..4)
+                .map(|_| (next() * w as f64, next() * h as f64, 1.0 + 8.0 * next()))
+                .collect();
+            GrayImage::from_fn(w, h, |x, y| {
+                let inside = blobs
+                    .iter()
+                    .any(|&(cx, cy, r)| (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2) <= r * r);
+                let flip = next() < 0.1;
+                Px([if (inside ^ flip) == (fill < 0.5) {
+                    255
+                } else {
+                    0
+                }])
+            })
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn the_disc_erosion_and_dilation_are_imageprocs_l2_ones(img in mask_strategy(), r in 1u8..=6) {
+            let mut want = img.clone();
+            erode_mut(&mut want, Norm::L2, r);
+            prop_assert_eq!(erode_disc(&img, r).into_raw(), want.into_raw());
+            let mut want = img.clone();
+            dilate_mut(&mut want, Norm::L2, r);
+            prop_assert_eq!(dilate_disc(&img, r).into_raw(), want.into_raw());
+        }
+
+        #[test]
+        fn the_border_flood_is_the_labelling_of_the_border_components(img in mask_strategy()) {
+            prop_assert_eq!(flood_from_border(&img).into_raw(), flood_by_labels(&img).into_raw());
+        }
+    }
+
+    #[test]
+    fn air_enclosed_by_heap_is_not_reached_and_a_channel_to_the_border_opens_it() {
+        // 255 = air-like, 0 = heap: a ring of heap around a pocket of air, on a heap floor;
+        // with `open`, a channel cuts the ring to the right border
+        let scene = |open: bool| {
+            GrayImage::from_fn(12, 9, |x, y| {
+                let ring = (2..=6).contains(&x) && (2..=6).contains(&y);
+                let pocket = (3..=5).contains(&x) && (3..=5).contains(&y);
+                let channel = open && y == 4 && x >= 6;
+                Px([if (ring && !pocket && !channel) || y == 8 {
+                    0
+                } else {
+                    255
+                }])
+            })
+        };
+        let air = flood_from_border(&scene(false));
+        assert_eq!(air.get_pixel(4, 4)[0], 0, "the enclosed pocket is not air");
+        assert_eq!(air.get_pixel(0, 0)[0], 255);
+        assert_eq!(air.get_pixel(2, 2)[0], 0, "the ring is heap");
+        assert_eq!(air.get_pixel(5, 8)[0], 0, "the floor is heap");
+        let air = flood_from_border(&scene(true));
+        assert_eq!(air.get_pixel(4, 4)[0], 255, "the channel lets the air in");
     }
 }
