@@ -224,7 +224,8 @@ fn flood_from_border(airlike: &GrayImage) -> GrayImage {
 /// Erosion of a 0/255 mask by the disc of `radius` px (x² + y² ≤ r²): 0 within that distance
 /// of a 0 pixel. The same pixels as `imageproc::morphology::erode_mut` with `Norm::L2` (whose
 /// distance transform gives ⌈√d²⌉ ≤ r, i.e. d² ≤ r²), as a running minimum over the disc's
-/// offsets instead of a distance transform in f64: a fifth of the time at r = 1.
+/// offsets instead of a distance transform in f64 (on 1400×1000 px: 0.4 ms at r = 1, 5.7 ms at
+/// r = 6, against 31–35 ms for the transform).
 fn erode_disc(mask: &GrayImage, radius: u8) -> GrayImage {
     grayscale_erode(mask, &Mask::disk(radius))
 }
@@ -237,6 +238,10 @@ fn dilate_disc(mask: &GrayImage, radius: u8) -> GrayImage {
 
 /// Drops the islands of `mask` (255) smaller than `min_frac` of the largest one.
 fn drop_islands(mask: &mut GrayImage, min_frac: f64) {
+    if mask.width() as u64 * mask.height() as u64 <= 1 {
+        // one pixel is its own largest island (and imageproc 0.25.1's labelling panics there)
+        return;
+    }
     let labels = connected_components(&*mask, Connectivity::Eight, Px([0u8]));
     let lab = labels.as_raw();
     let mut area = vec![0usize; lab.iter().copied().max().unwrap_or(0) as usize + 1];
@@ -325,33 +330,37 @@ mod tests {
         GrayImage::from_raw(w as u32, h as u32, data.collect()).unwrap()
     }
 
-    /// A random 0/255 image: blobs (so that erosion and flood have structure) and speckle. At
+    /// A random 0/255 image: up to 4 discs of radius 1–9 px (air or heap) and speckle. At
     /// least 2 px: imageproc 0.25.1's `connected_components` panics on a 1×1 foreground image
     /// (its union-find has one slot fewer than labels), so the reference cannot run there.
     fn mask_strategy() -> impl Strategy<Value = GrayImage> {
-        (2u32..40, 1u32..40, any::<u64>(), 0.05f64..0.95).prop_map(|(w, h, seed, fill)| {
-            let mut s = seed | 1;
-            let mut next = move || {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s >> 11) as f64 / (1u64 << 53) as f64
-            };
-            let blobs: Vec<(f64, f64, f64)> = (0..4)
-                .map(|_| (next() * w as f64, next() * h as f64, 1.0 + 8.0 * next()))
-                .collect();
-            GrayImage::from_fn(w, h, |x, y| {
-                let inside = blobs
-                    .iter()
-                    .any(|&(cx, cy, r)| (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2) <= r * r);
-                let flip = next() < 0.1;
-                Px([if (inside ^ flip) == (fill < 0.5) {
-                    255
-                } else {
-                    0
-                }])
-            })
-        })
+        (2u32..40, 1u32..40, any::<u64>(), any::<bool>(), 0usize..4).prop_map(
+            |(w, h, seed, blobs_are_air, speckle)| {
+                let mut s = seed | 1;
+                let mut next = move || {
+                    s ^= s << 13;
+                    s ^= s >> 7;
+                    s ^= s << 17;
+                    (s >> 11) as f64 / (1u64 << 53) as f64
+                };
+                let blobs: Vec<(f64, f64, f64)> = (0..4)
+                    .map(|_| (next() * w as f64, next() * h as f64, 1.0 + 8.0 * next()))
+                    .collect();
+                GrayImage::from_fn(w, h, |x, y| {
+                    let inside = blobs.iter().any(|&(cx, cy, r)| {
+                        (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2) <= r * r
+                    });
+                    // speckle at 0, 1, 5 or 10 %: clean cases test the disc's shape away from
+                    // the borders (a dense speckle leaves little but the borders to test)
+                    let flip = next() < [0.0, 0.01, 0.05, 0.1][speckle];
+                    Px([if (inside ^ flip) == blobs_are_air {
+                        255
+                    } else {
+                        0
+                    }])
+                })
+            },
+        )
     }
 
     proptest! {
