@@ -655,6 +655,12 @@ fn finish(run: &RunDir, s: &Scenario, output: &mut OutputState, threads: usize) 
     if repose_dem::profile::enabled() {
         print_profile(s, output);
     }
+    let (checks, touching, misses) = repose_dem::sim::verify_report();
+    if checks > 0 {
+        eprintln!(
+            "verify: {checks} steps checked, {touching} touching pairs seen, {misses} contacts missing from the lists"
+        );
+    }
     crate::stdout::line(run.path(run_dir::RUN_JSON).display())
 }
 

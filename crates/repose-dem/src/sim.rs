@@ -6,6 +6,7 @@
 //! whose order depends on scheduling. A stretch of steps between two neighbour rebuilds runs as
 //! one job of a persistent thread team (one barrier per step); rebuilds use rayon.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
 use glam::DVec3;
@@ -25,6 +26,27 @@ use crate::step::{End, Job, Outcome, Plan, Stepper, WallHist};
 use crate::team::Team;
 use crate::wall::Wall;
 use crate::wall_cand::WallCandidates;
+
+static VERIFY_MISSES: AtomicU64 = AtomicU64::new(0);
+static VERIFY_CHECKS: AtomicU64 = AtomicU64::new(0);
+static VERIFY_TOUCHING: AtomicU64 = AtomicU64::new(0);
+
+/// Whether `REPOSE_DEM_VERIFY_LISTS` is set (read once): every step's neighbour list and wall
+/// candidates are then checked against the positions by brute force (slow; for checking a
+/// rebuild rule on a real case).
+fn verify_lists() -> bool {
+    static ON: OnceLock<bool> = OnceLock::new();
+    *ON.get_or_init(|| std::env::var_os("REPOSE_DEM_VERIFY_LISTS").is_some())
+}
+
+/// (checks, touching contacts seen, misses) of the `REPOSE_DEM_VERIFY_LISTS` diagnostics so far.
+pub fn verify_report() -> (u64, u64, u64) {
+    (
+        VERIFY_CHECKS.load(Ordering::Relaxed),
+        VERIFY_TOUCHING.load(Ordering::Relaxed),
+        VERIFY_MISSES.load(Ordering::Relaxed),
+    )
+}
 
 /// Numerical parameters of a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -561,6 +583,15 @@ impl Sim {
         if n == 0 {
             return Ok(());
         }
+        if n > 1 && verify_lists() {
+            // one step at a time (the same bits as one run: see the relative rule's test), the
+            // lists checked against the positions after each
+            for _ in 0..n {
+                self.run(1)?;
+                self.check_lists();
+            }
+            return Ok(());
+        }
         if !self.in_sync() {
             self.resync()?;
         }
@@ -584,6 +615,59 @@ impl Sim {
             }
             drift_first = false;
         }
+    }
+
+    /// Diagnostics (`REPOSE_DEM_VERIFY_LISTS=1`): counts the touching pairs missing from the
+    /// neighbour list and the touching (particle, active wall) contacts missing from the wall
+    /// candidates at the current positions, adds them to process-wide counters and prints the
+    /// first few misses. Brute force over a fresh list: about a millisecond per check.
+    fn check_lists(&mut self) {
+        if !self.in_sync() {
+            return;
+        }
+        // the wall candidates the next force evaluation will use (made again after a rebuild,
+        // as the next step would; the same lists, hence the same bits)
+        self.prepare();
+        let p = &self.particles;
+        let grid = MultiGrid::fit(&p.x, &p.radius, 0.0);
+        let touching = grid.half_list(&p.x, &p.radius, 0.0);
+        let mut missed_pairs = 0u64;
+        for key in &touching {
+            if self.pairs.binary_search(key).is_err() {
+                missed_pairs += 1;
+                if VERIFY_MISSES.load(Ordering::Relaxed) < 10 {
+                    let (i, j) = (key[0] as usize, key[1] as usize);
+                    eprintln!(
+                        "verify: step {}: touching pair ids {} {} not in the list (gap {:.3e} m)",
+                        self.step_count,
+                        p.id[i],
+                        p.id[j],
+                        (p.x[i] - p.x[j]).length() - p.radius[i] - p.radius[j]
+                    );
+                }
+            }
+        }
+        let mut missed_walls = 0u64;
+        let cand = &self.scratch.walls;
+        for (k, w) in self.walls.iter().enumerate() {
+            if !w.active {
+                continue;
+            }
+            for i in 0..p.len() {
+                if w.shape.contact(p.x[i], p.radius[i]).is_some() && !cand.may_touch(i, k) {
+                    missed_walls += 1;
+                    if VERIFY_MISSES.load(Ordering::Relaxed) < 10 {
+                        eprintln!(
+                            "verify: step {}: grain id {} touches wall {k} but is not a candidate",
+                            self.step_count, p.id[i]
+                        );
+                    }
+                }
+            }
+        }
+        VERIFY_MISSES.fetch_add(missed_pairs + missed_walls, Ordering::Relaxed);
+        VERIFY_CHECKS.fetch_add(1, Ordering::Relaxed);
+        VERIFY_TOUCHING.fetch_add(touching.len() as u64, Ordering::Relaxed);
     }
 
     /// The error for particle index `k` that failed the blow-up check.
@@ -1021,6 +1105,41 @@ mod tests {
             "the fallers hardly hit the lattice: {touched}"
         );
         assert!(bincode::serialize(&resumed).unwrap() == bincode::serialize(&straight).unwrap());
+    }
+
+    #[test]
+    fn the_list_check_finds_no_miss_in_a_sound_run_and_finds_a_dropped_pair() {
+        // the diagnostics behind REPOSE_DEM_VERIFY_LISTS: silent while the rule holds, a miss
+        // counted as soon as a touching pair is taken out of the list (counters are
+        // process-wide: only this test adds to them, so their differences are this test's)
+        let mut sim = fallers(1e-3, 10);
+        let touching_pair = |sim: &Sim| {
+            let p = &sim.particles;
+            (0..sim.pairs.len()).find(|&k| {
+                let [i, j] = sim.pairs[k].map(|q| q as usize);
+                (p.x[i] - p.x[j]).length() < p.radius[i] + p.radius[j]
+            })
+        };
+        let (c0, t0, m0) = verify_report();
+        let mut steps = 0;
+        let mut found = None;
+        while steps < 18_000 && found.is_none() {
+            sim.run(1).unwrap();
+            sim.check_lists();
+            steps += 1;
+            if steps >= 3000 {
+                found = touching_pair(&sim);
+            }
+        }
+        let (c1, t1, m1) = verify_report();
+        assert_eq!(c1 - c0, steps);
+        assert!(t1 - t0 > 0, "the fallers never touched");
+        assert_eq!(m1, m0, "misses in a sound run");
+        let k = found.expect("a touching pair after 3000 steps");
+        sim.pairs.remove(k);
+        sim.pair_hist = Histories::new(sim.pairs.len(), sim.pair_hist.roll_stride);
+        sim.check_lists();
+        assert_eq!(verify_report().2 - m1, 1);
     }
 
     #[test]
