@@ -580,16 +580,21 @@ impl Sim {
     /// as one job of the thread team (`rayon::current_num_threads()` members). After an error
     /// (a blow-up) the state is not meant to be continued.
     pub fn run(&mut self, n: u64) -> Result<(), SimError> {
-        if n == 0 {
-            return Ok(());
-        }
-        if n > 1 && verify_lists() {
+        if verify_lists() {
             // one step at a time (the same bits as one run: see the relative rule's test), the
             // lists checked against the positions after each
             for _ in 0..n {
-                self.run(1)?;
+                self.run_steps(1)?;
                 self.check_lists();
             }
+            return Ok(());
+        }
+        self.run_steps(n)
+    }
+
+    /// [`Sim::run`] without the diagnostics.
+    fn run_steps(&mut self, n: u64) -> Result<(), SimError> {
+        if n == 0 {
             return Ok(());
         }
         if !self.in_sync() {
