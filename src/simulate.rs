@@ -655,7 +655,7 @@ fn finish(run: &RunDir, s: &Scenario, output: &mut OutputState, threads: usize) 
     if repose_dem::profile::enabled() {
         print_profile(s, output);
     }
-    let (checks, touching, misses) = repose_dem::sim::verify_report();
+    let (checks, touching, misses) = repose_dem::verify::report();
     if checks > 0 {
         eprintln!(
             "verify: {checks} steps checked, {touching} touching pairs seen, {misses} contacts missing from the lists"

@@ -30,6 +30,7 @@ pub mod sim;
 mod step;
 mod team;
 pub mod timestep;
+pub mod verify;
 pub mod vtk;
 pub mod wall;
 pub mod wall_cand;

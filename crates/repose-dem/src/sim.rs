@@ -6,7 +6,6 @@
 //! whose order depends on scheduling. A stretch of steps between two neighbour rebuilds runs as
 //! one job of a persistent thread team (one barrier per step); rebuilds use rayon.
 
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
 use glam::DVec3;
@@ -24,29 +23,9 @@ use crate::profile::{self, Phase};
 use crate::rebuild_rule::{CheckCells, RebuildRule};
 use crate::step::{End, Job, Outcome, Plan, Stepper, WallHist};
 use crate::team::Team;
+use crate::verify;
 use crate::wall::Wall;
 use crate::wall_cand::WallCandidates;
-
-static VERIFY_MISSES: AtomicU64 = AtomicU64::new(0);
-static VERIFY_CHECKS: AtomicU64 = AtomicU64::new(0);
-static VERIFY_TOUCHING: AtomicU64 = AtomicU64::new(0);
-
-/// Whether `REPOSE_DEM_VERIFY_LISTS` is set (read once): every step's neighbour list and wall
-/// candidates are then checked against the positions by brute force (slow; for checking a
-/// rebuild rule on a real case).
-fn verify_lists() -> bool {
-    static ON: OnceLock<bool> = OnceLock::new();
-    *ON.get_or_init(|| std::env::var_os("REPOSE_DEM_VERIFY_LISTS").is_some())
-}
-
-/// (checks, touching contacts seen, misses) of the `REPOSE_DEM_VERIFY_LISTS` diagnostics so far.
-pub fn verify_report() -> (u64, u64, u64) {
-    (
-        VERIFY_CHECKS.load(Ordering::Relaxed),
-        VERIFY_TOUCHING.load(Ordering::Relaxed),
-        VERIFY_MISSES.load(Ordering::Relaxed),
-    )
-}
 
 /// Numerical parameters of a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -580,7 +559,7 @@ impl Sim {
     /// as one job of the thread team (`rayon::current_num_threads()` members). After an error
     /// (a blow-up) the state is not meant to be continued.
     pub fn run(&mut self, n: u64) -> Result<(), SimError> {
-        if verify_lists() {
+        if verify::enabled() {
             // one step at a time (the same bits as one run: see the relative rule's test), the
             // lists checked against the positions after each
             for _ in 0..n {
@@ -622,10 +601,10 @@ impl Sim {
         }
     }
 
-    /// Diagnostics (`REPOSE_DEM_VERIFY_LISTS=1`): counts the touching pairs missing from the
-    /// neighbour list and the touching (particle, active wall) contacts missing from the wall
-    /// candidates at the current positions, adds them to process-wide counters and prints the
-    /// first few misses. Brute force over a fresh list: about a millisecond per check.
+    /// Diagnostics (`REPOSE_DEM_VERIFY_LISTS=1`, [`crate::verify`]): counts the touching pairs
+    /// missing from the neighbour list and the touching (particle, active wall) contacts missing
+    /// from the wall candidates at the current positions, adds them to the process-wide tallies
+    /// and prints the first few misses. Brute force over a fresh list: about a millisecond per check.
     fn check_lists(&mut self) {
         if !self.in_sync() {
             return;
@@ -640,7 +619,7 @@ impl Sim {
         for key in &touching {
             if self.pairs.binary_search(key).is_err() {
                 missed_pairs += 1;
-                if VERIFY_MISSES.load(Ordering::Relaxed) < 10 {
+                if verify::print_next_miss() {
                     let (i, j) = (key[0] as usize, key[1] as usize);
                     eprintln!(
                         "verify: step {}: touching pair ids {} {} not in the list (gap {:.3e} m)",
@@ -661,7 +640,7 @@ impl Sim {
             for i in 0..p.len() {
                 if w.shape.contact(p.x[i], p.radius[i]).is_some() && !cand.may_touch(i, k) {
                     missed_walls += 1;
-                    if VERIFY_MISSES.load(Ordering::Relaxed) < 10 {
+                    if verify::print_next_miss() {
                         eprintln!(
                             "verify: step {}: grain id {} touches wall {k} but is not a candidate",
                             self.step_count, p.id[i]
@@ -670,9 +649,7 @@ impl Sim {
                 }
             }
         }
-        VERIFY_MISSES.fetch_add(missed_pairs + missed_walls, Ordering::Relaxed);
-        VERIFY_CHECKS.fetch_add(1, Ordering::Relaxed);
-        VERIFY_TOUCHING.fetch_add(touching.len() as u64, Ordering::Relaxed);
+        verify::record(touching.len() as u64, missed_pairs + missed_walls);
     }
 
     /// The error for particle index `k` that failed the blow-up check.
@@ -1125,7 +1102,7 @@ mod tests {
                 (p.x[i] - p.x[j]).length() < p.radius[i] + p.radius[j]
             })
         };
-        let (c0, t0, m0) = verify_report();
+        let (c0, t0, m0) = verify::report();
         let mut steps = 0;
         let mut found = None;
         while steps < 18_000 && found.is_none() {
@@ -1136,7 +1113,7 @@ mod tests {
                 found = touching_pair(&sim);
             }
         }
-        let (c1, t1, m1) = verify_report();
+        let (c1, t1, m1) = verify::report();
         assert_eq!(c1 - c0, steps);
         assert!(t1 - t0 > 0, "the fallers never touched");
         assert_eq!(m1, m0, "misses in a sound run");
@@ -1144,7 +1121,7 @@ mod tests {
         sim.pairs.remove(k);
         sim.pair_hist = Histories::new(sim.pairs.len(), sim.pair_hist.roll_stride);
         sim.check_lists();
-        assert_eq!(verify_report().2 - m1, 1);
+        assert_eq!(verify::report().2 - m1, 1);
     }
 
     #[test]
