@@ -385,17 +385,6 @@ impl Sim {
             // the rule changed through the pub fields: its cells are made again
             self.scratch.check = OnceLock::new();
         }
-        if self.scratch.plan.is_none() {
-            // weight of a particle: its own finishing plus the pairs it is the i of
-            let mut w = vec![2u32; self.particles.len()];
-            for p in &self.pairs {
-                w[p[0] as usize] += 3;
-            }
-            let plan = Plan::new(members, &w, &self.pairs);
-            self.scratch.slots.clear();
-            self.scratch.slots.resize(plan.slots, PairLoads::default());
-            self.scratch.plan = Some(plan);
-        }
         let half_skin = 0.5 * self.params.skin;
         let max_move = self.params.rebuild_rule().max_move();
         let n = self.particles.len();
@@ -414,6 +403,18 @@ impl Sim {
                 half_skin,
                 max_move,
             );
+        }
+        if self.scratch.plan.is_none() {
+            let w = crate::step::work_weights(
+                &self.pairs,
+                &self.pair_hist.touching,
+                self.particles.len(),
+                |p| self.scratch.walls.count(p, &self.walls),
+            );
+            let plan = Plan::new(members, &w, &self.pairs);
+            self.scratch.slots.clear();
+            self.scratch.slots.resize(plan.slots, PairLoads::default());
+            self.scratch.plan = Some(plan);
         }
     }
 

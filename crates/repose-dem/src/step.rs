@@ -6,7 +6,9 @@
 //! evaluates those pairs and adds their loads to both particles, in ascending pair order, straight
 //! into the force and torque arrays. A pair whose j belongs to a later member (a *boundary* pair)
 //! is evaluated by the owner of j instead, at the start of the step, which adds its j side and
-//! leaves the i side in a slot for the owner of i.
+//! leaves the i side in a slot for the owner of i. So every pair is evaluated by the owner of
+//! its j, and the ranges balance that work ([`work_weights`]: a pair weighs on its j, more if it
+//! touched, a particle on its own with its wall candidates).
 //!
 //! **Deterministic sums.** Every particle's force is gravity, then its pairs' loads in ascending
 //! pair order (first the pairs (a, p), a < p, then (p, b)), then its wall contacts in wall order:
@@ -117,6 +119,33 @@ impl Plan {
     pub fn members(&self) -> usize {
         self.first.len().saturating_sub(1)
     }
+}
+
+/// Relative cost of a force evaluation's parts, for the partition: a particle's own finishing
+/// (sums, kicks, drift), a listed pair's separation test, the law of a touching pair, a wall
+/// the particle may touch.
+const COST_PARTICLE: u32 = 2;
+const COST_PAIR: u32 = 1;
+const COST_TOUCHING: u32 = 4;
+const COST_WALL: u32 = 6;
+
+/// Each particle's share of a force evaluation's work, for [`Plan::new`]: its own finishing,
+/// its wall candidates (`walls(p)` of them), and the pairs whose j it is: every pair is
+/// evaluated by the owner of its j (the owner of both, or, for a boundary pair, the later
+/// member), a pair that touched at the last evaluation (`touching`) costing the law.
+pub(crate) fn work_weights(
+    pairs: &[[u32; 2]],
+    touching: &[bool],
+    n: usize,
+    walls: impl Fn(usize) -> u32,
+) -> Vec<u32> {
+    let mut w: Vec<u32> = (0..n)
+        .map(|p| COST_PARTICLE + COST_WALL * walls(p))
+        .collect();
+    for (pair, &t) in pairs.iter().zip(touching) {
+        w[pair[1] as usize] += COST_PAIR + COST_TOUCHING * u32::from(t);
+    }
+    w
 }
 
 /// Wall contact histories: one slot per (particle, wall), `stride` walls per particle.
@@ -703,4 +732,85 @@ impl Stepper<'_> {
 #[inline(always)]
 fn coeffs(c: &PairCoeff, gt: f64) -> Coeffs<f64> {
     Coeffs::splat(c, gt)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn a_pair_weighs_on_its_j_more_if_touching_and_walls_count() {
+        let pairs = [[0, 1], [0, 3], [2, 3]];
+        let touching = [true, false, true];
+        let w = work_weights(&pairs, &touching, 4, |p| u32::from(p == 2));
+        let (p, q, t, wall) = (COST_PARTICLE, COST_PAIR, COST_TOUCHING, COST_WALL);
+        assert_eq!(w, vec![p, p + q + t, p + wall, p + q + (q + t)]);
+    }
+
+    /// The cost a member of `plan` really spends: its particles' own and wall shares, and the
+    /// pairs it evaluates (its own pairs but the outgoing boundary ones, and the incoming ones).
+    fn spent(plan: &Plan, t: usize, own: &[u32], pairs: &[[u32; 2]], pair_cost: &[u32]) -> u64 {
+        let (a, b) = (plan.first[t], plan.first[t + 1]);
+        let parts: u64 = (a..b).map(|p| own[p] as u64).sum();
+        let mine: u64 = (plan.pair_first[t]..plan.pair_first[t + 1])
+            .filter(|&k| (pairs[k][1] as usize) < b)
+            .map(|k| pair_cost[k] as u64)
+            .sum();
+        let incoming: u64 = plan.incoming[t]
+            .iter()
+            .map(|&(k, _)| pair_cost[k as usize] as u64)
+            .sum();
+        parts + mine + incoming
+    }
+
+    #[test]
+    fn the_partition_balances_the_work_each_member_does() {
+        let mut r = ChaCha8Rng::seed_from_u64(7);
+        for case in 0..40 {
+            // a cell-ordered list: neighbours within a window of indices, as after the sort
+            let n = r.gen_range(200..2000);
+            let window = r.gen_range(5..200);
+            let mut pairs = Vec::new();
+            for i in 0..n {
+                for _ in 0..r.gen_range(0..8) {
+                    let j = (i + r.gen_range(1..=window)).min(n - 1);
+                    if j > i {
+                        pairs.push([i as u32, j as u32]);
+                    }
+                }
+            }
+            pairs.sort();
+            pairs.dedup();
+            let touching: Vec<bool> = pairs.iter().map(|_| r.gen_bool(0.6)).collect();
+            let walls: Vec<u32> = (0..n).map(|_| u32::from(r.gen_bool(0.1))).collect();
+            let w = work_weights(&pairs, &touching, n, |p| walls[p]);
+            let own: Vec<u32> = walls
+                .iter()
+                .map(|&k| COST_PARTICLE + COST_WALL * k)
+                .collect();
+            let pair_cost: Vec<u32> = touching
+                .iter()
+                .map(|&t| COST_PAIR + COST_TOUCHING * u32::from(t))
+                .collect();
+            let total: u64 = w.iter().map(|&x| x as u64).sum();
+            let heaviest = *w.iter().max().unwrap() as u64;
+            for members in 2..=4 {
+                let plan = Plan::new(members, &w, &pairs);
+                let work: Vec<u64> = (0..members)
+                    .map(|t| spent(&plan, t, &own, &pairs, &pair_cost))
+                    .collect();
+                assert_eq!(work.iter().sum::<u64>(), total, "case {case}");
+                let ideal = total / members as u64;
+                for (t, &x) in work.iter().enumerate() {
+                    assert!(
+                        x.abs_diff(ideal) <= 2 * heaviest,
+                        "case {case}, {members} members: member {t} does {x}, ideal {ideal}, \
+                         heaviest particle {heaviest} ({work:?})"
+                    );
+                }
+            }
+        }
+    }
 }

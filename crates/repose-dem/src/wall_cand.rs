@@ -180,6 +180,15 @@ impl WallCandidates {
         self.listed(p, k)
     }
 
+    /// Number of the active `walls` particle `p` may touch.
+    pub fn count(&self, p: usize, walls: &[Wall]) -> u32 {
+        walls
+            .iter()
+            .enumerate()
+            .filter(|(k, w)| w.active && self.may_touch(p, *k))
+            .count() as u32
+    }
+
     /// Whether particle `p` is on wall `k`'s list (what [`WallCandidates::may_touch`] answers
     /// outside the tests that switch the lists off).
     #[inline]
