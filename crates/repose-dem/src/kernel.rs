@@ -449,27 +449,32 @@ impl Block {
                 }
             }
         }
-        // pad the last batch with copies of the last pair (results not used)
-        let last = self.n - 1;
-        for m in self.n..self.n.next_multiple_of(lanes) {
-            for c in self
-                .d
-                .iter_mut()
-                .chain(&mut self.dv)
-                .chain(&mut self.wi)
-                .chain(&mut self.wj)
-                .chain(&mut self.xi)
-                .chain(&mut self.roll)
-                .chain(&mut self.coef)
-                .chain([
-                    &mut self.ri,
-                    &mut self.rj,
-                    &mut self.mi,
-                    &mut self.mj,
-                    &mut self.ir,
-                ])
-            {
-                c[m] = c[last];
+        // pad the last batch with copies of the last pair (results not used): the columns the
+        // law reads for this model (lanes are independent, so the others' padding is never seen)
+        let (n, end) = (self.n, self.n.next_multiple_of(lanes));
+        if end > n {
+            let pad = |c: &mut Col| {
+                let x = c[n - 1];
+                c[n..end].fill(x);
+            };
+            for c in [
+                &mut self.d,
+                &mut self.dv,
+                &mut self.wi,
+                &mut self.wj,
+                &mut self.xi,
+            ] {
+                c.iter_mut().for_each(pad);
+            }
+            self.roll[..nh].iter_mut().for_each(pad);
+            if v.n_mat > 1 {
+                self.coef.iter_mut().for_each(pad);
+            }
+            for c in [&mut self.ri, &mut self.rj, &mut self.mi, &mut self.mj] {
+                pad(c);
+            }
+            if R::NEEDS_INERTIA {
+                pad(&mut self.ir);
             }
         }
     }

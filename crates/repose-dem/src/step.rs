@@ -516,7 +516,12 @@ impl Stepper<'_> {
         let (mut vp, mut wp) = (v.v.get(p), v.omega.get(p));
         let x = v.x.get(p);
         let lost = !x.is_finite();
-        for k in 0..self.wall_hist.stride.min(self.walls.len()) {
+        let walls = if lost || self.cand.may_touch_any(p) {
+            self.wall_hist.stride.min(self.walls.len())
+        } else {
+            0 // not near any wall: most grains
+        };
+        for k in 0..walls {
             let w = &*self.walls.as_ptr().add(k);
             if w.active && (self.cand.may_touch(p, k) || lost) {
                 let (fw, tw) = self.wall(p, vp, wp, w, p * self.wall_hist.stride + k);
@@ -532,10 +537,10 @@ impl Stepper<'_> {
         let h = 0.5 * v.dt;
         let (hm, hi) = (h / v.mass[p], h / v.inertia[p]);
         (vp, wp) = half_kick(vp, wp, f, t, hm, hi);
-        let ok = x.is_finite()
-            && vp.is_finite()
-            && wp.is_finite()
-            && vp.length_squared() <= self.max_speed * self.max_speed;
+        // all nine components finite: their sum is (a NaN or an infinity makes it NaN or
+        // infinite; finite ones cannot overflow below the speed limit's scale)
+        let sum = (x.x + x.y + x.z) + (vp.x + vp.y + vp.z) + (wp.x + wp.y + wp.z);
+        let ok = sum - sum == 0.0 && vp.length_squared() <= self.max_speed * self.max_speed;
         if !ok {
             if p < me.fail.get() {
                 me.fail.set(p);

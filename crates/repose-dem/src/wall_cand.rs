@@ -180,6 +180,16 @@ impl WallCandidates {
         self.listed(p, k)
     }
 
+    /// Whether particle `p` may touch any wall (a wall beyond the 64th always may).
+    #[inline]
+    pub fn may_touch_any(&self, p: usize) -> bool {
+        #[cfg(test)]
+        if TEST_ALL_WALLS.load(std::sync::atomic::Ordering::Relaxed) {
+            return true;
+        }
+        self.mask[p] != 0 || self.shapes.len() > MAX_WALLS
+    }
+
     /// Number of the active `walls` particle `p` may touch.
     pub fn count(&self, p: usize, walls: &[Wall]) -> u32 {
         walls
