@@ -105,6 +105,8 @@ const MAX_WALLS: usize = 64;
 pub struct WallCandidates {
     mask: Vec<u64>,
     shapes: Vec<WallShape>,
+    /// Which walls were active (an inactive wall has no candidates).
+    active: Vec<bool>,
     half_skin: f64,
     max_move: f64,
     valid: bool,
@@ -117,11 +119,13 @@ impl WallCandidates {
     }
 
     /// Whether the lists still hold for `n` particles, `walls`, this skin and this largest particle
-    /// move: each wall only translated, by at most skin/2, since they were built.
+    /// move: each wall only translated, by at most skin/2, since they were built, and none
+    /// switched on or off.
     pub fn is_current(&self, walls: &[Wall], n: usize, half_skin: f64, max_move: f64) -> bool {
         self.valid
             && self.mask.len() == n
             && self.shapes.len() == walls.len()
+            && self.active.iter().zip(walls).all(|(&a, w)| a == w.active)
             && self.half_skin == half_skin
             && self.max_move == max_move
             && self
@@ -157,7 +161,7 @@ impl WallCandidates {
                 for (k, w) in walls.iter().enumerate().take(MAX_WALLS) {
                     let d = shell_distance(&w.shape, x);
                     let near = d < reach || d.is_nan(); // a NaN distance keeps the particle
-                    if near || touching(p, k) || !x.is_finite() {
+                    if w.active && (near || touching(p, k) || !x.is_finite()) {
                         m |= 1 << k;
                     }
                 }
@@ -165,6 +169,7 @@ impl WallCandidates {
             })
             .collect();
         self.shapes = walls.iter().map(|w| w.shape.clone()).collect();
+        self.active = walls.iter().map(|w| w.active).collect();
         self.half_skin = half_skin;
         self.max_move = max_move;
         self.valid = true;
@@ -408,6 +413,28 @@ mod tests {
         assert!(
             !c.is_current(&walls[..2], 2, half_skin, half_skin),
             "wall removed"
+        );
+        // an inactive wall has no candidates, and switching a wall on or off expires the lists
+        let mut w = walls.clone();
+        w[1].active = false;
+        assert!(!c.is_current(&w, 2, half_skin, half_skin), "switched off");
+        c.build(&w, &x, &rad, |p, k| p == 1 && k == 1, half_skin, half_skin);
+        assert!(
+            !c.may_touch(1, 1) && !c.may_touch_any(1),
+            "an inactive wall's candidate"
+        );
+        assert!(c.is_current(&w, 2, half_skin, half_skin));
+        assert!(
+            !c.is_current(&walls, 2, half_skin, half_skin),
+            "switched on"
+        );
+        c.build(
+            &walls,
+            &x,
+            &rad,
+            |p, k| p == 1 && k == 1,
+            half_skin,
+            half_skin,
         );
         c.invalidate();
         assert!(!c.is_current(&walls, 2, half_skin, half_skin));
