@@ -384,14 +384,10 @@ mod tests {
         let mut c = WallCandidates::default();
         assert!(!c.is_current(&walls, 2, half_skin, half_skin));
         // the far particle is kept for wall 1 because its history says touching
-        c.build(
-            &walls,
-            &x,
-            &rad,
-            |p, k| p == 1 && k == 1,
-            half_skin,
-            half_skin,
-        );
+        let build = |c: &mut WallCandidates, w: &[Wall]| {
+            c.build(w, &x, &rad, |p, k| p == 1 && k == 1, half_skin, half_skin)
+        };
+        build(&mut c, &walls);
         assert!(c.may_touch(1, 1) && !c.may_touch(1, 0) && !c.may_touch(1, 2));
         assert!(c.is_current(&walls, 2, half_skin, half_skin));
         assert!(
@@ -418,7 +414,7 @@ mod tests {
         let mut w = walls.clone();
         w[1].active = false;
         assert!(!c.is_current(&w, 2, half_skin, half_skin), "switched off");
-        c.build(&w, &x, &rad, |p, k| p == 1 && k == 1, half_skin, half_skin);
+        build(&mut c, &w);
         assert!(
             !c.may_touch(1, 1) && !c.may_touch_any(1),
             "an inactive wall's candidate"
@@ -428,14 +424,8 @@ mod tests {
             !c.is_current(&walls, 2, half_skin, half_skin),
             "switched on"
         );
-        c.build(
-            &walls,
-            &x,
-            &rad,
-            |p, k| p == 1 && k == 1,
-            half_skin,
-            half_skin,
-        );
+        build(&mut c, &walls);
+        assert!(c.is_current(&walls, 2, half_skin, half_skin));
         c.invalidate();
         assert!(!c.is_current(&walls, 2, half_skin, half_skin));
         // a non-finite position is always a candidate
