@@ -540,7 +540,7 @@ impl Stepper<'_> {
         // all nine components finite: their sum is (a NaN or an infinity makes it NaN or
         // infinite; finite ones cannot overflow below the speed limit's scale)
         let sum = (x.x + x.y + x.z) + (vp.x + vp.y + vp.z) + (wp.x + wp.y + wp.z);
-        let ok = sum - sum == 0.0 && vp.length_squared() <= self.max_speed * self.max_speed;
+        let ok = sum.is_finite() && vp.length_squared() <= self.max_speed * self.max_speed;
         if !ok {
             if p < me.fail.get() {
                 me.fail.set(p);
