@@ -3,9 +3,10 @@
 //!
 //! Pairs go through in blocks of [`BLOCK`]: a cheap scalar pass settles the separated pairs (no
 //! force, history reset if it was touching) and lists the overlapping ones, which then run
-//! `LANES` at a time through the law instantiated on a lane type ([`F64s`]; the tail batch is
-//! padded with copies of its last pair, whose results are not stored). Branches of the law are
-//! masks, so every lane runs the same instructions.
+//! `LANES` at a time through the law instantiated on a lane type ([`F64s`]; in the tail batch the
+//! columns the law reads for the model are padded with copies of the last pair, whose results are
+//! not stored; lanes never mix). Branches of the law are masks, so every lane runs the same
+//! instructions.
 //!
 //! **Bit-identical to the scalar law.** Each lane performs the same IEEE-754 operations in the
 //! same order as the `f64` instance of the law (the same source), so the kernel gives the same

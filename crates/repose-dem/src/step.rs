@@ -132,7 +132,9 @@ const COST_WALL: u32 = 6;
 /// Each particle's share of a force evaluation's work, for [`Plan::new`]: its own finishing,
 /// its wall candidates (`walls(p)` of them), and the pairs whose j it is: every pair is
 /// evaluated by the owner of its j (the owner of both, or, for a boundary pair, the later
-/// member), a pair that touched at the last evaluation (`touching`) costing the law.
+/// member), a pair that touched at the last evaluation (`touching`) costing the law. The plan
+/// is made at each neighbour rebuild; wall candidates rebuilt in between (a wall moved) do not
+/// change it until the next (the partition decides only who computes, never a sum).
 pub(crate) fn work_weights(
     pairs: &[[u32; 2]],
     touching: &[bool],
@@ -538,7 +540,7 @@ impl Stepper<'_> {
         let (hm, hi) = (h / v.mass[p], h / v.inertia[p]);
         (vp, wp) = half_kick(vp, wp, f, t, hm, hi);
         // all nine components finite: their sum is (a NaN or an infinity makes it NaN or
-        // infinite; finite ones cannot overflow below the speed limit's scale)
+        // infinite; finite ones overflow only near 1e308 m or rad/s, a grain blown up anyway)
         let sum = (x.x + x.y + x.z) + (vp.x + vp.y + vp.z) + (wp.x + wp.y + wp.z);
         let ok = sum.is_finite() && vp.length_squared() <= self.max_speed * self.max_speed;
         if !ok {

@@ -3,8 +3,8 @@
 //! At each neighbour rebuild (and whenever a wall has moved too far since) every particle gets a
 //! bit per wall saying whether it may touch that wall before the lists are rebuilt; the force pass
 //! skips the contact test for the others. The lists only ever skip pairs that
-//! [`WallShape::contact`] would answer `None` for, so forces and histories are bit-identical to
-//! testing every wall.
+//! [`WallShape::contact`] would answer `None` for, and inactive walls (which have no contacts), so
+//! forces and histories are bit-identical to testing every wall.
 //!
 //! Why that holds: a particle is a candidate when its distance to the wall surface, at its
 //! reference position `x_ref` (the positions of the last neighbour rebuild) and the wall's position
@@ -197,11 +197,9 @@ impl WallCandidates {
 
     /// Number of the active `walls` particle `p` may touch.
     pub fn count(&self, p: usize, walls: &[Wall]) -> u32 {
-        walls
-            .iter()
-            .enumerate()
-            .filter(|(k, w)| w.active && self.may_touch(p, *k))
-            .count() as u32
+        // only active walls have candidate bits; walls beyond the 64th are always tested
+        let beyond = walls.iter().skip(MAX_WALLS).filter(|w| w.active).count();
+        self.mask[p].count_ones() + beyond as u32
     }
 
     /// Whether particle `p` is on wall `k`'s list (what [`WallCandidates::may_touch`] answers
@@ -388,7 +386,9 @@ mod tests {
             c.build(w, &x, &rad, |p, k| p == 1 && k == 1, half_skin, half_skin)
         };
         build(&mut c, &walls);
-        assert!(c.may_touch(1, 1) && !c.may_touch(1, 0) && !c.may_touch(1, 2));
+        // `listed`, not `may_touch`: another test may switch the lists off meanwhile
+        assert!(c.listed(1, 1) && !c.listed(1, 0) && !c.listed(1, 2));
+        assert_eq!(c.count(1, &walls), 1);
         assert!(c.is_current(&walls, 2, half_skin, half_skin));
         assert!(
             !c.is_current(&walls, 3, half_skin, half_skin),
@@ -416,7 +416,7 @@ mod tests {
         assert!(!c.is_current(&w, 2, half_skin, half_skin), "switched off");
         build(&mut c, &w);
         assert!(
-            !c.may_touch(1, 1) && !c.may_touch_any(1),
+            !c.listed(1, 1) && c.mask[1] == 0 && c.count(1, &w) == 0,
             "an inactive wall's candidate"
         );
         assert!(c.is_current(&w, 2, half_skin, half_skin));
