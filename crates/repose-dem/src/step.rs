@@ -518,17 +518,15 @@ impl Stepper<'_> {
         let (mut vp, mut wp) = (v.v.get(p), v.omega.get(p));
         let x = v.x.get(p);
         let lost = !x.is_finite();
-        let walls = if lost || self.cand.may_touch_any(p) {
-            self.wall_hist.stride.min(self.walls.len())
-        } else {
-            0 // not near any wall: most grains
-        };
-        for k in 0..walls {
-            let w = &*self.walls.as_ptr().add(k);
-            if w.active && (self.cand.may_touch(p, k) || lost) {
-                let (fw, tw) = self.wall(p, vp, wp, w, p * self.wall_hist.stride + k);
-                f += fw;
-                t += tw;
+        // most grains are near no wall and skip the loop
+        if lost || self.cand.may_touch_any(p) {
+            for k in 0..self.wall_hist.stride.min(self.walls.len()) {
+                let w = &*self.walls.as_ptr().add(k);
+                if w.active && (self.cand.may_touch(p, k) || lost) {
+                    let (fw, tw) = self.wall(p, vp, wp, w, p * self.wall_hist.stride + k);
+                    f += fw;
+                    t += tw;
+                }
             }
         }
         self.force.set(p, f);
